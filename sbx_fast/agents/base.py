@@ -1,0 +1,539 @@
+"""The Stable-Baselines3-shaped shell shared by every algorithm.
+
+It owns what users touch (environments, seeding, the logger, callbacks, ``predict``, save and load)
+and nothing of the math: an algorithm's parameters and optimizer states live in one pytree,
+``self.state``, updated only by compiled functions.
+"""
+
+from __future__ import annotations
+
+import io
+import pathlib
+import time
+import warnings
+from abc import ABC, abstractmethod
+from collections import deque
+from typing import Any, ClassVar, TypeVar
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+from gymnasium import spaces
+
+from sbx_fast.common.errors import SaveFileError, SbxFastInputError, UnsupportedSpaceError
+from sbx_fast.common.preprocessing import batch_observation, check_observation_space
+from sbx_fast.common.save_util import load_from_zip_file, save_to_zip_file
+from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from sbx_fast.common.utils import check_learning_rate, get_schedule_fn, set_random_seed
+
+SelfBaseAlgorithm = TypeVar("SelfBaseAlgorithm", bound="BaseAlgorithm")
+
+# XLA on CPU may decline a donation; that costs a copy, not correctness.
+warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
+
+
+def is_vec_env(env: Any) -> bool:
+    """Duck-typed VecEnv check: ours, SB3's, or anything with their interface.
+
+    :param env: the object.
+    :return: whether it is a vectorized environment.
+    """
+    return all(hasattr(env, name) for name in ("num_envs", "step_async", "step_wait", "reset", "observation_space", "action_space"))
+
+
+def find_vec_normalize(env: Any) -> Any:
+    """The VecNormalize (ours or SB3's) inside a VecEnv wrapper chain, or None.
+
+    :param env: the VecEnv.
+    :return: the VecNormalize wrapper.
+    """
+    while env is not None:
+        if all(hasattr(env, name) for name in ("obs_rms", "ret_rms", "get_original_obs", "normalize_obs")):
+            return env
+        env = getattr(env, "venv", None)
+    return None
+
+
+def _is_monitored(env: gym.Env) -> bool:
+    from sbx_fast.common.monitor import Monitor
+
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, Monitor) or type(env).__name__ == "Monitor":
+            return True
+        env = env.env
+    return False
+
+
+def _unwrapped_spec(env: Any) -> str:
+    spec = getattr(env, "spec", None)
+    return getattr(spec, "id", None) or type(env).__name__
+
+
+class Policy:
+    """What SB3 calls ``model.policy``: the networks plus action (un)scaling, reading parameters from the model.
+
+    :param model: the algorithm that owns the parameters.
+    """
+
+    def __init__(self, model: BaseAlgorithm) -> None:
+        self._model = model
+        self.observation_space = model.observation_space
+        self.action_space = model.action_space
+        self.squash_output = True
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
+        """Same as ``model.predict``."""
+        return self._model.predict(observation, state, episode_start, deterministic)
+
+    def scale_action(self, action: np.ndarray) -> np.ndarray:
+        """Map actions from [low, high] to [-1, 1].
+
+        :param action: actions in the env's bounds.
+        :return: scaled actions.
+        """
+        low, high = self.action_space.low, self.action_space.high
+        return 2.0 * ((action - low) / (high - low)) - 1.0
+
+    def unscale_action(self, scaled_action: np.ndarray) -> np.ndarray:
+        """Map actions from [-1, 1] to [low, high].
+
+        :param scaled_action: actions in [-1, 1].
+        :return: actions in the env's bounds.
+        """
+        low, high = self.action_space.low, self.action_space.high
+        return low + 0.5 * (scaled_action + 1.0) * (high - low)
+
+    def set_training_mode(self, mode: bool) -> None:
+        """Kept for SB3 compatibility: modes are arguments of the compiled functions here."""
+
+    def __repr__(self) -> str:
+        return f"{type(self._model).__name__}Policy(actor={self._model.actor!r}, critic={getattr(self._model, 'critic', None)!r})"
+
+
+class BaseAlgorithm(ABC):
+    """Base of all algorithms: environment handling, seeding, logging, callbacks, predict, save/load.
+
+    :param policy: policy name ("MlpPolicy", "MultiInputPolicy").
+    :param env: a gymnasium.Env, an env id, a VecEnv, or None (when loading).
+    :param learning_rate: a float or a schedule of progress_remaining.
+    :param policy_kwargs: network options.
+    :param stats_window_size: episodes averaged for rollout/* statistics.
+    :param tensorboard_log: tensorboard folder or None.
+    :param verbose: 0 no output, 1 info, 2 debug.
+    :param device: accepted for SB3 compatibility (JAX picks its default device).
+    :param support_multi_env: whether more than one env is allowed.
+    :param monitor_wrapper: wrap a plain env in Monitor.
+    :param seed: random seed.
+    :param use_sde: generalized State-Dependent Exploration.
+    :param sde_sample_freq: gSDE resampling frequency.
+    :param supported_action_spaces: the action space types the algorithm handles.
+    """
+
+    policy_aliases: ClassVar[dict[str, str]] = {}
+    algo_name: ClassVar[str] = "Algorithm"
+    state: Any
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        device: str = "auto",
+        support_multi_env: bool = False,
+        monitor_wrapper: bool = True,
+        seed: int | None = None,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        supported_action_spaces: tuple[type[spaces.Space], ...] | None = None,
+    ) -> None:
+        self.policy_alias = self._check_policy(policy)
+        self.policy: Policy | None = None  # built by _setup_model
+        self.device = device
+        self.verbose = verbose
+        self.policy_kwargs = {} if policy_kwargs is None else dict(policy_kwargs)
+        self.num_timesteps = 0
+        self._total_timesteps = 0
+        self._num_timesteps_at_start = 0
+        self.seed = seed
+        self.action_noise = None
+        self.start_time = 0
+        self.learning_rate = learning_rate
+        self.tensorboard_log = tensorboard_log
+        self._last_obs: Any = None
+        self._last_episode_starts: np.ndarray | None = None
+        self._last_original_obs: Any = None
+        self._episode_num = 0
+        self.use_sde = use_sde
+        self.sde_sample_freq = sde_sample_freq
+        self._current_progress_remaining = 1.0
+        self._stats_window_size = stats_window_size
+        self.ep_info_buffer: deque | None = None
+        self.ep_success_buffer: deque | None = None
+        self._n_updates = 0
+        self._custom_logger = False
+        self._logger: Any = None
+        self.env: Any = None
+        self._vec_normalize_env: Any = None
+        self.supported_action_spaces = supported_action_spaces
+        self.observation_space: gym.Space | None = None
+        self.action_space: gym.Space | None = None
+        self.n_envs = 1
+        if use_sde:
+            raise NotImplementedError(
+                "gSDE (use_sde=True) is not implemented in sbx_fast yet; it arrives with its own issue (#4). Use use_sde=False."
+            )
+        if env is not None:
+            env = self._wrap_env(self._maybe_make_env(env, verbose), verbose, monitor_wrapper)
+            self.observation_space = env.observation_space
+            self.action_space = env.action_space
+            self.n_envs = env.num_envs
+            self.env = env
+            self._vec_normalize_env = find_vec_normalize(env)
+            self._check_spaces(self.observation_space, self.action_space)
+            if not support_multi_env and self.n_envs > 1:
+                raise SbxFastInputError(
+                    f"{self.algo_name} does not support multiple envs; you passed a VecEnv with {self.n_envs} envs"
+                )
+
+    # -- construction helpers ---------------------------------------------------------------------
+    def _check_policy(self, policy: str | type) -> str:
+        name = policy if isinstance(policy, str) else getattr(policy, "__name__", repr(policy))
+        if name not in self.policy_aliases:
+            raise SbxFastInputError(
+                f"Policy {name!r} unknown: {self.algo_name} supports {sorted(self.policy_aliases)} "
+                "(CNN policies are not available in sbx_fast yet)"
+            )
+        return self.policy_aliases[name]
+
+    @staticmethod
+    def _maybe_make_env(env: GymEnv | str, verbose: int) -> GymEnv:
+        if isinstance(env, str):
+            if verbose >= 1:
+                print(f"Creating environment from the given name '{env}'")
+            try:
+                return gym.make(env)
+            except gym.error.Error as e:
+                raise SbxFastInputError(f"Could not make environment {env!r}: {e}") from e
+        return env
+
+    @staticmethod
+    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> Any:
+        from sbx_fast.common.monitor import Monitor
+        from sbx_fast.common.vec_env import DummyVecEnv
+
+        if is_vec_env(env):
+            return env
+        if not isinstance(env, gym.Env):
+            raise SbxFastInputError(f"env must be a gymnasium.Env, an env id (str) or a VecEnv, got {type(env).__name__}")
+        if monitor_wrapper and not _is_monitored(env):
+            if verbose >= 1:
+                print("Wrapping the env with a `Monitor` wrapper")
+            env = Monitor(env)
+        if verbose >= 1:
+            print("Wrapping the env in a DummyVecEnv.")
+        return DummyVecEnv([lambda: env])
+
+    def _check_spaces(self, observation_space: gym.Space, action_space: gym.Space) -> None:
+        check_observation_space(observation_space, self.policy_alias)
+        if self.supported_action_spaces is not None and not isinstance(action_space, self.supported_action_spaces):
+            names = " or ".join(s.__name__ for s in self.supported_action_spaces)
+            raise UnsupportedSpaceError(f"{self.algo_name} only supports {names} action spaces, got {action_space}")
+        if isinstance(action_space, spaces.Box) and not np.all(np.isfinite(np.concatenate([action_space.low.ravel(), action_space.high.ravel()]))):
+            raise UnsupportedSpaceError(
+                f"Continuous action space must have a finite lower and upper bound, got {action_space}: "
+                "bound it (e.g. with gymnasium.wrappers.ClipAction and a bounded space) before training"
+            )
+
+    def _setup_lr_schedule(self) -> None:
+        self.lr_schedule = get_schedule_fn(self.learning_rate, "learning_rate")
+        check_learning_rate(self.lr_schedule)
+
+    def _key_from_seed(self) -> jax.Array:
+        seed = self.seed if self.seed is not None else int(np.random.randint(2**31 - 1))
+        return jax.random.PRNGKey(seed)
+
+    @abstractmethod
+    def _setup_model(self) -> None:
+        """Build networks, compiled functions and the state."""
+
+    @abstractmethod
+    def learn(self, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 100, tb_log_name: str = "run",
+              reset_num_timesteps: bool = True, progress_bar: bool = False) -> BaseAlgorithm:
+        """Train the model."""
+
+    # -- seeding, env ------------------------------------------------------------------------------
+    def set_random_seed(self, seed: int | None = None) -> None:
+        """Seed Python, NumPy, the action space (warm-up actions) and the env.
+
+        :param seed: the seed (nothing happens if None).
+        """
+        if seed is None:
+            return
+        set_random_seed(seed)
+        if self.action_space is not None:
+            self.action_space.seed(seed)
+        if self.env is not None:
+            self.env.seed(seed)
+
+    def get_env(self) -> Any:
+        """:return: the VecEnv the model trains on (None if there is none)."""
+        return self.env
+
+    def get_vec_normalize_env(self) -> Any:
+        """:return: the VecNormalize wrapper of the training env, or None."""
+        return self._vec_normalize_env
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        """Train on another env with the same spaces.
+
+        :param env: the new env (wrapped in Monitor and DummyVecEnv if needed).
+        :param force_reset: reset it at the next ``learn()`` (SB3's default); False continues from the last obs.
+        """
+        env = self._wrap_env(self._maybe_make_env(env, self.verbose), self.verbose)
+        check_for_correct_spaces(env, self.observation_space, self.action_space)
+        self._check_n_envs(env.num_envs)
+        self.n_envs = env.num_envs
+        self.env = env
+        self._vec_normalize_env = find_vec_normalize(env)
+        if force_reset:
+            self._last_obs = None
+
+    def _check_n_envs(self, n_envs: int) -> None:
+        """Hook: algorithms whose buffers depend on n_envs check it here."""
+
+    # -- logging -----------------------------------------------------------------------------------
+    @property
+    def logger(self) -> Any:
+        """The logger (configured by ``learn()`` unless set with :meth:`set_logger`)."""
+        if self._logger is None:
+            from sbx_fast.common.utils import configure_logger
+
+            self._logger = configure_logger(self.verbose, None, "", True)
+        return self._logger
+
+    def set_logger(self, logger: Any) -> None:
+        """Use ``logger`` instead of the one ``learn()`` would configure.
+
+        :param logger: a :class:`sbx_fast.common.logger.Logger`.
+        """
+        self._logger = logger
+        self._custom_logger = True
+
+    def _update_current_progress_remaining(self, num_timesteps: int, total_timesteps: int) -> None:
+        self._current_progress_remaining = 1.0 - float(num_timesteps) / float(max(total_timesteps, 1))
+
+    def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
+        if dones is None:
+            dones = np.array([False] * len(infos))
+        for idx, info in enumerate(infos):
+            maybe_ep_info = info.get("episode")
+            maybe_is_success = info.get("is_success")
+            if maybe_ep_info is not None:
+                self.ep_info_buffer.extend([maybe_ep_info])
+            if maybe_is_success is not None and dones[idx]:
+                self.ep_success_buffer.append(maybe_is_success)
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> Any:
+        from sbx_fast.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        elif callback is None:
+            callback = CallbackList([])
+        elif not isinstance(callback, BaseCallback):
+            if not callable(callback):
+                raise SbxFastInputError(f"callback must be a BaseCallback, a list of them, or a function, got {callback!r}")
+            callback = ConvertCallback(callback)
+        if progress_bar:
+            callback = CallbackList([callback, ProgressBarCallback()])
+        callback.init_callback(self)
+        return callback
+
+    def _setup_learn(self, total_timesteps: int, callback: MaybeCallback = None, reset_num_timesteps: bool = True,
+                     tb_log_name: str = "run", progress_bar: bool = False) -> tuple[int, Any]:
+        from sbx_fast.common.utils import configure_logger
+
+        if not isinstance(total_timesteps, (int, np.integer)) or total_timesteps < 0:
+            raise SbxFastInputError(f"total_timesteps must be an int >= 0, got {total_timesteps!r}")
+        if self.env is None:
+            raise SbxFastInputError("This model has no environment: pass env= to load() or call model.set_env(env) before learn()")
+        self.start_time = time.time_ns()
+        if self.ep_info_buffer is None or reset_num_timesteps:
+            self.ep_info_buffer = deque(maxlen=self._stats_window_size)
+            self.ep_success_buffer = deque(maxlen=self._stats_window_size)
+        if self.action_noise is not None:
+            self.action_noise.reset()
+        if reset_num_timesteps:
+            self.num_timesteps = 0
+            self._episode_num = 0
+        else:
+            total_timesteps += self.num_timesteps
+        self._total_timesteps = int(total_timesteps)
+        self._num_timesteps_at_start = self.num_timesteps
+        if reset_num_timesteps or self._last_obs is None:
+            self._last_obs = self.env.reset()
+            self._last_episode_starts = np.ones((self.env.num_envs,), dtype=bool)
+            if self._vec_normalize_env is not None:
+                self._last_original_obs = self._vec_normalize_env.get_original_obs()
+        if not self._custom_logger:
+            self._logger = configure_logger(self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps)
+        return self._total_timesteps, self._init_callback(callback, progress_bar)
+
+    # -- acting ------------------------------------------------------------------------------------
+    @abstractmethod
+    def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
+        """Actions in the policy's space ([-1, 1] for squashed policies) for a batch of observations."""
+
+    def predict(self, observation: Any, state: tuple[np.ndarray, ...] | None = None, episode_start: np.ndarray | None = None,
+                deterministic: bool = False) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """The policy's action for one observation or a batch of them.
+
+        :param observation: one observation, or a batch with a leading n_env axis (a dict for Dict spaces).
+        :param state: recurrent state (unused by MLP policies, returned as is).
+        :param episode_start: episode starts (unused by MLP policies).
+        :param deterministic: return the mode of the action distribution instead of a sample.
+        :return: (actions in the env's bounds, the state).
+        """
+        obs, vectorized = batch_observation(observation, self.observation_space)
+        actions = self._predict_scaled(obs, deterministic)
+        if isinstance(self.action_space, spaces.Box):
+            actions = self.policy.unscale_action(actions).reshape((-1, *self.action_space.shape))
+            actions = actions.astype(self.action_space.dtype, copy=False)
+        if not vectorized:
+            actions = actions[0]
+        return actions, state
+
+    # -- parameters --------------------------------------------------------------------------------
+    def get_parameters(self) -> dict[str, Any]:
+        """:return: the whole state (parameters, optimizer states, targets, counters) as nested dicts of numpy arrays."""
+        return jax.tree_util.tree_map(np.asarray, serialization.to_state_dict(self.state))
+
+    def set_parameters(self, load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any], exact_match: bool = True,
+                       device: str = "auto") -> None:
+        """Replace the state with one from :meth:`get_parameters` or from a model file.
+
+        :param load_path_or_dict: a dict from ``get_parameters()`` or a path to a model file.
+        :param exact_match: require the same entries and shapes (with False, missing entries keep their value).
+        :param device: accepted for SB3 compatibility.
+        """
+        if isinstance(load_path_or_dict, dict):
+            params = load_path_or_dict
+        else:
+            _, state_bytes, _ = load_from_zip_file(load_path_or_dict)
+            params = serialization.msgpack_restore(state_bytes)
+        current = serialization.to_state_dict(self.state)
+        if not exact_match:
+            params = _merge(current, params)
+        _check_same_structure(current, params)
+        restored = serialization.from_state_dict(self.state, params)
+        self.state = jax.tree_util.tree_map(jnp.asarray, restored)
+
+    # -- save / load -------------------------------------------------------------------------------
+    def _excluded_save_params(self) -> list[str]:
+        """Attributes never written to the data file (environments, buffers, compiled functions, the state)."""
+        return [
+            "env", "_vec_normalize_env", "replay_buffer", "_logger", "_custom_logger", "state", "_fns", "policy",
+            "_last_obs", "_last_original_obs", "_last_episode_starts", "ep_info_buffer", "ep_success_buffer",
+            "actor", "critic", "lr_schedule",
+        ]
+
+    def save(self, path: str | pathlib.Path | io.BufferedIOBase, exclude: list[str] | None = None, include: list[str] | None = None) -> None:
+        """Save the model to a zip file, atomically (a crash never leaves a half-written file).
+
+        :param path: file path (".zip" is appended if it has no suffix) or a binary file object.
+        :param exclude: further attributes not to save.
+        :param include: attributes to save although excluded by default.
+        """
+        excluded = set(self._excluded_save_params()) | set(exclude or [])
+        excluded -= set(include or [])
+        data = {key: value for key, value in self.__dict__.items() if key not in excluded and not key.startswith("_jit")}
+        data["algo_name"] = self.algo_name
+        save_to_zip_file(path, data, serialization.to_bytes(self.state))
+
+    @classmethod
+    def load(cls: type[SelfBaseAlgorithm], path: str | pathlib.Path | io.BufferedIOBase, env: GymEnv | None = None, device: str = "auto",
+             custom_objects: dict[str, Any] | None = None, print_system_info: bool = False, force_reset: bool = True,
+             **kwargs: Any) -> SelfBaseAlgorithm:
+        """Load a model saved by :meth:`save`.
+
+        :param path: the model file.
+        :param env: the env to train on next (its spaces must match); None to only predict.
+        :param device: accepted for SB3 compatibility.
+        :param custom_objects: attribute -> value replacing saved ones without unpickling them.
+        :param print_system_info: print the system that saved the model.
+        :param force_reset: reset the env at the next ``learn()``.
+        :param kwargs: attributes to override after loading (e.g. ``learning_starts=0``).
+        :return: the model.
+        """
+        data, state_bytes, version = load_from_zip_file(path, custom_objects)
+        saved_algo = data.pop("algo_name", None)
+        if saved_algo is not None and saved_algo != cls.algo_name:
+            raise SaveFileError(f"{path!s} holds a {saved_algo} model, not {cls.algo_name}: use {saved_algo}.load()")
+        if print_system_info:
+            print(f"== SAVED MODEL (sbx_fast {version}) ==")
+        if "policy_kwargs" in kwargs and kwargs["policy_kwargs"] != data.get("policy_kwargs"):
+            raise ValueError(
+                f"The specified policy kwargs do not equal the stored policy kwargs. Stored kwargs: {data.get('policy_kwargs')}, "
+                f"specified kwargs: {kwargs['policy_kwargs']}"
+            )
+        for required in ("observation_space", "action_space", "policy_alias"):
+            if required not in data:
+                raise SaveFileError(f"{path!s} is not a complete sbx_fast model file (no {required!r})")
+        model = cls(policy=data["policy_alias"], env=None, device=device, _init_setup_model=False)
+        model.__dict__.update(data)
+        model.__dict__.update(kwargs)
+        if env is not None:
+            env = model._wrap_env(model._maybe_make_env(env, data.get("verbose", 0)), data.get("verbose", 0))
+            check_for_correct_spaces(env, data["observation_space"], data["action_space"])
+            model._check_n_envs(env.num_envs)
+            model.n_envs = env.num_envs
+            model.env = env
+            model._vec_normalize_env = find_vec_normalize(env)
+        model._setup_model()
+        try:
+            model.state = serialization.from_bytes(model.state, state_bytes)
+        except Exception as e:
+            raise SaveFileError(f"The parameters in {path!s} do not fit this model (corrupt file or other architecture): {e}") from e
+        model.state = jax.tree_util.tree_map(jnp.asarray, model.state)
+        if force_reset:
+            model._last_obs = None
+        return model
+
+
+def check_for_correct_spaces(env: Any, observation_space: gym.Space, action_space: gym.Space) -> None:
+    """Raise ValueError (as SB3 does) unless ``env`` has the given spaces.
+
+    :param env: the environment.
+    :param observation_space: the expected observation space.
+    :param action_space: the expected action space.
+    """
+    if observation_space != env.observation_space:
+        raise SbxFastInputError(f"Observation spaces do not match: {observation_space} != {env.observation_space}")
+    if action_space != env.action_space:
+        raise SbxFastInputError(f"Action spaces do not match: {action_space} != {env.action_space}")
+
+
+def _merge(current: Any, new: Any) -> Any:
+    if isinstance(current, dict) and isinstance(new, dict):
+        return {key: _merge(value, new[key]) if key in new else value for key, value in current.items()}
+    return new
+
+
+def _check_same_structure(current: Any, new: Any, path: str = "") -> None:
+    if isinstance(current, dict):
+        if not isinstance(new, dict):
+            raise SbxFastInputError(f"Parameter entry {path or '/'} should be a dict, got {type(new).__name__}")
+        missing, extra = set(current) - set(new), set(new) - set(current)
+        if missing or extra:
+            raise SbxFastInputError(f"Parameter entries differ at {path or '/'}: missing {sorted(missing)}, unexpected {sorted(extra)}")
+        for key in current:
+            _check_same_structure(current[key], new[key], f"{path}/{key}")
+        return
+    if np.shape(current) != np.shape(new):
+        raise SbxFastInputError(f"Parameter {path} has shape {np.shape(new)}, expected {np.shape(current)}")

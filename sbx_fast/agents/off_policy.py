@@ -1,0 +1,521 @@
+"""Host driver for replay-buffer algorithms (the SAC family).
+
+Environments step on the host (gymnasium / VecEnv); each training phase is ONE compiled call that
+writes the freshly collected transitions into the device replay buffer, then runs all
+``gradient_steps`` updates in a ``lax.fori_loop``, sampling each minibatch on the device. The number
+of steps and the learning rate are traced inputs, so neither ``gradient_steps=-1`` nor a schedule
+ever recompiles. Training metrics stay on the device until the logger dumps them.
+"""
+
+from __future__ import annotations
+
+import copy
+import pathlib
+import sys
+import time
+import warnings
+from functools import partial
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnasium import spaces
+
+from sbx_fast.agents.base import BaseAlgorithm, Policy
+from sbx_fast.common.buffers import (
+    DictReplayBuffer,
+    NormStats,
+    NStepReplayBuffer,
+    ReplayBuffer,
+    ReplayData,
+    insert_chunk,
+    norm_stats_from_env,
+    sample_transitions,
+)
+from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
+from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
+from sbx_fast.common.save_util import load_pickle, save_pickle
+from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
+from sbx_fast.common.utils import convert_train_freq, safe_mean, should_collect_more_steps
+
+
+def train_phase(
+    fns: Any,
+    batch_size: int,
+    gamma: float,
+    n_steps: int,
+    state: Any,
+    data: ReplayData,
+    chunk: ReplayData,
+    chunk_count: jax.Array,
+    chunk_pos: jax.Array,
+    pos: jax.Array,
+    full: jax.Array,
+    gradient_steps: jax.Array,
+    learning_rate: jax.Array,
+    stats: NormStats | None,
+) -> tuple[Any, ReplayData, dict[str, jax.Array]]:
+    """Insert the staged transitions, then run ``gradient_steps`` updates (pure; compiled by the driver).
+
+    :param fns: the algorithm's functions (``update(state, batch, key, learning_rate, step)``).
+    :param batch_size: minibatch size (static).
+    :param gamma: discount (static).
+    :param n_steps: n-step return length (static).
+    :param state: the algorithm state; its ``key`` drives sampling and updates.
+    :param data: the replay storage.
+    :param chunk: staged transitions to write first.
+    :param chunk_count: valid rows of the chunk.
+    :param chunk_pos: ring position of the chunk's first row.
+    :param pos: ring write position after the chunk.
+    :param full: whether the ring has wrapped.
+    :param gradient_steps: number of updates (traced).
+    :param learning_rate: learning rate (traced).
+    :param stats: VecNormalize statistics or None.
+    :return: (state, storage, metrics averaged over the updates).
+    """
+    data = insert_chunk(data, chunk, chunk_count, chunk_pos)
+
+    def one_step(step: jax.Array, carry: tuple[Any, dict[str, jax.Array]]):
+        state, sums = carry
+        key, sample_key, update_key = jax.random.split(state.key, 3)
+        batch = sample_transitions(data, sample_key, batch_size, pos, full, gamma, n_steps, stats)
+        state, metrics = fns.update(state.replace(key=key), batch, update_key, learning_rate, step)
+        return state, jax.tree_util.tree_map(jnp.add, sums, metrics)
+
+    metric_shapes = jax.eval_shape(
+        lambda s: fns.update(s, sample_transitions(data, s.key, batch_size, pos, full, gamma, n_steps, stats), s.key, learning_rate, 0)[1],
+        state,
+    )
+    zeros = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
+    state, sums = jax.lax.fori_loop(0, gradient_steps, one_step, (state, zeros))
+    denominator = jnp.maximum(gradient_steps, 1).astype(jnp.float32)
+    return state, data, jax.tree_util.tree_map(lambda s: s / denominator, sums)
+
+
+class BoundNetwork:
+    """A flax module with the model's current parameters, callable on a batch of preprocessed inputs
+    (what ``model.actor`` / ``model.critic`` are in SB3).
+
+    :param module: the flax module.
+    :param get_params: returns its current parameters.
+    """
+
+    def __init__(self, module: Any, get_params: Any) -> None:
+        self.module = module
+        self._get_params = get_params
+
+    @property
+    def params(self) -> Any:
+        return self._get_params()
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.module.apply(self._get_params(), *args, **kwargs)
+
+    def __repr__(self) -> str:
+        return repr(self.module)
+
+
+class OffPolicyAlgorithm(BaseAlgorithm):
+    """Base of the SAC family: replay buffer, rollout collection, training phases, logging.
+
+    Arguments are those of :class:`sbx_fast.SAC` (see there), with SB3's meaning and defaults.
+    """
+
+    _metric_keys: ClassVar[dict[str, str]] = {}
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = (1, "step"),
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        device: str = "auto",
+        support_multi_env: bool = True,
+        monitor_wrapper: bool = True,
+        seed: int | None = None,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        supported_action_spaces: tuple[type[spaces.Space], ...] = (spaces.Box,),
+    ) -> None:
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            support_multi_env=support_multi_env,
+            monitor_wrapper=monitor_wrapper,
+            seed=seed,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            supported_action_spaces=supported_action_spaces,
+        )
+        self.buffer_size = buffer_size
+        self.batch_size = batch_size
+        self.learning_starts = learning_starts
+        self.tau = tau
+        self.gamma = gamma
+        self.gradient_steps = gradient_steps
+        self.action_noise = action_noise
+        self.optimize_memory_usage = optimize_memory_usage
+        self.replay_buffer_class = replay_buffer_class
+        self.replay_buffer_kwargs = dict(replay_buffer_kwargs or {})
+        self.n_steps = n_steps
+        self.train_freq = convert_train_freq(train_freq)
+        self.use_sde_at_warmup = use_sde_at_warmup
+        self.replay_buffer: ReplayBuffer | None = None
+        self._check_hyperparameters()
+        self._check_n_envs(self.n_envs)
+
+    def _check_hyperparameters(self) -> None:
+        def is_int(value: Any) -> bool:
+            return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+        check(is_int(self.buffer_size) and self.buffer_size >= 1, f"buffer_size must be an int >= 1, got {self.buffer_size!r}")
+        check(is_int(self.batch_size) and self.batch_size >= 1, f"batch_size must be an int >= 1, got {self.batch_size!r}")
+        check(
+            self.batch_size <= self.buffer_size,
+            f"batch_size ({self.batch_size}) must not be larger than buffer_size ({self.buffer_size}): "
+            "every minibatch is drawn from the replay buffer",
+        )
+        check(is_int(self.learning_starts) and self.learning_starts >= 0, f"learning_starts must be an int >= 0, got {self.learning_starts!r}")
+        check(0.0 <= float(self.tau) <= 1.0, f"tau must be in [0, 1], got {self.tau!r}")
+        check(0.0 <= float(self.gamma) <= 1.0, f"gamma must be in [0, 1], got {self.gamma!r}")
+        check(
+            is_int(self.gradient_steps) and self.gradient_steps >= -1,
+            f"gradient_steps must be an int >= 0, or -1 for as many as env steps collected; got {self.gradient_steps!r}",
+        )
+        check(is_int(self.n_steps) and self.n_steps >= 1, f"n_steps must be an int >= 1, got {self.n_steps!r}")
+        if self.action_noise is not None and not isinstance(self.action_noise, ActionNoise):
+            raise SbxFastInputError(f"action_noise must be an ActionNoise (e.g. NormalActionNoise), got {self.action_noise!r}")
+        self._setup_lr_schedule()
+
+    def _check_n_envs(self, n_envs: int) -> None:
+        if n_envs > 1 and self.train_freq.unit == TrainFrequencyUnit.EPISODE:
+            raise SbxFastInputError(
+                "You must use only one env when doing episodic training: train_freq=(n, 'episode') needs n_envs=1, "
+                "use train_freq=(n, 'step') with several envs"
+            )
+
+    # -- hooks for the algorithms --------------------------------------------------------------
+    def _parse_policy_kwargs(self) -> Any:
+        raise NotImplementedError
+
+    def _build_functions(self, spec: Any) -> Any:
+        raise NotImplementedError
+
+    def _actor_params(self) -> Any:
+        raise NotImplementedError
+
+    def _critic_params(self) -> Any:
+        return self.state.critic.params
+
+    # -- model setup ---------------------------------------------------------------------------
+    def _make_replay_buffer(self) -> ReplayBuffer:
+        buffer_class = self.replay_buffer_class
+        kwargs = dict(self.replay_buffer_kwargs)
+        if buffer_class is None:
+            if self.n_steps > 1:
+                buffer_class = NStepReplayBuffer
+            elif isinstance(self.observation_space, spaces.Dict):
+                buffer_class = DictReplayBuffer
+            else:
+                buffer_class = ReplayBuffer
+        if not (isinstance(buffer_class, type) and issubclass(buffer_class, ReplayBuffer)):
+            raise SbxFastInputError(
+                f"replay_buffer_class must be sbx_fast.common.buffers.ReplayBuffer or a subclass, got {buffer_class!r} "
+                "(the buffers of stable_baselines3 hold torch tensors and cannot feed compiled updates)"
+            )
+        if issubclass(buffer_class, NStepReplayBuffer):
+            kwargs.setdefault("n_steps", self.n_steps)
+            kwargs.setdefault("gamma", self.gamma)
+        if self.train_freq.unit == TrainFrequencyUnit.STEP:
+            kwargs.setdefault("chunk_size", self.train_freq.frequency)
+        else:
+            kwargs.setdefault("chunk_size", 64)
+        return buffer_class(
+            self.buffer_size,
+            self.observation_space,
+            self.action_space,
+            device=self.device,
+            n_envs=self.n_envs,
+            optimize_memory_usage=self.optimize_memory_usage,
+            **kwargs,
+        )
+
+    def _sample_observation(self) -> Any:
+        spec = obs_storage_spec(self.observation_space)
+
+        def zeros(s: Any) -> Any:
+            if isinstance(s, dict):
+                return {key: zeros(sub) for key, sub in s.items()}
+            shape, dtype = s
+            return np.zeros((1, *shape), dtype)
+
+        return zeros(spec)
+
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        spec = self._parse_policy_kwargs()
+        self._fns = self._build_functions(spec)
+        self.state = self._fns.init(self._key_from_seed(), self._sample_observation(), action_dim(self.action_space))
+        self.replay_buffer = self._make_replay_buffer()
+        self.policy = Policy(self)
+        self.actor = BoundNetwork(self._fns.actor, self._actor_params)
+        self.critic = BoundNetwork(self._fns.critic, self._critic_params)
+        self.policy.actor, self.policy.critic = self.actor, self.critic
+        self._compile()
+
+    def _compile(self) -> None:
+        fns = self._fns
+
+        def act_deterministic(actor_params: Any, obs: Any) -> jax.Array:
+            return fns.act(actor_params, obs, None, True)
+
+        def act_stochastic(actor_params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+            key, sub = jax.random.split(key)
+            return fns.act(actor_params, obs, sub, False), key
+
+        self._jit_act_deterministic = jax.jit(act_deterministic)
+        self._jit_act_stochastic = jax.jit(act_stochastic)
+        buffer = self.replay_buffer
+        self._jit_train = jax.jit(
+            partial(train_phase, fns, int(self.batch_size), float(self.gamma), int(getattr(buffer, "n_steps", 1))),
+            donate_argnums=(0, 1),
+        )
+
+    # -- acting --------------------------------------------------------------------------------
+    def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
+        if deterministic:
+            return np.asarray(self._jit_act_deterministic(self._actor_params(), obs))
+        actions, key = self._jit_act_stochastic(self._actor_params(), obs, self.state.key)
+        self.state = self.state.replace(key=key)
+        return np.asarray(actions)
+
+    def _sample_action(self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """Actions to take now (env bounds) and to store (policy's [-1, 1] space), as SB3 does.
+
+        :param learning_starts: warm-up length (uniform random actions before it).
+        :param action_noise: noise added in [-1, 1] space, then clipped.
+        :param n_envs: number of envs.
+        :return: (actions for env.step, actions for the buffer).
+        """
+        if self.num_timesteps < learning_starts and not (self.use_sde and self.use_sde_at_warmup):
+            unscaled_action = np.array([self.action_space.sample() for _ in range(n_envs)])
+        else:
+            unscaled_action, _ = self.predict(self._last_obs, deterministic=False)
+        scaled_action = self.policy.scale_action(unscaled_action)
+        if action_noise is not None:
+            scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
+        buffer_action = scaled_action
+        return self.policy.unscale_action(scaled_action), buffer_action
+
+    # -- training ------------------------------------------------------------------------------
+    def train(self, gradient_steps: int, batch_size: int = 256) -> None:
+        """Run one training phase: ``gradient_steps`` updates in one compiled call.
+
+        :param gradient_steps: number of gradient steps.
+        :param batch_size: minibatch size (fixed at construction; a different value is an error).
+        """
+        if batch_size != self.batch_size:
+            raise SbxFastInputError(f"batch_size is fixed at construction ({self.batch_size}); got {batch_size}")
+        learning_rate = float(self.lr_schedule(self._current_progress_remaining))
+        self.logger.record("train/learning_rate", learning_rate)
+        buffer = self.replay_buffer
+        chunk, count, chunk_pos = buffer.take_chunk()
+        self.state, buffer.data, metrics = self._jit_train(
+            self.state,
+            buffer.data,
+            chunk,
+            np.int32(count),
+            np.int32(chunk_pos),
+            np.int32(buffer.pos),
+            np.bool_(buffer.full),
+            np.int32(gradient_steps),
+            np.float32(learning_rate),
+            norm_stats_from_env(self._vec_normalize_env),
+        )
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self._record_train_metrics(metrics)
+
+    def _record_train_metrics(self, metrics: dict[str, jax.Array]) -> None:
+        for name, value in metrics.items():
+            key = self._metric_keys.get(name)
+            if key is None or (name == "ent_coef_loss" and not self._fns.config.learn_ent_coef):
+                continue
+            self.logger.record(key, value)
+
+    def _on_step(self) -> None:
+        """Hook called after each vec-env step."""
+
+    def _store_transition(self, replay_buffer: ReplayBuffer, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray,
+                          dones: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        """Store a vec-env step: the un-normalized observations and rewards, and the true terminal observation
+        (not the reset one) as next observation where an episode ended."""
+        if self._vec_normalize_env is not None:
+            new_obs_ = self._vec_normalize_env.get_original_obs()
+            reward_ = self._vec_normalize_env.get_original_reward()
+        else:
+            self._last_original_obs, new_obs_, reward_ = self._last_obs, new_obs, reward
+        next_obs = copy.deepcopy(new_obs_)
+        for i, done in enumerate(dones):
+            if done and infos[i].get("terminal_observation") is not None:
+                terminal = infos[i]["terminal_observation"]
+                if isinstance(next_obs, dict):
+                    if self._vec_normalize_env is not None:
+                        terminal = self._vec_normalize_env.unnormalize_obs(terminal)
+                    for key in next_obs:
+                        next_obs[key][i] = terminal[key]
+                else:
+                    next_obs[i] = terminal
+                    if self._vec_normalize_env is not None:
+                        next_obs[i] = self._vec_normalize_env.unnormalize_obs(next_obs[i, :])
+        replay_buffer.add(self._last_original_obs, next_obs, buffer_action, reward_, dones, infos)
+        self._last_obs = new_obs
+        if self._vec_normalize_env is not None:
+            self._last_original_obs = new_obs_
+
+    def collect_rollouts(self, env: Any, callback: Any, train_freq: TrainFreq, replay_buffer: ReplayBuffer,
+                         action_noise: ActionNoise | None = None, learning_starts: int = 0, log_interval: int | None = None) -> RolloutReturn:
+        """Step the envs for one rollout of ``train_freq`` and store the transitions.
+
+        :param env: the VecEnv.
+        :param callback: the callback (``on_step`` may stop training).
+        :param train_freq: how much to collect.
+        :param replay_buffer: where to store.
+        :param action_noise: exploration noise.
+        :param learning_starts: warm-up length.
+        :param log_interval: dump logs every this many episodes.
+        :return: what was collected.
+        """
+        num_collected_steps, num_collected_episodes = 0, 0
+        if env.num_envs > 1 and train_freq.unit != TrainFrequencyUnit.STEP:
+            raise SbxFastInputError("You must use only one env when doing episodic training.")
+        callback.on_rollout_start()
+        continue_training = True
+        while should_collect_more_steps(train_freq, num_collected_steps, num_collected_episodes):
+            actions, buffer_actions = self._sample_action(learning_starts, action_noise, env.num_envs)
+            new_obs, rewards, dones, infos = env.step(actions)
+            self.num_timesteps += env.num_envs
+            num_collected_steps += 1
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return RolloutReturn(num_collected_steps * env.num_envs, num_collected_episodes, continue_training=False)
+            self._update_info_buffer(infos, dones)
+            self._store_transition(replay_buffer, buffer_actions, new_obs, rewards, dones, infos)
+            self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
+            self._on_step()
+            for idx, done in enumerate(dones):
+                if done:
+                    num_collected_episodes += 1
+                    self._episode_num += 1
+                    if action_noise is not None:
+                        action_noise.reset(**({"indices": [idx]} if env.num_envs > 1 else {}))
+                    if log_interval is not None and self._episode_num % log_interval == 0:
+                        self._dump_logs()
+        callback.on_rollout_end()
+        return RolloutReturn(num_collected_steps * env.num_envs, num_collected_episodes, continue_training)
+
+    def _dump_logs(self) -> None:
+        time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
+        fps = int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
+        self.logger.record("time/episodes", self._episode_num, exclude="tensorboard")
+        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
+            self.logger.record("rollout/ep_rew_mean", safe_mean([ep_info["r"] for ep_info in self.ep_info_buffer]))
+            self.logger.record("rollout/ep_len_mean", safe_mean([ep_info["l"] for ep_info in self.ep_info_buffer]))
+        self.logger.record("time/fps", fps)
+        self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        if len(self.ep_success_buffer) > 0:
+            self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
+        self.logger.dump(step=self.num_timesteps)
+
+    def _setup_learn(self, total_timesteps: int, callback: MaybeCallback = None, reset_num_timesteps: bool = True,
+                     tb_log_name: str = "run", progress_bar: bool = False) -> tuple[int, Any]:
+        if self.action_noise is not None and self.n_envs > 1 and not isinstance(self.action_noise, VectorizedActionNoise):
+            self.action_noise = VectorizedActionNoise(self.action_noise, self.n_envs)
+        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+
+    def learn(self, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 4, tb_log_name: str = "run",
+              reset_num_timesteps: bool = True, progress_bar: bool = False) -> OffPolicyAlgorithm:
+        """Train for ``total_timesteps`` env steps.
+
+        :param total_timesteps: number of env steps (over all envs).
+        :param callback: a callback, a list of them, or a function(locals, globals) -> bool.
+        :param log_interval: dump logs every this many episodes.
+        :param tb_log_name: name of the tensorboard run.
+        :param reset_num_timesteps: restart the timestep count (False continues the previous run).
+        :param progress_bar: show a progress bar.
+        :return: self.
+        """
+        total_timesteps, callback = self._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        callback.on_training_start(locals(), globals())
+        while self.num_timesteps < total_timesteps:
+            rollout = self.collect_rollouts(
+                self.env,
+                train_freq=self.train_freq,
+                action_noise=self.action_noise,
+                callback=callback,
+                learning_starts=self.learning_starts,
+                replay_buffer=self.replay_buffer,
+                log_interval=log_interval,
+            )
+            if not rollout.continue_training:
+                break
+            if self.num_timesteps > 0 and self.num_timesteps > self.learning_starts:
+                gradient_steps = self.gradient_steps if self.gradient_steps >= 0 else rollout.episode_timesteps
+                if gradient_steps > 0:
+                    self.train(batch_size=self.batch_size, gradient_steps=gradient_steps)
+        callback.on_training_end()
+        return self
+
+    # -- replay buffer files -------------------------------------------------------------------
+    def save_replay_buffer(self, path: str | pathlib.Path) -> None:
+        """Save the replay buffer (atomically; ".pkl" is appended if the path has no suffix).
+
+        :param path: destination.
+        """
+        check(self.replay_buffer is not None, "The replay buffer is not defined")
+        save_pickle(path, self.replay_buffer)
+
+    def load_replay_buffer(self, path: str | pathlib.Path, truncate_last_traj: bool = True) -> None:
+        """Load a replay buffer saved by :meth:`save_replay_buffer`.
+
+        :param path: the file.
+        :param truncate_last_traj: accepted for SB3 compatibility (only HER buffers use it).
+        """
+        buffer = load_pickle(path)
+        if not isinstance(buffer, ReplayBuffer):
+            raise SbxFastInputError(f"{path!s} does not hold an sbx_fast ReplayBuffer (got {type(buffer).__name__})")
+        if buffer.n_envs != self.n_envs:
+            raise SbxFastInputError(f"The replay buffer was filled with {buffer.n_envs} envs, this model has {self.n_envs}")
+        if buffer.observation_space != self.observation_space or buffer.action_space != self.action_space:
+            raise SbxFastInputError("The replay buffer's spaces do not match the model's")
+        self.replay_buffer = buffer
+
+
+

@@ -1,0 +1,445 @@
+"""Soft Actor-Critic (Haarnoja et al. 2018, "Soft Actor-Critic Algorithms and Applications").
+
+The math is a handful of pure functions of (params, batch, key), compiled by the drivers:
+``sac_losses`` below reads top to bottom as the algorithm. The order of operations follows
+Stable-Baselines3's ``SAC.train`` exactly (entropy coefficient, then critic, then actor, then the
+target networks), so that one update here equals one update there for the same weights and batch.
+
+The ``SAC`` class at the bottom is the SB3-shaped shell; DroQ, CrossQ and TQC reuse the actor and
+entropy parts and replace the critic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+from sbx_fast.agents.off_policy import OffPolicyAlgorithm
+from sbx_fast.agents.state import Trainable, apply_gradients, create_trainable, soft_update
+from sbx_fast.common.buffers import ReplayBuffer, Transitions
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.noise import ActionNoise
+from sbx_fast.common.preprocessing import action_dim, preprocess_obs
+from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.nets.distributions import squashed_gaussian_sample
+from sbx_fast.nets.mlp import QEnsemble
+from sbx_fast.nets.policies import OffPolicyNetSpec, SquashedGaussianActor, make_optimizer, parse_off_policy_kwargs
+
+
+class SACState(struct.PyTreeNode):
+    """Everything SAC learns, as one pytree: saving it is serializing it; vmapping it is vmapping seeds."""
+
+    actor: Trainable
+    critic: Trainable
+    critic_target: Any
+    log_ent_coef: Trainable
+    key: jax.Array
+    n_updates: jax.Array
+
+
+# ---------------------------------------------------------------------------------------------
+# The math (pure functions, unit-tested against NumPy)
+# ---------------------------------------------------------------------------------------------
+
+
+def ent_coef_loss_fn(log_ent_coef: jax.Array, log_prob: jax.Array, target_entropy: float) -> jax.Array:
+    """Loss of the entropy temperature: -mean(log_alpha * (log_pi + target_entropy)), no gradient into log_pi.
+
+    :param log_ent_coef: log of the entropy coefficient alpha.
+    :param log_prob: log-probabilities of fresh actions, shape (batch,).
+    :param target_entropy: the entropy to aim for (default -action_dim).
+    :return: the scalar loss.
+    """
+    return -jnp.mean(log_ent_coef * jax.lax.stop_gradient(log_prob + target_entropy))
+
+
+def soft_td_target(
+    rewards: jax.Array, dones: jax.Array, discounts: jax.Array, next_q: jax.Array, next_log_prob: jax.Array, ent_coef: jax.Array
+) -> jax.Array:
+    """r + (1 - done) * discount * (min_i Q_target_i(s', a') - alpha * log pi(a'|s')).
+
+    ``dones`` is 1 only for terminations: a time-out keeps its bootstrap.
+
+    :param rewards: shape (batch,).
+    :param dones: shape (batch,).
+    :param discounts: gamma (or gamma^n for n-step returns), shape (batch,).
+    :param next_q: target critics at the next state, shape (n_critics, batch).
+    :param next_log_prob: log pi of the next actions, shape (batch,).
+    :param ent_coef: alpha.
+    :return: the target, shape (batch,).
+    """
+    soft_value = jnp.min(next_q, axis=0) - ent_coef * next_log_prob
+    return rewards + (1.0 - dones) * discounts * soft_value
+
+
+def critic_loss_fn(q_values: jax.Array, target: jax.Array) -> jax.Array:
+    """SB3's critic loss: 0.5 * sum over critics of the mean squared TD error.
+
+    :param q_values: shape (n_critics, batch).
+    :param target: shape (batch,).
+    :return: the scalar loss.
+    """
+    return 0.5 * jnp.sum(jnp.mean((q_values - target[None, :]) ** 2, axis=1))
+
+
+def actor_loss_fn(log_prob: jax.Array, q_values: jax.Array, ent_coef: jax.Array) -> jax.Array:
+    """mean(alpha * log pi(a|s) - min_i Q_i(s, a)).
+
+    :param log_prob: shape (batch,).
+    :param q_values: critics at (s, a ~ pi), shape (n_critics, batch).
+    :param ent_coef: alpha.
+    :return: the scalar loss.
+    """
+    return jnp.mean(ent_coef * log_prob - jnp.min(q_values, axis=0))
+
+
+# ---------------------------------------------------------------------------------------------
+# The algorithm as init / act / update
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """Static hyperparameters closed over by the compiled functions.
+
+    :param tau: soft update coefficient.
+    :param target_update_interval: update the target every this many gradient steps (of a training phase).
+    :param target_entropy: target entropy of the temperature loss.
+    :param learn_ent_coef: whether alpha is learned ("auto") or fixed.
+    """
+
+    tau: float
+    target_update_interval: int
+    target_entropy: float
+    learn_ent_coef: bool
+
+
+@dataclass(frozen=True)
+class SACFunctions:
+    """SAC's init / act / update, built from networks, optimizers and a config (all static)."""
+
+    observation_space: gym.Space
+    normalize_images: bool
+    actor: SquashedGaussianActor
+    critic: QEnsemble
+    actor_tx: optax.GradientTransformation
+    critic_tx: optax.GradientTransformation
+    ent_tx: optax.GradientTransformation
+    config: SACConfig
+    init_log_ent_coef: float
+
+    def features(self, obs: Any) -> jax.Array:
+        return preprocess_obs(obs, self.observation_space, self.normalize_images)
+
+    def init(self, key: jax.Array, sample_obs: Any, n_actions: int) -> SACState:
+        """Fresh parameters and optimizer states.
+
+        :param key: PRNG key.
+        :param sample_obs: a batch of one observation (numpy), to shape the networks.
+        :param n_actions: action dimension.
+        :return: the state.
+        """
+        key, actor_key, critic_key = jax.random.split(key, 3)
+        features = self.features(sample_obs)
+        actor_params = self.actor.init(actor_key, features)
+        critic_params = self.critic.init(critic_key, features, jnp.zeros((features.shape[0], n_actions)))
+        log_ent_coef = jnp.asarray(self.init_log_ent_coef, jnp.float32)
+        return SACState(
+            actor=create_trainable(actor_params, self.actor_tx),
+            critic=create_trainable(critic_params, self.critic_tx),
+            critic_target=jax.tree_util.tree_map(jnp.copy, critic_params),  # own buffers: the state is donated
+            log_ent_coef=create_trainable(log_ent_coef, self.ent_tx),
+            key=key,
+            n_updates=jnp.zeros((), jnp.int32),
+        )
+
+    def act(self, actor_params: Any, obs: Any, key: jax.Array, deterministic: bool) -> jax.Array:
+        """Actions in [-1, 1]: tanh(mean) if deterministic, else a squashed Gaussian sample.
+
+        :param actor_params: actor parameters.
+        :param obs: a batch of observations.
+        :param key: PRNG key (unused if deterministic).
+        :param deterministic: whether to return the mode.
+        :return: actions, shape (batch, action_dim).
+        """
+        mean, log_std = self.actor.apply(actor_params, self.features(obs))
+        if deterministic:
+            return jnp.tanh(mean)
+        return squashed_gaussian_sample(key, mean, log_std)[0]
+
+    def update(self, state: SACState, batch: Transitions, key: jax.Array, learning_rate: jax.Array, step: jax.Array):
+        """One gradient step of SAC, in SB3's order.
+
+        :param state: the current state.
+        :param batch: a minibatch.
+        :param key: PRNG key for the two action samples.
+        :param learning_rate: learning rate of all three optimizers (traced).
+        :param step: index of this step within the training phase (target_update_interval counts it).
+        :return: (new state, metrics dict of scalars).
+        """
+        cfg = self.config
+        key_pi, key_next = jax.random.split(key)
+        obs = self.features(batch.observations)
+        next_obs = self.features(batch.next_observations)
+
+        # Actions for the current states, with the VJP kept for the actor step at the end.
+        def sample_pi(actor_params: Any) -> tuple[jax.Array, jax.Array]:
+            mean, log_std = self.actor.apply(actor_params, obs)
+            return squashed_gaussian_sample(key_pi, mean, log_std)
+
+        (actions_pi, log_prob), actor_vjp = jax.vjp(sample_pi, state.actor.params)
+
+        # 1. Entropy coefficient: the old value is used for this whole step, as in SB3.
+        ent_coef = jnp.exp(jax.lax.stop_gradient(state.log_ent_coef.params))
+        log_ent_coef = state.log_ent_coef
+        ent_loss = jnp.zeros(())
+        if cfg.learn_ent_coef:
+            ent_loss, ent_grad = jax.value_and_grad(ent_coef_loss_fn)(log_ent_coef.params, log_prob, cfg.target_entropy)
+            log_ent_coef = apply_gradients(log_ent_coef, ent_grad, self.ent_tx, learning_rate)
+
+        # 2. Critics: regress onto the soft TD target of the target networks.
+        next_mean, next_log_std = self.actor.apply(state.actor.params, next_obs)
+        next_actions, next_log_prob = squashed_gaussian_sample(key_next, next_mean, next_log_std)
+        next_q = self.critic.apply(state.critic_target, next_obs, next_actions)
+        target = jax.lax.stop_gradient(
+            soft_td_target(batch.rewards, batch.dones, batch.discounts, next_q, next_log_prob, ent_coef)
+        )
+
+        def critic_objective(critic_params: Any) -> jax.Array:
+            return critic_loss_fn(self.critic.apply(critic_params, obs, batch.actions), target)
+
+        critic_loss, critic_grad = jax.value_and_grad(critic_objective)(state.critic.params)
+        critic = apply_gradients(state.critic, critic_grad, self.critic_tx, learning_rate)
+
+        # 3. Actor: through the updated critics, with the actions sampled at the start.
+        def actor_objective(actions: jax.Array, log_p: jax.Array) -> jax.Array:
+            return actor_loss_fn(log_p, self.critic.apply(critic.params, obs, actions), ent_coef)
+
+        actor_loss, (grad_actions, grad_log_prob) = jax.value_and_grad(actor_objective, argnums=(0, 1))(actions_pi, log_prob)
+        (actor_grad,) = actor_vjp((grad_actions, grad_log_prob))
+        actor = apply_gradients(state.actor, actor_grad, self.actor_tx, learning_rate)
+
+        # 4. Target critics, every target_update_interval steps of the phase.
+        do_update = (step % cfg.target_update_interval) == 0
+        updated_target = soft_update(critic.params, state.critic_target, cfg.tau)
+        critic_target = jax.tree_util.tree_map(lambda new, old: jnp.where(do_update, new, old), updated_target, state.critic_target)
+
+        new_state = state.replace(
+            actor=actor, critic=critic, critic_target=critic_target, log_ent_coef=log_ent_coef, n_updates=state.n_updates + 1
+        )
+        metrics = {"actor_loss": actor_loss, "critic_loss": critic_loss, "ent_coef": ent_coef, "ent_coef_loss": ent_loss}
+        return new_state, metrics
+
+
+# ---------------------------------------------------------------------------------------------
+# The SB3-shaped shell
+# ---------------------------------------------------------------------------------------------
+
+
+def parse_ent_coef(ent_coef: str | float) -> tuple[bool, float]:
+    """SB3's ``ent_coef``: "auto", "auto_<init>" or a fixed positive number.
+
+    :param ent_coef: the user's value.
+    :return: (learn it, initial value).
+    """
+    if isinstance(ent_coef, str):
+        if not ent_coef.startswith("auto"):
+            raise SbxFastInputError(f"ent_coef must be 'auto', 'auto_<init value>' or a float, got {ent_coef!r}")
+        init = 1.0
+        if "_" in ent_coef:
+            try:
+                init = float(ent_coef.split("_", 1)[1])
+            except ValueError as e:
+                raise SbxFastInputError(f"Cannot read the initial value in ent_coef={ent_coef!r} (expected e.g. 'auto_0.1')") from e
+        if not init > 0:
+            raise SbxFastInputError(f"The initial value of ent_coef must be > 0, got {init}")
+        return True, init
+    value = float(ent_coef)
+    if not value > 0 or not np.isfinite(value):
+        raise SbxFastInputError(f"ent_coef must be > 0, got {ent_coef!r}")
+    return False, value
+
+
+class SAC(OffPolicyAlgorithm):
+    """Soft Actor-Critic (SAC): off-policy maximum-entropy actor-critic.
+
+    Paper: https://arxiv.org/abs/1801.01290 and https://arxiv.org/abs/1812.05905.
+    Same constructor, defaults and behaviour as ``stable_baselines3.SAC``; the update is a
+    compiled JAX function and all gradient steps of a training phase run in one call.
+
+    :param policy: "MlpPolicy" (Box, Discrete, MultiDiscrete, MultiBinary observations) or
+        "MultiInputPolicy" (Dict observations).
+    :param env: the environment: a gymnasium.Env, an env id (str), or a VecEnv (ours or SB3's).
+    :param learning_rate: learning rate of all optimizers, a float or a schedule of progress_remaining.
+    :param buffer_size: size of the replay buffer.
+    :param learning_starts: how many env steps to collect (with random actions) before learning starts.
+    :param batch_size: minibatch size of each gradient step.
+    :param tau: soft update coefficient of the target networks ("Polyak update", between 0 and 1).
+    :param gamma: discount factor.
+    :param train_freq: update the model every ``train_freq`` steps; an int or a tuple
+        ``(frequency, "step" | "episode")``.
+    :param gradient_steps: gradient steps after each rollout; -1 means as many as env steps collected.
+    :param action_noise: action noise (in the policy's [-1, 1] space) for exploration; usually None for SAC.
+    :param replay_buffer_class: replay buffer class (a subclass of sbx_fast's ReplayBuffer); chosen
+        from the observation space and ``n_steps`` if None.
+    :param replay_buffer_kwargs: keyword arguments for the replay buffer.
+    :param optimize_memory_usage: store each observation once in the buffer (needs
+        ``replay_buffer_kwargs=dict(handle_timeout_termination=False)``).
+    :param n_steps: length of the n-step return (1: standard one-step targets).
+    :param ent_coef: entropy coefficient alpha: "auto" (learned, initial value 1), "auto_0.1" (learned,
+        initial value 0.1) or a fixed float.
+    :param target_update_interval: update the target networks every this many gradient steps.
+    :param target_entropy: target entropy when learning alpha; "auto" means -prod(action_space.shape).
+    :param use_sde: generalized State-Dependent Exploration (not implemented yet: raises NotImplementedError).
+    :param sde_sample_freq: resample the gSDE noise matrix every n steps (-1: only at rollout start).
+    :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up.
+    :param stats_window_size: number of episodes averaged for the rollout/* statistics.
+    :param tensorboard_log: folder for tensorboard logs (needs tensorboardX), or None.
+    :param policy_kwargs: network options: net_arch (list, or dict(pi=..., qf=...)), activation_fn,
+        n_critics, optimizer_class, optimizer_kwargs, normalize_images, log_std_init, dtype ("bfloat16"
+        for bf16 matmuls).
+    :param verbose: 0 no output, 1 info (training logs), 2 debug.
+    :param seed: seed of the PRNG keys, the warm-up actions and the environment.
+    :param device: accepted for compatibility; JAX runs on its default device (set JAX_PLATFORMS to choose).
+    :param _init_setup_model: build the networks at construction (False when loading).
+    """
+
+    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
+    algo_name: ClassVar[str] = "SAC"
+    state: SACState
+    _metric_keys: ClassVar[dict[str, str]] = {
+        "actor_loss": "train/actor_loss",
+        "critic_loss": "train/critic_loss",
+        "ent_coef": "train/ent_coef",
+        "ent_coef_loss": "train/ent_coef_loss",
+    }
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            use_sde_at_warmup=use_sde_at_warmup,
+        )
+        self.ent_coef = ent_coef
+        self.target_entropy = target_entropy
+        self.target_update_interval = target_update_interval
+        if not isinstance(target_update_interval, (int, np.integer)) or target_update_interval < 1:
+            raise SbxFastInputError(f"target_update_interval must be an int >= 1, got {target_update_interval!r}")
+        parse_ent_coef(ent_coef)
+        if _init_setup_model:
+            self._setup_model()
+
+    # -- hooks of OffPolicyAlgorithm --------------------------------------------------------------
+    def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
+        return parse_off_policy_kwargs(self.policy_kwargs)
+
+    def _resolved_target_entropy(self) -> float:
+        if self.target_entropy == "auto":
+            return -float(np.prod(self.action_space.shape).astype(np.float32))
+        try:
+            return float(self.target_entropy)
+        except (TypeError, ValueError) as e:
+            raise SbxFastInputError(f"target_entropy must be 'auto' or a float, got {self.target_entropy!r}") from e
+
+    def _build_functions(self, spec: OffPolicyNetSpec) -> SACFunctions:
+        learn_ent, init_ent = parse_ent_coef(self.ent_coef)
+        lr0 = self.lr_schedule(1.0)
+        n_actions = action_dim(self.action_space)
+        return SACFunctions(
+            observation_space=self.observation_space,
+            normalize_images=spec.normalize_images,
+            actor=SquashedGaussianActor(spec.pi_arch, n_actions, spec.activation_fn, spec.dtype),
+            critic=QEnsemble(spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype),
+            actor_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
+            critic_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
+            ent_tx=make_optimizer(optax.adam, {}, lr0),
+            config=SACConfig(
+                tau=float(self.tau),
+                target_update_interval=int(self.target_update_interval),
+                target_entropy=self._resolved_target_entropy(),
+                learn_ent_coef=learn_ent,
+            ),
+            init_log_ent_coef=float(np.log(init_ent)),
+        )
+
+    def _actor_params(self) -> Any:
+        return self.state.actor.params
+
+    def _excluded_save_params(self) -> list[str]:
+        return super()._excluded_save_params()
+
+    def learn(self, total_timesteps: int, callback: Any = None, log_interval: int = 4, tb_log_name: str = "SAC",
+              reset_num_timesteps: bool = True, progress_bar: bool = False) -> SAC:
+        """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
+
+        :param total_timesteps: number of env steps to train for.
+        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
+        :param log_interval: dump the logs every this many episodes.
+        :param tb_log_name: name of the tensorboard run.
+        :param reset_num_timesteps: restart the timestep count (False continues it).
+        :param progress_bar: show a progress bar (tqdm and rich).
+        :return: the trained model.
+        """
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+
+

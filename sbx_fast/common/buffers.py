@@ -1,0 +1,477 @@
+"""Replay buffers whose storage lives on the accelerator.
+
+The SB3 interface (``add``, ``sample``, ``size``, ``pos``, ``full``, ``save_replay_buffer``) is kept,
+but the arrays are JAX arrays so that the training step samples its minibatches inside the same
+compiled call as the gradient updates: no host-side gather, no per-step transfer of a batch, and a
+varying number of gradient steps costs no recompilation.
+
+Transitions added on the host are staged in a small numpy chunk and written to the device in one
+scatter (``insert_chunk``), either by the training call itself or, when the chunk fills up before
+training (warm-up), by a separate compiled insert. Arrays have SB3's layout
+(buffer_size // n_envs, n_envs, ...).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any, NamedTuple
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from gymnasium import spaces
+
+from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
+
+tree_map = jax.tree_util.tree_map
+
+
+class ReplayData(struct.PyTreeNode):
+    """The stored transitions (device arrays, leading axes (size, n_envs)).
+
+    ``next_observations`` is None with ``optimize_memory_usage``: then the next observation of row i is
+    ``observations[i + 1]``.
+    """
+
+    observations: Any
+    next_observations: Any
+    actions: jax.Array
+    rewards: jax.Array
+    dones: jax.Array
+    timeouts: jax.Array
+
+
+class Transitions(NamedTuple):
+    """A sampled minibatch. ``dones`` is 1 only for true terminations (time-outs are bootstrapped);
+    ``discounts`` is the factor on the bootstrapped value (gamma, or gamma^k for an n-step return)."""
+
+    observations: Any
+    actions: jax.Array
+    next_observations: Any
+    rewards: jax.Array
+    dones: jax.Array
+    discounts: jax.Array
+
+
+class NormStats(NamedTuple):
+    """VecNormalize statistics, passed into compiled sampling as inputs (so they never recompile).
+
+    ``obs_mean`` / ``obs_var`` are None for observations that are not normalized (per Dict key too).
+    """
+
+    obs_mean: Any
+    obs_var: Any
+    clip_obs: jax.Array
+    reward_var: jax.Array | None
+    clip_reward: jax.Array
+    epsilon: jax.Array
+
+
+def _zeros(spec: Any, lead: tuple[int, ...]) -> Any:
+    if isinstance(spec, dict):
+        return {key: _zeros(sub, lead) for key, sub in spec.items()}
+    shape, dtype = spec
+    return np.zeros((*lead, *shape), dtype=dtype)
+
+
+def insert_chunk(data: ReplayData, chunk: ReplayData, count: jax.Array, pos: jax.Array) -> ReplayData:
+    """Write the first ``count`` rows of ``chunk`` at ring positions pos, pos + 1, ... (pure).
+
+    Padding rows get an out-of-range index and are dropped by the scatter.
+
+    :param data: the stored transitions.
+    :param chunk: rows to write, leading axes (chunk_size, n_envs); its next_observations are always set.
+    :param count: number of valid rows in the chunk (traced).
+    :param pos: ring position of the first row (traced).
+    :return: the updated storage.
+    """
+    size = data.actions.shape[0]
+    rows = jnp.arange(chunk.actions.shape[0])
+    idx = jnp.where(rows < count, (pos + rows) % size, size)
+
+    def put(store: jax.Array, values: jax.Array, at: jax.Array = idx) -> jax.Array:
+        return store.at[at].set(values.astype(store.dtype), mode="drop")
+
+    if data.next_observations is None:
+        # Next observations go to the following row first, so that a later row's own observation
+        # overwrites them (SB3's optimize_memory_usage layout).
+        next_idx = jnp.where(rows < count, (pos + rows + 1) % size, size)
+        observations = tree_map(lambda s, v: put(s, v, next_idx), data.observations, chunk.next_observations)
+        observations = tree_map(put, observations, chunk.observations)
+        next_observations = None
+    else:
+        observations = tree_map(put, data.observations, chunk.observations)
+        next_observations = tree_map(put, data.next_observations, chunk.next_observations)
+    return ReplayData(
+        observations=observations,
+        next_observations=next_observations,
+        actions=put(data.actions, chunk.actions),
+        rewards=put(data.rewards, chunk.rewards),
+        dones=put(data.dones, chunk.dones),
+        timeouts=put(data.timeouts, chunk.timeouts),
+    )
+
+
+def normalize_obs(obs: Any, stats: NormStats | None) -> Any:
+    """VecNormalize's observation normalization: clip((obs - mean) / sqrt(var + eps), -clip, clip).
+
+    :param obs: observations (a dict for Dict spaces).
+    :param stats: the statistics, or None for no normalization.
+    :return: the normalized observations.
+    """
+    if stats is None or stats.obs_mean is None:
+        return obs
+
+    def norm(x: jax.Array, mean: jax.Array | None, var: jax.Array | None) -> jax.Array:
+        if mean is None:
+            return x
+        return jnp.clip((x - mean) / jnp.sqrt(var + stats.epsilon), -stats.clip_obs, stats.clip_obs).astype(jnp.float32)
+
+    if isinstance(obs, dict):
+        return {key: norm(obs[key], stats.obs_mean.get(key), stats.obs_var.get(key)) for key in obs}
+    return norm(obs, stats.obs_mean, stats.obs_var)
+
+
+def normalize_reward(reward: jax.Array, stats: NormStats | None) -> jax.Array:
+    """VecNormalize's reward scaling: clip(r / sqrt(return_var + eps), -clip, clip).
+
+    :param reward: rewards.
+    :param stats: the statistics, or None for no normalization.
+    :return: the scaled rewards.
+    """
+    if stats is None or stats.reward_var is None:
+        return reward
+    return jnp.clip(reward / jnp.sqrt(stats.reward_var + stats.epsilon), -stats.clip_reward, stats.clip_reward)
+
+
+def sample_transitions(
+    data: ReplayData,
+    key: jax.Array,
+    batch_size: int,
+    pos: jax.Array,
+    full: jax.Array,
+    gamma: float,
+    n_steps: int = 1,
+    stats: NormStats | None = None,
+) -> Transitions:
+    """Sample a minibatch uniformly, as SB3's buffers do (pure; runs inside compiled code).
+
+    With ``n_steps`` > 1 the reward is the discounted sum over the next n steps of the same env, cut at
+    the first done or time-out and at the newest stored transition, and the bootstrap uses that last
+    step's next observation with discount gamma^k (k the number of steps summed).
+
+    :param data: the stored transitions.
+    :param key: PRNG key.
+    :param batch_size: minibatch size (static).
+    :param pos: next write position in the ring (traced).
+    :param full: whether the ring has wrapped (traced).
+    :param gamma: discount factor (static).
+    :param n_steps: length of the n-step return (static).
+    :param stats: VecNormalize statistics, or None.
+    :return: the minibatch.
+    """
+    size, n_envs = data.actions.shape[0], data.actions.shape[1]
+    key_idx, key_env = jax.random.split(key)
+    if data.next_observations is None:
+        # The row at pos is being overwritten: its next observation is not valid yet.
+        wrapped = (jax.random.randint(key_idx, (batch_size,), 1, size) + pos) % size
+        fresh = jax.random.randint(key_idx, (batch_size,), 0, jnp.maximum(pos, 1))
+        idx = jnp.where(full, wrapped, fresh)
+    else:
+        upper = jnp.where(full, size, jnp.maximum(pos, 1))
+        idx = jax.random.randint(key_idx, (batch_size,), 0, upper)
+    env = jax.random.randint(key_env, (batch_size,), 0, n_envs)
+
+    def take(store: Any, at: jax.Array) -> Any:
+        return tree_map(lambda s: s[at, env], store)
+
+    rewards = normalize_reward(data.rewards[idx, env], stats)
+    last = idx
+    discounts = jnp.full((batch_size,), gamma, jnp.float32)
+    if n_steps > 1:
+        steps = jnp.arange(n_steps)
+        seq = (idx[:, None] + steps[None, :]) % size
+        ends = jnp.logical_or(data.dones[seq, env[:, None]] > 0, data.timeouts[seq, env[:, None]] > 0)
+        # Steps past the newest transition (pos - 1) belong to no episode yet.
+        newest = (pos - 1 - idx) % size
+        ends = jnp.logical_or(ends, steps[None, :] >= newest[:, None])
+        stop = jnp.where(ends.any(axis=1), jnp.argmax(ends, axis=1), n_steps - 1)
+        mask = steps[None, :] <= stop[:, None]
+        seq_rewards = normalize_reward(data.rewards[seq, env[:, None]], stats)
+        rewards = jnp.sum(seq_rewards * (gamma ** steps)[None, :] * mask, axis=1)
+        last = (idx + stop) % size
+        discounts = (gamma ** (stop + 1)).astype(jnp.float32)
+
+    if data.next_observations is None:
+        next_obs = take(data.observations, (last + 1) % size)
+    else:
+        next_obs = take(data.next_observations, last)
+    dones = data.dones[last, env] * (1.0 - data.timeouts[last, env])
+    return Transitions(
+        observations=normalize_obs(take(data.observations, idx), stats),
+        actions=data.actions[idx, env],
+        next_observations=normalize_obs(next_obs, stats),
+        rewards=rewards.astype(jnp.float32),
+        dones=dones.astype(jnp.float32),
+        discounts=discounts,
+    )
+
+
+@partial(jax.jit, donate_argnums=(0,))
+def _insert_jit(data: ReplayData, chunk: ReplayData, count: jax.Array, pos: jax.Array) -> ReplayData:
+    return insert_chunk(data, chunk, count, pos)
+
+
+class ReplayBuffer:
+    """Replay buffer with Stable-Baselines3's interface and device-resident storage.
+
+    :param buffer_size: maximum number of transitions (over all envs, as in SB3).
+    :param observation_space: the observation space.
+    :param action_space: the action space.
+    :param device: accepted for SB3 compatibility; JAX places the arrays on its default device.
+    :param n_envs: number of parallel environments.
+    :param optimize_memory_usage: store each observation once (next observation = the following row);
+        incompatible with ``handle_timeout_termination``, as in SB3.
+    :param handle_timeout_termination: treat time-outs (``info["TimeLimit.truncated"]``) as non-terminal,
+        bootstrapping from the next observation.
+    :param chunk_size: number of vec-env steps staged on the host before they are written to the device.
+    """
+
+    n_steps: int = 1
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: gym.Space,
+        action_space: gym.Space,
+        device: Any = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        chunk_size: int = 1,
+    ) -> None:
+        check(int(buffer_size) >= 1, f"buffer_size must be >= 1, got {buffer_size}")
+        if optimize_memory_usage and handle_timeout_termination:
+            raise SbxFastInputError(
+                "ReplayBuffer does not support optimize_memory_usage = True and handle_timeout_termination = True "
+                "simultaneously: pass replay_buffer_kwargs=dict(handle_timeout_termination=False) "
+                "or optimize_memory_usage=False."
+            )
+        self.buffer_size = max(int(buffer_size) // int(n_envs), 1)
+        if optimize_memory_usage:
+            check(self.buffer_size >= 2, "optimize_memory_usage needs buffer_size // n_envs >= 2")
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.device = device
+        self.n_envs = int(n_envs)
+        self.optimize_memory_usage = bool(optimize_memory_usage)
+        self.handle_timeout_termination = bool(handle_timeout_termination)
+        self.obs_spec = obs_storage_spec(observation_space)
+        self.action_dim = action_dim(action_space)
+        self.pos = 0
+        self.full = False
+        self.chunk_size = int(chunk_size)
+        self.data = self._empty(self.buffer_size, with_next=not self.optimize_memory_usage)
+        self._new_chunk()
+
+    # -- storage -------------------------------------------------------------------------------
+    def _empty(self, rows: int, with_next: bool, device: bool = True) -> ReplayData:
+        lead = (rows, self.n_envs)
+        data = ReplayData(
+            observations=_zeros(self.obs_spec, lead),
+            next_observations=_zeros(self.obs_spec, lead) if with_next else None,
+            actions=np.zeros((*lead, self.action_dim), np.float32),
+            rewards=np.zeros(lead, np.float32),
+            dones=np.zeros(lead, np.float32),
+            timeouts=np.zeros(lead, np.float32),
+        )
+        return jax.device_put(data) if device else data
+
+    def _new_chunk(self) -> None:
+        self._chunk = self._empty(self.chunk_size, with_next=True, device=False)
+        self._chunk_count = 0
+        self._chunk_pos = self.pos  # ring position of the chunk's first row
+
+    def set_chunk_size(self, chunk_size: int) -> None:
+        """Choose how many vec-env steps are staged before a device write (the driver sets it to the
+        rollout length, so that one training call writes exactly one chunk).
+
+        :param chunk_size: rows per chunk.
+        """
+        self.flush()
+        self.chunk_size = max(int(chunk_size), 1)
+        self._new_chunk()
+
+    def take_chunk(self) -> tuple[ReplayData, int, int]:
+        """Hand the staged rows to a compiled call that inserts them itself, and start a new chunk.
+
+        :return: (the chunk, its number of valid rows, the ring position of its first row).
+        """
+        chunk, count, pos = self._chunk, self._chunk_count, self._chunk_pos
+        self._new_chunk()
+        return chunk, count, pos
+
+    def flush(self) -> None:
+        """Write the staged rows to the device storage now."""
+        if self._chunk_count > 0:
+            chunk, count, pos = self.take_chunk()
+            self.data = _insert_jit(self.data, chunk, np.int32(count), np.int32(pos))
+
+    # -- SB3 interface ------------------------------------------------------------------------
+    def size(self) -> int:
+        """:return: the number of stored transitions per env."""
+        return self.buffer_size if self.full else self.pos
+
+    def reset(self) -> None:
+        """Forget every stored transition."""
+        self.pos, self.full = 0, False
+        self.data = self._empty(self.buffer_size, with_next=not self.optimize_memory_usage)
+        self._new_chunk()
+
+    def add(self, obs: Any, next_obs: Any, action: np.ndarray, reward: np.ndarray, done: np.ndarray, infos: list[dict]) -> None:
+        """Store one vec-env step (one transition per env).
+
+        :param obs: observations, shape (n_envs, ...) (a dict of such arrays for Dict spaces).
+        :param next_obs: next observations (the terminal observation where an episode ended).
+        :param action: actions in the policy's [-1, 1] space, shape (n_envs, action_dim).
+        :param reward: rewards, shape (n_envs,).
+        :param done: episode ends (terminated or truncated), shape (n_envs,).
+        :param infos: the VecEnv's infos; ``TimeLimit.truncated`` marks time-outs.
+        """
+        if self._chunk_count == self.chunk_size:
+            # Written lazily, so that a training call right after the last add takes the full chunk itself.
+            self.flush()
+        row = self._chunk_count
+        for store, value in ((self._chunk.observations, obs), (self._chunk.next_observations, next_obs)):
+            batched, _ = batch_observation(value, self.observation_space)
+            if isinstance(store, dict):
+                for key in store:
+                    store[key][row] = batched[key].reshape(store[key].shape[1:])
+            else:
+                store[row] = batched.reshape(store.shape[1:])
+        self._chunk.actions[row] = np.asarray(action, np.float32).reshape(self.n_envs, self.action_dim)
+        self._chunk.rewards[row] = np.asarray(reward, np.float32).reshape(self.n_envs)
+        self._chunk.dones[row] = np.asarray(done, np.float32).reshape(self.n_envs)
+        if self.handle_timeout_termination:
+            self._chunk.timeouts[row] = [info.get("TimeLimit.truncated", False) for info in infos]
+        self._chunk_count += 1
+        self.pos += 1
+        if self.pos == self.buffer_size:
+            self.full, self.pos = True, 0
+
+    def sample(self, batch_size: int, env: Any = None, key: jax.Array | None = None) -> Transitions:
+        """Sample a minibatch (outside training; the training call samples on the device by itself).
+
+        :param batch_size: number of transitions.
+        :param env: a VecNormalize whose statistics normalize the samples, or None.
+        :param key: PRNG key (drawn from NumPy's global generator if None).
+        :return: the minibatch, as device arrays.
+        """
+        self.flush()
+        check(self.size() > 0, "Cannot sample from an empty replay buffer")
+        if key is None:
+            key = jax.random.PRNGKey(np.random.randint(2**31 - 1))
+        stats = norm_stats_from_env(env)
+        return sample_transitions(
+            self.data, key, int(batch_size), jnp.int32(self.pos), jnp.bool_(self.full), getattr(self, "gamma", 0.99),
+            self.n_steps, stats,
+        )
+
+    # -- numpy views (pull from the device; for inspection and saving) ------------------------
+    @property
+    def observations(self) -> Any:
+        self.flush()
+        return tree_map(np.asarray, self.data.observations)
+
+    @property
+    def next_observations(self) -> Any:
+        self.flush()
+        return None if self.data.next_observations is None else tree_map(np.asarray, self.data.next_observations)
+
+    @property
+    def actions(self) -> np.ndarray:
+        self.flush()
+        return np.asarray(self.data.actions)
+
+    @property
+    def rewards(self) -> np.ndarray:
+        self.flush()
+        return np.asarray(self.data.rewards)
+
+    @property
+    def dones(self) -> np.ndarray:
+        self.flush()
+        return np.asarray(self.data.dones)
+
+    @property
+    def timeouts(self) -> np.ndarray:
+        self.flush()
+        return np.asarray(self.data.timeouts)
+
+    def __getstate__(self) -> dict:
+        self.flush()
+        state = self.__dict__.copy()
+        state["data"] = tree_map(np.asarray, self.data)
+        state.pop("_chunk", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.data = jax.device_put(self.data)
+        self._new_chunk()
+
+
+class DictReplayBuffer(ReplayBuffer):
+    """Replay buffer for Dict observation spaces (``MultiInputPolicy``); same arguments as :class:`ReplayBuffer`."""
+
+    def __init__(self, buffer_size: int, observation_space: spaces.Dict, action_space: gym.Space, *args, **kwargs) -> None:
+        check(isinstance(observation_space, spaces.Dict), f"DictReplayBuffer needs a Dict observation space, got {observation_space}")
+        super().__init__(buffer_size, observation_space, action_space, *args, **kwargs)
+
+
+class NStepReplayBuffer(ReplayBuffer):
+    """Replay buffer whose samples carry n-step returns (SB3's ``n_steps`` argument of off-policy algorithms).
+
+    :param n_steps: number of steps summed into each return.
+    :param gamma: discount factor of the sum and of the bootstrap.
+    """
+
+    def __init__(self, *args, n_steps: int = 3, gamma: float = 0.99, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        check(int(n_steps) >= 1, f"n_steps must be >= 1, got {n_steps}")
+        self.n_steps = int(n_steps)
+        self.gamma = float(gamma)
+
+
+def norm_stats_from_env(env: Any) -> NormStats | None:
+    """The current VecNormalize statistics of ``env`` as device inputs, or None if it normalizes nothing.
+
+    :param env: a VecNormalize (ours or SB3's), or None.
+    :return: the statistics.
+    """
+    if env is None:
+        return None
+    norm_obs, norm_reward = getattr(env, "norm_obs", False), getattr(env, "norm_reward", False)
+    if not (norm_obs or norm_reward):
+        return None
+    obs_mean = obs_var = None
+    if norm_obs:
+        rms = env.obs_rms
+        if isinstance(rms, dict):
+            keys = getattr(env, "norm_obs_keys", None) or list(rms)
+            obs_mean = {k: np.asarray(rms[k].mean, np.float32) for k in keys}
+            obs_var = {k: np.asarray(rms[k].var, np.float32) for k in keys}
+        else:
+            obs_mean, obs_var = np.asarray(rms.mean, np.float32), np.asarray(rms.var, np.float32)
+    reward_var = np.asarray(env.ret_rms.var, np.float32).reshape(()) if norm_reward else None
+    return NormStats(
+        obs_mean=obs_mean,
+        obs_var=obs_var,
+        clip_obs=np.float32(env.clip_obs),
+        reward_var=reward_var,
+        clip_reward=np.float32(env.clip_reward),
+        epsilon=np.float32(env.epsilon),
+    )

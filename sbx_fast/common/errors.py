@@ -1,0 +1,25 @@
+"""Errors raised for user mistakes.
+
+Stable-Baselines3 signals most bad input with ``assert`` (an ``AssertionError``) and some with
+``ValueError``. Ours subclass both, so that code written against SB3's behaviour
+(``pytest.raises(AssertionError)`` or ``except ValueError``) keeps working while the message
+says what was wrong and how to fix it.
+"""
+
+
+class SbxFastInputError(AssertionError, ValueError):
+    """A user-supplied argument, space or environment is not supported or not valid."""
+
+
+class UnsupportedSpaceError(SbxFastInputError):
+    """An observation or action space the algorithm cannot handle."""
+
+
+class SaveFileError(SbxFastInputError):
+    """A save file that is corrupt, truncated, or was not written by sbx_fast."""
+
+
+def check(condition: bool, message: str, error: type[Exception] = SbxFastInputError) -> None:
+    """Raise ``error(message)`` unless ``condition`` holds (an ``assert`` that survives ``python -O``)."""
+    if not condition:
+        raise error(message)

@@ -1,0 +1,105 @@
+"""Action noise for off-policy exploration (added in the policy's [-1, 1] action space), as in SB3."""
+
+from __future__ import annotations
+
+import copy
+from abc import ABC, abstractmethod
+from collections.abc import Iterable
+
+import numpy as np
+
+from sbx_fast.common.errors import check
+
+
+class ActionNoise(ABC):
+    """Base class: ``noise()`` returns one sample; ``reset()`` is called at each episode's end."""
+
+    def reset(self) -> None:
+        """Reset the noise process (stateless noises do nothing)."""
+
+    @abstractmethod
+    def __call__(self) -> np.ndarray: ...
+
+
+class NormalActionNoise(ActionNoise):
+    """Independent Gaussian noise.
+
+    :param mean: mean of the noise, one value per action dimension.
+    :param sigma: standard deviation, one value per action dimension.
+    :param dtype: dtype of the samples.
+    """
+
+    def __init__(self, mean: np.ndarray, sigma: np.ndarray, dtype: type = np.float32) -> None:
+        self._mu, self._sigma, self._dtype = np.asarray(mean), np.asarray(sigma), dtype
+
+    def __call__(self) -> np.ndarray:
+        return np.random.normal(self._mu, self._sigma).astype(self._dtype)
+
+    def __repr__(self) -> str:
+        return f"NormalActionNoise(mu={self._mu}, sigma={self._sigma})"
+
+
+class OrnsteinUhlenbeckActionNoise(ActionNoise):
+    """Temporally correlated noise: x += theta (mu - x) dt + sigma sqrt(dt) N(0, 1).
+
+    :param mean: the mean the process reverts to.
+    :param sigma: scale of the noise.
+    :param theta: rate of mean reversion.
+    :param dt: time step of the process.
+    :param initial_noise: the starting value (zeros by default).
+    :param dtype: dtype of the samples.
+    """
+
+    def __init__(
+        self,
+        mean: np.ndarray,
+        sigma: np.ndarray,
+        theta: float = 0.15,
+        dt: float = 1e-2,
+        initial_noise: np.ndarray | None = None,
+        dtype: type = np.float32,
+    ) -> None:
+        self._theta, self._mu, self._sigma, self._dt, self._dtype = theta, np.asarray(mean), np.asarray(sigma), dt, dtype
+        self.initial_noise = initial_noise
+        self.noise_prev = np.zeros_like(self._mu)
+        self.reset()
+
+    def __call__(self) -> np.ndarray:
+        noise = (
+            self.noise_prev
+            + self._theta * (self._mu - self.noise_prev) * self._dt
+            + self._sigma * np.sqrt(self._dt) * np.random.normal(size=self._mu.shape)
+        )
+        self.noise_prev = noise
+        return noise.astype(self._dtype)
+
+    def reset(self) -> None:
+        self.noise_prev = self.initial_noise if self.initial_noise is not None else np.zeros_like(self._mu)
+
+    def __repr__(self) -> str:
+        return f"OrnsteinUhlenbeckActionNoise(mu={self._mu}, sigma={self._sigma})"
+
+
+class VectorizedActionNoise(ActionNoise):
+    """One independent copy of ``base_noise`` per environment.
+
+    :param base_noise: the noise to copy.
+    :param n_envs: number of environments.
+    """
+
+    def __init__(self, base_noise: ActionNoise, n_envs: int) -> None:
+        check(int(n_envs) > 0, f"Expected n_envs > 0, got {n_envs}")
+        self.n_envs = int(n_envs)
+        self.base_noise = base_noise
+        self.noises = [copy.deepcopy(base_noise) for _ in range(self.n_envs)]
+
+    def reset(self, indices: Iterable[int] | None = None) -> None:
+        """Reset the noise of the given envs (all by default).
+
+        :param indices: env indices to reset.
+        """
+        for index in range(self.n_envs) if indices is None else indices:
+            self.noises[index].reset()
+
+    def __call__(self) -> np.ndarray:
+        return np.stack([noise() for noise in self.noises])

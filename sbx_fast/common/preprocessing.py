@@ -1,0 +1,173 @@
+"""Observations in, features out: space checks on the host, preprocessing inside compiled code."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnasium import spaces
+
+from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError
+
+SUPPORTED_OBS_SPACES = (spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary, spaces.Dict)
+
+
+def is_image_space(space: gym.Space) -> bool:
+    """A uint8 Box of rank 3 with values in [0, 255] (channel-first or channel-last), as SB3 defines it.
+
+    :param space: the observation space.
+    :return: whether it is an image space.
+    """
+    return (
+        isinstance(space, spaces.Box)
+        and space.dtype == np.uint8
+        and len(space.shape) == 3
+        and bool(np.all(space.low == 0))
+        and bool(np.all(space.high == 255))
+    )
+
+
+def check_observation_space(space: gym.Space, policy: str) -> None:
+    """Reject observation spaces the MLP policies cannot read, naming the fix.
+
+    :param space: the observation space.
+    :param policy: the policy name the user chose ("MlpPolicy", "MultiInputPolicy").
+    """
+    if isinstance(space, spaces.Dict):
+        if policy != "MultiInputPolicy":
+            raise UnsupportedSpaceError(
+                f"Dict observation spaces need policy='MultiInputPolicy', got policy={policy!r} for {space}"
+            )
+        for key, subspace in space.spaces.items():
+            if isinstance(subspace, spaces.Dict):
+                raise UnsupportedSpaceError(f"Nested Dict observation spaces are not supported (key {key!r})")
+            check_observation_space(subspace, "MlpPolicy")
+        return
+    if not isinstance(space, SUPPORTED_OBS_SPACES):
+        raise UnsupportedSpaceError(
+            f"Observation space {space} is not supported: use Box, Discrete, MultiDiscrete, MultiBinary or Dict "
+            "(wrap Tuple spaces into a Dict, e.g. with a gymnasium.ObservationWrapper)"
+        )
+
+
+def flat_obs_dim(space: gym.Space) -> int:
+    """Size of the flat feature vector an observation becomes.
+
+    :param space: the observation space.
+    :return: the feature dimension.
+    """
+    if isinstance(space, spaces.Box):
+        return int(np.prod(space.shape))
+    if isinstance(space, spaces.Discrete):
+        return int(space.n)
+    if isinstance(space, spaces.MultiDiscrete):
+        return int(np.sum(space.nvec))
+    if isinstance(space, spaces.MultiBinary):
+        return int(np.prod(space.shape))
+    if isinstance(space, spaces.Dict):
+        return sum(flat_obs_dim(sub) for sub in space.spaces.values())
+    raise UnsupportedSpaceError(f"Observation space {space} is not supported")
+
+
+def preprocess_obs(obs: Any, space: gym.Space, normalize_images: bool = True) -> jax.Array:
+    """Turn a batch of observations into float32 features of shape (batch, flat_obs_dim(space)).
+
+    Box values are cast (images divided by 255), Discrete and MultiDiscrete become one-hot,
+    MultiBinary is cast, Dict entries are flattened and concatenated in the space's key order.
+    Runs inside compiled code.
+
+    :param obs: a batch of observations (an array, or a dict of arrays for Dict spaces).
+    :param space: the observation space.
+    :param normalize_images: divide image observations by 255.
+    :return: the features.
+    """
+    if isinstance(space, spaces.Dict):
+        return jnp.concatenate([preprocess_obs(obs[key], sub, normalize_images) for key, sub in space.spaces.items()], axis=-1)
+    if isinstance(space, spaces.Box):
+        x = obs.astype(jnp.float32)
+        if normalize_images and is_image_space(space):
+            x = x / 255.0
+        return x.reshape(x.shape[0], -1)
+    if isinstance(space, spaces.Discrete):
+        return jax.nn.one_hot(obs.reshape(-1) - space.start, int(space.n), dtype=jnp.float32)
+    if isinstance(space, spaces.MultiDiscrete):
+        flat = obs.reshape(obs.shape[0], -1)
+        nvec = np.asarray(space.nvec).reshape(-1)
+        return jnp.concatenate([jax.nn.one_hot(flat[:, i], int(n), dtype=jnp.float32) for i, n in enumerate(nvec)], axis=-1)
+    if isinstance(space, spaces.MultiBinary):
+        return obs.astype(jnp.float32).reshape(obs.shape[0], -1)
+    raise UnsupportedSpaceError(f"Observation space {space} is not supported")
+
+
+def _single_shape(space: gym.Space) -> tuple[int, ...]:
+    if isinstance(space, spaces.Discrete):
+        return ()
+    return tuple(space.shape)
+
+
+def _storage_dtype(space: gym.Space) -> np.dtype:
+    # float64 observations are cast once here, so that compiled code always sees float32.
+    if isinstance(space, spaces.Box) and np.issubdtype(space.dtype, np.floating):
+        return np.dtype(np.float32)
+    if isinstance(space, spaces.Discrete):
+        return np.dtype(np.int32)
+    return np.dtype(space.dtype)
+
+
+def obs_storage_spec(space: gym.Space) -> Any:
+    """(shape, dtype) of one stored observation, or a dict of them for Dict spaces.
+
+    :param space: the observation space.
+    :return: the storage spec.
+    """
+    if isinstance(space, spaces.Dict):
+        return {key: obs_storage_spec(sub) for key, sub in space.spaces.items()}
+    return _single_shape(space), _storage_dtype(space)
+
+
+def _batch_one(obs: Any, space: gym.Space, key: str | None = None) -> tuple[np.ndarray, bool]:
+    arr = np.asarray(obs)
+    shape = _single_shape(space)
+    where = f" for key {key!r}" if key is not None else ""
+    if arr.shape == shape:
+        return arr.reshape((1, *shape)).astype(_storage_dtype(space), copy=False), False
+    if arr.ndim == len(shape) + 1 and arr.shape[1:] == shape:
+        return arr.astype(_storage_dtype(space), copy=False), True
+    name = type(space).__name__
+    raise SbxFastInputError(
+        f"Error: Unexpected observation shape {arr.shape}{where} for {name} environment, "
+        f"please use {shape} or (n_env, {', '.join(map(str, shape))}) for the observation shape."
+    )
+
+
+def batch_observation(obs: Any, space: gym.Space) -> tuple[Any, bool]:
+    """Validate one observation or a batch against ``space`` and return a batch (numpy, storage dtype).
+
+    :param obs: one observation or a batch of them (a dict for Dict spaces).
+    :param space: the observation space.
+    :return: (the batch, whether the input was already a batch).
+    """
+    if isinstance(space, spaces.Dict):
+        if not isinstance(obs, dict):
+            raise SbxFastInputError(f"The observation must be a dict with keys {list(space.spaces)} for a Dict space, got {type(obs)}")
+        missing = set(space.spaces) - set(obs)
+        if missing:
+            raise SbxFastInputError(f"The observation is missing the keys {sorted(missing)} of its Dict space")
+        batched = {key: _batch_one(obs[key], sub, key) for key, sub in space.spaces.items()}
+        flags = {flag for _, flag in batched.values()}
+        if len(flags) != 1:
+            raise SbxFastInputError("Dict observation mixes batched and unbatched entries")
+        return {key: value for key, (value, _) in batched.items()}, flags.pop()
+    return _batch_one(obs, space)
+
+
+def action_dim(space: gym.Space) -> int:
+    """Number of action dimensions of a Box action space.
+
+    :param space: the action space.
+    :return: its flat size.
+    """
+    return int(np.prod(space.shape))

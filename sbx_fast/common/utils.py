@@ -1,0 +1,199 @@
+"""Schedules, seeding and small helpers, with Stable-Baselines3's names and meaning."""
+
+from __future__ import annotations
+
+import glob
+import os
+import random
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.type_aliases import Schedule, TrainFreq, TrainFrequencyUnit
+
+
+class ConstantSchedule:
+    """A schedule that always returns ``value``. Picklable, unlike a lambda.
+
+    :param value: the constant value.
+    """
+
+    def __init__(self, value: float) -> None:
+        self.value = float(value)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.value
+
+    def __repr__(self) -> str:
+        return f"ConstantSchedule({self.value})"
+
+
+# SB3 2.x spells it FloatSchedule for wrapped user schedules and ConstantSchedule for numbers.
+FloatSchedule = ConstantSchedule
+
+
+class LinearSchedule:
+    """Linear interpolation from ``start`` to ``end`` over the first ``end_fraction`` of training.
+
+    :param start: value when ``progress_remaining`` is 1 (start of training).
+    :param end: value reached when a fraction ``end_fraction`` of training has passed.
+    :param end_fraction: fraction of ``total_timesteps`` over which to interpolate.
+    """
+
+    def __init__(self, start: float, end: float, end_fraction: float) -> None:
+        self.start, self.end, self.end_fraction = float(start), float(end), float(end_fraction)
+
+    def __call__(self, progress_remaining: float) -> float:
+        if (1 - progress_remaining) > self.end_fraction:
+            return self.end
+        return self.start + (1 - progress_remaining) * (self.end - self.start) / self.end_fraction
+
+    def __repr__(self) -> str:
+        return f"LinearSchedule(start={self.start}, end={self.end}, end_fraction={self.end_fraction})"
+
+
+def get_linear_fn(start: float, end: float, end_fraction: float) -> Schedule:
+    """SB3's name for :class:`LinearSchedule`.
+
+    :param start: value at the start of training.
+    :param end: value at the end of the interpolation.
+    :param end_fraction: fraction of training over which to interpolate.
+    :return: the schedule.
+    """
+    return LinearSchedule(start, end, end_fraction)
+
+
+def constant_fn(val: float) -> Schedule:
+    """SB3's name for :class:`ConstantSchedule`.
+
+    :param val: the constant value.
+    :return: the schedule.
+    """
+    return ConstantSchedule(val)
+
+
+def get_schedule_fn(value_schedule: Schedule | float, name: str = "learning_rate") -> Schedule:
+    """Turn a number or a callable into a schedule of ``progress_remaining`` (1 at the start, 0 at the end).
+
+    :param value_schedule: a constant (float or int) or a function of ``progress_remaining``.
+    :param name: the argument's name, for the error message.
+    :return: the schedule.
+    """
+    if isinstance(value_schedule, (float, int, np.floating, np.integer)) and not isinstance(value_schedule, bool):
+        return ConstantSchedule(float(value_schedule))
+    if callable(value_schedule):
+        return value_schedule
+    raise SbxFastInputError(
+        f"{name} must be a number or a function of progress_remaining (a schedule), got {value_schedule!r}"
+    )
+
+
+def check_learning_rate(schedule: Schedule, name: str = "learning_rate") -> None:
+    """Reject a learning rate that is negative or not finite at the start and end of training.
+
+    :param schedule: the schedule to check.
+    :param name: the argument's name, for the error message.
+    """
+    for progress in (1.0, 0.0):
+        value = float(schedule(progress))
+        check(
+            np.isfinite(value) and value >= 0,
+            f"{name} must be a finite number >= 0 (a schedule must return one), got {value} at progress_remaining={progress}",
+        )
+
+
+def convert_train_freq(train_freq: int | tuple[int, str] | TrainFreq) -> TrainFreq:
+    """Parse SB3's ``train_freq``: an int (env steps) or a tuple ``(n, "step" | "episode")``.
+
+    :param train_freq: the user's value.
+    :return: the parsed frequency.
+    """
+    if isinstance(train_freq, TrainFreq):
+        return train_freq
+    if isinstance(train_freq, (int, np.integer)) and not isinstance(train_freq, bool):
+        train_freq = (int(train_freq), "step")
+    if not (isinstance(train_freq, (tuple, list)) and len(train_freq) == 2):
+        raise SbxFastInputError(f"train_freq must be an int or a tuple (n, 'step' | 'episode'), got {train_freq!r}")
+    frequency, unit = train_freq
+    try:
+        unit_enum = TrainFrequencyUnit(unit)
+    except ValueError as e:
+        raise SbxFastInputError(
+            f"The unit of train_freq must be 'step' or 'episode', got {unit!r} (in train_freq={tuple(train_freq)!r})"
+        ) from e
+    if not isinstance(frequency, (int, np.integer)) or isinstance(frequency, bool) or frequency < 1:
+        raise SbxFastInputError(f"The frequency of train_freq must be an int >= 1, got {frequency!r}")
+    return TrainFreq(int(frequency), unit_enum)
+
+
+def should_collect_more_steps(train_freq: TrainFreq, num_collected_steps: int, num_collected_episodes: int) -> bool:
+    """Whether a rollout of ``train_freq`` is still incomplete.
+
+    :param train_freq: how much to collect.
+    :param num_collected_steps: vec-env steps collected so far in this rollout.
+    :param num_collected_episodes: episodes finished so far in this rollout.
+    :return: True while more steps must be collected.
+    """
+    if train_freq.unit == TrainFrequencyUnit.STEP:
+        return num_collected_steps < train_freq.frequency
+    return num_collected_episodes < train_freq.frequency
+
+
+def safe_mean(arr: np.ndarray | list | Iterable[Any]) -> float:
+    """Mean that returns NaN (not a warning) on an empty input.
+
+    :param arr: the values.
+    :return: their mean, or NaN.
+    """
+    arr = list(arr)
+    return np.nan if len(arr) == 0 else float(np.mean(arr))
+
+
+def set_random_seed(seed: int) -> None:
+    """Seed Python's and NumPy's global generators (JAX randomness is always an explicit key).
+
+    :param seed: the seed.
+    """
+    random.seed(seed)
+    np.random.seed(seed)
+
+
+def get_latest_run_id(log_path: str = "", log_name: str = "") -> int:
+    """Highest run number N among folders ``{log_path}/{log_name}_N`` (0 if none).
+
+    :param log_path: the tensorboard folder.
+    :param log_name: the run's name prefix.
+    :return: the latest run id.
+    """
+    max_run_id = 0
+    for path in glob.glob(os.path.join(log_path, f"{glob.escape(log_name)}_[0-9]*")):
+        file_name = os.path.basename(path)
+        ext = file_name.split("_")[-1]
+        if log_name == "_".join(file_name.split("_")[:-1]) and ext.isdigit() and int(ext) > max_run_id:
+            max_run_id = int(ext)
+    return max_run_id
+
+
+def configure_logger(verbose: int = 0, tensorboard_log: str | None = None, tb_log_name: str = "", reset_num_timesteps: bool = True):
+    """The logger ``learn()`` uses unless the user set one: stdout when verbose, tensorboard when asked.
+
+    :param verbose: 0 silent, 1 info.
+    :param tensorboard_log: folder for tensorboard runs, or None.
+    :param tb_log_name: name of the run (a number is appended).
+    :param reset_num_timesteps: False continues the latest run's folder.
+    :return: the logger.
+    """
+    from sbx_fast.common.logger import configure
+
+    save_path, format_strings = None, ["stdout"]
+    if tensorboard_log is not None:
+        latest_run_id = get_latest_run_id(tensorboard_log, tb_log_name)
+        if not reset_num_timesteps:
+            latest_run_id -= 1
+        save_path = os.path.join(tensorboard_log, f"{tb_log_name}_{latest_run_id + 1}")
+        format_strings = ["stdout", "tensorboard"] if verbose >= 1 else ["tensorboard"]
+    elif verbose == 0:
+        format_strings = [""]
+    return configure(save_path, format_strings=format_strings)

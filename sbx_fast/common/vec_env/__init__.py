@@ -1,0 +1,114 @@
+"""Vectorized environments with Stable-Baselines3's interface and semantics (numpy only)."""
+
+from __future__ import annotations
+
+from copy import deepcopy
+from typing import Any, TypeVar
+
+# env_util imports the vec envs only inside make_vec_env(), so there is no import cycle
+from sbx_fast.common.env_util import make_vec_env
+from sbx_fast.common.vec_env.base_vec_env import (
+    CloudpickleWrapper,
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+    VecEnvWrapper,
+    is_vec_env_like,
+)
+from sbx_fast.common.vec_env.dummy_vec_env import DummyVecEnv
+from sbx_fast.common.vec_env.subproc_vec_env import SubprocVecEnv
+from sbx_fast.common.vec_env.vec_monitor import VecMonitor
+from sbx_fast.common.vec_env.vec_normalize import VecNormalize
+
+VecEnvWrapperT = TypeVar("VecEnvWrapperT", bound=VecEnvWrapper)
+
+
+def unwrap_vec_wrapper(env: Any, vec_wrapper_class: type[VecEnvWrapperT]) -> VecEnvWrapperT | None:
+    """
+    Retrieve a ``VecEnvWrapper`` object by recursively searching.
+
+    :param env: The ``VecEnv`` that is going to be unwrapped
+    :param vec_wrapper_class: The desired ``VecEnvWrapper`` class.
+    :return: The ``VecEnvWrapper`` object if the ``VecEnv`` is wrapped with the desired wrapper, None otherwise
+    """
+    env_tmp = env
+    while isinstance(env_tmp, VecEnvWrapper):
+        if isinstance(env_tmp, vec_wrapper_class):
+            return env_tmp
+        env_tmp = env_tmp.venv
+    return None
+
+
+def unwrap_vec_normalize(env: Any) -> VecNormalize | None:
+    """
+    Retrieve a ``VecNormalize`` object by recursively searching.
+
+    :param env: The VecEnv that is going to be unwrapped
+    :return: The ``VecNormalize`` object if the ``VecEnv`` is wrapped with ``VecNormalize``, None otherwise
+    """
+    return unwrap_vec_wrapper(env, VecNormalize)
+
+
+def is_vecenv_wrapped(env: Any, vec_wrapper_class: type[VecEnvWrapper]) -> bool:
+    """
+    Check if an environment is already wrapped in a given ``VecEnvWrapper``.
+
+    :param env: The VecEnv that is going to be checked
+    :param vec_wrapper_class: The desired ``VecEnvWrapper`` class.
+    :return: True if the ``VecEnv`` is wrapped with the desired wrapper, False otherwise
+    """
+    return unwrap_vec_wrapper(env, vec_wrapper_class) is not None
+
+
+def sync_envs_normalization(env: VecEnv, eval_env: VecEnv) -> None:
+    """
+    Synchronize the normalization statistics of an eval environment and train environment
+    when they are both wrapped in a ``VecNormalize`` wrapper.
+
+    :param env: Training env
+    :param eval_env: Environment used for evaluation.
+    """
+    env_tmp, eval_env_tmp = env, eval_env
+    while isinstance(env_tmp, VecEnvWrapper):
+        if not isinstance(eval_env_tmp, VecEnvWrapper):
+            raise ValueError(
+                "Error while synchronizing normalization stats: expected the eval env to be "
+                f"a VecEnvWrapper but got {eval_env_tmp} instead. "
+                "This is probably due to the training env not being wrapped the same way as the evaluation env. "
+                f"Training env type: {env_tmp}."
+            )
+        if isinstance(env_tmp, VecNormalize):
+            if not isinstance(eval_env_tmp, VecNormalize):
+                raise ValueError(
+                    "Error while synchronizing normalization stats: expected the eval env to be "
+                    f"a VecNormalize but got {eval_env_tmp} instead. "
+                    "This is probably due to the training env not being wrapped the same way as the evaluation env. "
+                    f"Training env type: {env_tmp}."
+                )
+            # Only synchronize if observation normalization exists
+            if hasattr(env_tmp, "obs_rms"):
+                eval_env_tmp.obs_rms = deepcopy(env_tmp.obs_rms)
+            eval_env_tmp.ret_rms = deepcopy(env_tmp.ret_rms)
+        env_tmp = env_tmp.venv
+        eval_env_tmp = eval_env_tmp.venv
+
+
+__all__ = [
+    "CloudpickleWrapper",
+    "DummyVecEnv",
+    "SubprocVecEnv",
+    "VecEnv",
+    "VecEnvIndices",
+    "VecEnvObs",
+    "VecEnvStepReturn",
+    "VecEnvWrapper",
+    "VecMonitor",
+    "VecNormalize",
+    "is_vec_env_like",
+    "is_vecenv_wrapped",
+    "make_vec_env",
+    "sync_envs_normalization",
+    "unwrap_vec_normalize",
+    "unwrap_vec_wrapper",
+]

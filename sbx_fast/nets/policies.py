@@ -1,0 +1,236 @@
+"""From SB3's ``policy`` / ``policy_kwargs`` to flax modules and optax optimizers.
+
+``policy_kwargs`` written for Stable-Baselines3 keep working: ``net_arch`` as a list or
+``dict(pi=..., qf=...)``, ``activation_fn`` as a flax/jax function, a name ("relu"), or a PyTorch
+activation class (translated by name, without importing torch), ``optimizer_class`` as an optax
+optimizer or a PyTorch optimizer class (translated by name). An option we do not support is an
+error that names it, never silently ignored.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.nets.distributions import LOG_STD_MAX, LOG_STD_MIN
+from sbx_fast.nets.mlp import MLP, Linear
+
+_ACTIVATIONS: dict[str, Callable] = {
+    "relu": nn.relu,
+    "tanh": nn.tanh,
+    "elu": nn.elu,
+    "gelu": nn.gelu,
+    "leaky_relu": nn.leaky_relu,
+    "leakyrelu": nn.leaky_relu,
+    "silu": nn.silu,
+    "swish": nn.silu,
+    "sigmoid": nn.sigmoid,
+    "softplus": nn.softplus,
+    "selu": nn.selu,
+    "celu": nn.celu,
+    "mish": lambda x: x * jnp.tanh(jax.nn.softplus(x)),
+    "identity": lambda x: x,
+}
+
+
+def resolve_activation(activation_fn: Any) -> Callable[[jax.Array], jax.Array]:
+    """Accept a jax/flax function, a name, or a PyTorch activation class (matched by class name).
+
+    :param activation_fn: the user's activation.
+    :return: a jax function.
+    """
+    if isinstance(activation_fn, str):
+        name = activation_fn.lower()
+    elif isinstance(activation_fn, type):
+        # A class such as torch.nn.ReLU: translate by name, without importing torch.
+        name = activation_fn.__name__.lower()
+    elif callable(activation_fn):
+        return activation_fn
+    else:
+        name = repr(activation_fn)
+    if name not in _ACTIVATIONS:
+        raise SbxFastInputError(
+            f"Unknown activation_fn {activation_fn!r}: pass a jax function (e.g. flax.linen.relu) or one of {sorted(_ACTIVATIONS)}"
+        )
+    return _ACTIVATIONS[name]
+
+
+def _torch_optimizer(name: str, kwargs: dict[str, Any]) -> tuple[Callable, dict[str, Any]]:
+    kwargs = dict(kwargs)
+    out: dict[str, Any] = {}
+    if "betas" in kwargs:
+        out["b1"], out["b2"] = kwargs.pop("betas")
+    if "eps" in kwargs:
+        out["eps"] = kwargs.pop("eps")
+    if name == "adam":
+        if kwargs.pop("weight_decay", 0.0):
+            raise SbxFastInputError("Adam with weight_decay (L2 in the gradient) is not supported: use AdamW")
+        factory = optax.adam
+    elif name == "adamw":
+        out["weight_decay"] = kwargs.pop("weight_decay", 0.01)
+        factory = optax.adamw
+    elif name == "rmsprop":
+        out["decay"] = kwargs.pop("alpha", 0.99)
+        out.setdefault("eps", 1e-8)
+        out["momentum"] = kwargs.pop("momentum", 0.0) or None
+        out["centered"] = kwargs.pop("centered", False)
+        factory = optax.rmsprop
+    elif name == "sgd":
+        out["momentum"] = kwargs.pop("momentum", 0.0) or None
+        out["nesterov"] = kwargs.pop("nesterov", False)
+        factory = optax.sgd
+    else:
+        raise SbxFastInputError(f"PyTorch optimizer {name!r} has no translation: pass an optax optimizer such as optax.adam")
+    kwargs.pop("lr", None)
+    if kwargs:
+        raise SbxFastInputError(f"optimizer_kwargs {sorted(kwargs)} are not supported for {name}")
+    return factory, out
+
+
+def make_optimizer(optimizer_class: Any, optimizer_kwargs: dict[str, Any] | None, learning_rate: float) -> optax.GradientTransformation:
+    """An optax optimizer whose learning rate is a state entry, so a schedule changes it without a recompile.
+
+    :param optimizer_class: an optax optimizer factory (``optax.adam``) or a PyTorch optimizer class.
+    :param optimizer_kwargs: its keyword arguments (PyTorch names are translated).
+    :param learning_rate: the initial learning rate.
+    :return: the optimizer.
+    """
+    kwargs = dict(optimizer_kwargs or {})
+    if isinstance(optimizer_class, type) and optimizer_class.__module__.startswith("torch"):
+        optimizer_class, kwargs = _torch_optimizer(optimizer_class.__name__.lower(), kwargs)
+    if not callable(optimizer_class):
+        raise SbxFastInputError(f"optimizer_class must be an optax optimizer factory such as optax.adam, got {optimizer_class!r}")
+    return optax.inject_hyperparams(optimizer_class)(learning_rate=learning_rate, **kwargs)
+
+
+def set_learning_rate(opt_state: Any, learning_rate: jax.Array) -> Any:
+    """Replace the learning rate held in an ``inject_hyperparams`` optimizer state (pure).
+
+    :param opt_state: the optimizer state.
+    :param learning_rate: the new learning rate (traced).
+    :return: the new optimizer state.
+    """
+    hyperparams = dict(opt_state.hyperparams)
+    hyperparams["learning_rate"] = jnp.asarray(learning_rate, dtype=jnp.asarray(hyperparams["learning_rate"]).dtype)
+    return opt_state._replace(hyperparams=hyperparams)
+
+
+class SquashedGaussianActor(nn.Module):
+    """The SAC family's actor: an MLP, then the mean and the (clipped) log standard deviation of a
+    Gaussian that is squashed by tanh.
+
+    :param net_arch: hidden layer sizes.
+    :param action_dim: number of action dimensions.
+    :param activation_fn: activation after each hidden layer.
+    :param dtype: computation dtype of the matmuls.
+    """
+
+    net_arch: Sequence[int]
+    action_dim: int
+    activation_fn: Callable = nn.relu
+    dtype: Any = None
+
+    @nn.compact
+    def __call__(self, features: jax.Array) -> tuple[jax.Array, jax.Array]:
+        latent = MLP(self.net_arch, self.activation_fn, dtype=self.dtype)(features)
+        mean = Linear(self.action_dim, dtype=self.dtype)(latent)
+        log_std = Linear(self.action_dim, dtype=self.dtype)(latent)
+        return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+
+
+_DTYPES = {None: None, "float32": None, "bfloat16": jnp.bfloat16, "bf16": jnp.bfloat16}
+
+
+@dataclass(frozen=True)
+class OffPolicyNetSpec:
+    """The parsed ``policy_kwargs`` of the SAC family.
+
+    :param pi_arch: actor hidden layers.
+    :param qf_arch: critic hidden layers.
+    :param activation_fn: activation function.
+    :param n_critics: number of critics in the ensemble.
+    :param normalize_images: divide image observations by 255.
+    :param optimizer_class: optax optimizer factory or PyTorch optimizer class.
+    :param optimizer_kwargs: its keyword arguments.
+    :param log_std_init: initial log std (used by gSDE).
+    :param dtype: matmul dtype (None = float32; "bfloat16" for bf16 matmuls).
+    """
+
+    pi_arch: tuple[int, ...]
+    qf_arch: tuple[int, ...]
+    activation_fn: Callable
+    n_critics: int = 2
+    normalize_images: bool = True
+    optimizer_class: Any = optax.adam
+    optimizer_kwargs: dict[str, Any] = field(default_factory=dict)
+    log_std_init: float = -3.0
+    dtype: Any = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+_GSDE_KEYS = ("use_sde", "use_expln", "clip_mean", "full_std", "sde_net_arch")
+_IGNORED_SB3_KEYS = {"share_features_extractor", "features_extractor_kwargs"}
+
+
+def parse_off_policy_kwargs(policy_kwargs: dict[str, Any] | None, extra_keys: Sequence[str] = ()) -> OffPolicyNetSpec:
+    """Parse SB3-style ``policy_kwargs`` for SAC-family algorithms.
+
+    :param policy_kwargs: the user's dict.
+    :param extra_keys: algorithm-specific keys that are passed through in ``spec.extra``.
+    :return: the parsed specification.
+    """
+    kwargs = dict(policy_kwargs or {})
+    net_arch = kwargs.pop("net_arch", None)
+    if net_arch is None:
+        pi_arch = qf_arch = (256, 256)
+    elif isinstance(net_arch, dict):
+        unknown = set(net_arch) - {"pi", "qf"}
+        if unknown:
+            raise SbxFastInputError(f"net_arch dict keys must be 'pi' and 'qf', got unknown keys {sorted(unknown)}")
+        pi_arch, qf_arch = tuple(net_arch.get("pi", (256, 256))), tuple(net_arch.get("qf", (256, 256)))
+    elif isinstance(net_arch, (list, tuple)):
+        pi_arch = qf_arch = tuple(net_arch)
+    else:
+        raise SbxFastInputError(f"net_arch must be a list of layer sizes or dict(pi=[...], qf=[...]), got {net_arch!r}")
+    for arch in (pi_arch, qf_arch):
+        if not all(isinstance(n, int) and n > 0 for n in arch):
+            raise SbxFastInputError(f"net_arch layer sizes must be positive ints, got {list(arch)}")
+    extractor = kwargs.pop("features_extractor_class", None)
+    if extractor is not None and getattr(extractor, "__name__", "") not in ("FlattenExtractor", "CombinedExtractor"):
+        raise SbxFastInputError(
+            f"features_extractor_class={extractor!r} is not supported: sbx_fast's MLP policies flatten observations"
+        )
+    for key in _IGNORED_SB3_KEYS:
+        kwargs.pop(key, None)
+    if kwargs.get("use_sde"):
+        raise NotImplementedError("gSDE (use_sde=True) is not implemented yet; it arrives with the gSDE issue (#4)")
+    for key in _GSDE_KEYS:
+        kwargs.pop(key, None)
+    dtype_name = kwargs.pop("dtype", None)
+    if dtype_name not in _DTYPES:
+        raise SbxFastInputError(f"policy_kwargs dtype must be one of {[k for k in _DTYPES if k]}, got {dtype_name!r}")
+    extra = {key: kwargs.pop(key) for key in extra_keys if key in kwargs}
+    spec = OffPolicyNetSpec(
+        pi_arch=pi_arch,
+        qf_arch=qf_arch,
+        activation_fn=resolve_activation(kwargs.pop("activation_fn", nn.relu)),
+        n_critics=int(kwargs.pop("n_critics", 2)),
+        normalize_images=bool(kwargs.pop("normalize_images", True)),
+        optimizer_class=kwargs.pop("optimizer_class", optax.adam),
+        optimizer_kwargs=dict(kwargs.pop("optimizer_kwargs", None) or {}),
+        log_std_init=float(kwargs.pop("log_std_init", -3.0)),
+        dtype=_DTYPES[dtype_name],
+        extra=extra,
+    )
+    if kwargs:
+        raise SbxFastInputError(f"Unsupported policy_kwargs: {sorted(kwargs)}")
+    if spec.n_critics < 1:
+        raise SbxFastInputError(f"n_critics must be >= 1, got {spec.n_critics}")
+    return spec
