@@ -224,6 +224,10 @@ def step_metrics(
     out["steady_env_steps_per_s"] = rate
     out["steady_grad_steps_per_s"] = rate * gradient_steps
     out["steady_window_env_steps"] = steps[-1] - steps[steady]
+    # Robust to load spikes from other processes (shared machines): the median step time.
+    intervals = sorted(b - a for a, b in zip(times[steady:-1], times[steady + 1 :]))
+    if intervals:
+        out["median_step_env_steps_per_s"] = 1.0 / max(intervals[len(intervals) // 2], 1e-9)
     # Time the first `skip` learning steps took beyond what they'd take at steady state:
     # compilation (all of it, even a second one) and other warm-up.
     out["warmup_overhead_s"] = (times[steady] - times[first_learn]) - (steps[steady] - steps[first_learn]) / rate
@@ -302,7 +306,7 @@ def run_worker(args: argparse.Namespace) -> int:
     )
     if args.lib == "sb3":
         kwargs["device"] = args.device  # JAX libraries follow JAX_PLATFORMS
-    record["hyperparameters"] = {k: v for k, v in kwargs.items() if k not in ("verbose",)}
+    record["hyperparameters"] = json.loads(json.dumps({k: v for k, v in kwargs.items() if k != "verbose"}))
 
     t0 = time.perf_counter()
     model = SAC("MlpPolicy", ENV_ID, **kwargs)

@@ -454,9 +454,7 @@ def check_env(env: gym.Env, warn: bool = True, skip_render_check: bool = True) -
             if not np.all(np.isfinite(np.array([action_space.low, action_space.high]))):
                 _fail("Continuous action space must have a finite lower and upper bound")
             if action_space.dtype != np.dtype(np.float32):
-                _warn(
-                    f"Your action space has dtype {action_space.dtype}, we recommend using np.float32 to avoid cast errors."
-                )
+                _warn(f"Your action space has dtype {action_space.dtype}, we recommend using np.float32 to avoid cast errors.")
 
     _check_returned_values(env, observation_space, action_space)
 

@@ -195,10 +195,12 @@ class ResultsWriter:
         filename = os.path.realpath(filename)
         os.makedirs(os.path.dirname(filename), exist_ok=True)
         mode = "w" if override_existing else "a"
+        # Appending to a file that does not exist yet still starts it with its header
+        write_header = override_existing or not os.path.exists(filename) or os.path.getsize(filename) == 0
         # newline="\n": the same file on every platform
         self.file_handler = open(filename, f"{mode}t", newline="\n")  # noqa: SIM115  (open until close())
         self.logger = csv.DictWriter(self.file_handler, fieldnames=("r", "l", "t", *extra_keys))
-        if override_existing:
+        if write_header:
             self.file_handler.write(f"#{json.dumps(header)}\n")
             self.logger.writeheader()
         self.file_handler.flush()

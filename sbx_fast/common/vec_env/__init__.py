@@ -7,6 +7,7 @@ from typing import Any, TypeVar
 
 # env_util imports the vec envs only inside make_vec_env(), so there is no import cycle
 from sbx_fast.common.env_util import make_vec_env
+from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.vec_env.base_vec_env import (
     CloudpickleWrapper,
     VecEnv,
@@ -72,7 +73,7 @@ def sync_envs_normalization(env: VecEnv, eval_env: VecEnv) -> None:
     env_tmp, eval_env_tmp = env, eval_env
     while isinstance(env_tmp, VecEnvWrapper):
         if not isinstance(eval_env_tmp, VecEnvWrapper):
-            raise ValueError(
+            raise SbxFastInputError(
                 "Error while synchronizing normalization stats: expected the eval env to be "
                 f"a VecEnvWrapper but got {eval_env_tmp} instead. "
                 "This is probably due to the training env not being wrapped the same way as the evaluation env. "
@@ -80,7 +81,7 @@ def sync_envs_normalization(env: VecEnv, eval_env: VecEnv) -> None:
             )
         if isinstance(env_tmp, VecNormalize):
             if not isinstance(eval_env_tmp, VecNormalize):
-                raise ValueError(
+                raise SbxFastInputError(
                     "Error while synchronizing normalization stats: expected the eval env to be "
                     f"a VecNormalize but got {eval_env_tmp} instead. "
                     "This is probably due to the training env not being wrapped the same way as the evaluation env. "

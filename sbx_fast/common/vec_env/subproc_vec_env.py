@@ -21,7 +21,7 @@ from sbx_fast.common.vec_env.base_vec_env import (
     VecEnvObs,
     VecEnvStepReturn,
 )
-from sbx_fast.common.vec_env.util import stack_obs
+from sbx_fast.common.vec_env.util import copy_obs, stack_obs
 
 
 def _worker(remote: Connection, parent_remote: Connection, env_fn_wrapper: CloudpickleWrapper) -> None:
@@ -51,8 +51,8 @@ def _worker(remote: Connection, parent_remote: Connection, env_fn_wrapper: Cloud
                 done = terminated or truncated
                 info["TimeLimit.truncated"] = truncated and not terminated
                 if done:
-                    # The observation is pickled before it is sent, so reset() cannot alter it
-                    info["terminal_observation"] = observation
+                    # Copied before reset(), which may write into the env's own observation buffer
+                    info["terminal_observation"] = copy_obs(observation)
                     observation, reset_info = env.reset()
                 remote.send((observation, reward, done, info, reset_info))
             elif cmd == "reset":

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.running_mean_std import RunningMeanStd
 from sbx_fast.common.vec_env.base_vec_env import VecEnv, VecEnvObs, VecEnvStepReturn, VecEnvWrapper
 from sbx_fast.common.vec_env.util import is_image_space
@@ -33,18 +34,18 @@ class _Unpickler(pickle.Unpickler):
 
 
 def _check_shape_equal(space1: spaces.Space, space2: spaces.Space) -> None:
-    """Raise a ValueError if two observation spaces differ in their keys or Box shapes."""
+    """Raise an error (AssertionError and ValueError, as SB3 asserts) if two spaces differ in their keys or Box shapes."""
     if isinstance(space1, spaces.Dict):
         if not isinstance(space2, spaces.Dict):
-            raise ValueError(f"The observation spaces must be of the same type, got {space1} and {space2}")
+            raise SbxFastInputError(f"The observation spaces must be of the same type, got {space1} and {space2}")
         if space1.spaces.keys() != space2.spaces.keys():
-            raise ValueError(
+            raise SbxFastInputError(
                 f"The observation spaces must have the same keys, got {list(space1.spaces)} and {list(space2.spaces)}"
             )
         for key in space1.spaces:
             _check_shape_equal(space1.spaces[key], space2.spaces[key])
     elif isinstance(space1, spaces.Box) and space1.shape != space2.shape:
-        raise ValueError(f"The observation spaces must have the same shape, got {space1.shape} and {space2.shape}")
+        raise SbxFastInputError(f"The observation spaces must have the same shape, got {space1.shape} and {space2.shape}")
 
 
 class VecNormalize(VecEnvWrapper):

@@ -1,0 +1,529 @@
+"""The command line: ``sbx-fast train`` trains an agent and saves it, ``sbx-fast enjoy`` evaluates a saved one.
+
+``sbx-fast train`` with no options is the main job: SAC on Pendulum-v1 for 20 000 steps with the
+RL Zoo's hyperparameters, a progress bar, an evaluation every 2 000 steps (best model kept), the
+final model and its logs in ``logs/sac_Pendulum-v1_0/``, and a summary (return, env steps/s).
+
+This module imports only the standard library at the top, so that ``--help`` stays quick; JAX and
+the agents are imported by the command that needs them. User mistakes (an unknown algorithm or
+env, bad ``--hyperparams``, a missing model file) end with one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import os
+import re
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from sbx_fast.common.errors import SbxFastInputError
+
+# CLI name -> the class name sbx_fast exports. An algorithm becomes available here as soon as
+# ``getattr(sbx_fast, NAME)`` finds it; names listed before their module lands simply report "not available".
+ALGOS: dict[str, str] = {"sac": "SAC", "droq": "DroQ", "crossq": "CrossQ", "tqc": "TQC", "ppo": "PPO"}
+
+# Tuned hyperparameters per (algo, env); anything not listed uses the algorithm's own (SB3) defaults.
+# SAC and TQC on Pendulum-v1 are the RL Zoo's (20 000 steps, learning_rate 1e-3).
+PRESETS: dict[tuple[str, str], dict[str, Any]] = {
+    ("sac", "Pendulum-v1"): {"learning_rate": 1e-3},
+    ("tqc", "Pendulum-v1"): {"learning_rate": 1e-3},
+}
+
+DEFAULT_ALGO = "sac"
+DEFAULT_ENV = "Pendulum-v1"
+DEFAULT_TIMESTEPS = 20_000
+MODEL_NAME = "model.zip"
+BEST_MODEL_NAME = "best_model.zip"
+CONFIG_NAME = "config.json"
+# The eval env gets seeds the training envs (seed .. seed + n_envs - 1) never use.
+EVAL_SEED_OFFSET = 10_000
+
+
+class CliError(Exception):
+    """A user mistake: reported as one line on stderr, exit status 2."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Algorithms and run folders
+# ---------------------------------------------------------------------------------------------
+
+
+def resolve_algo(name: str) -> type:
+    """The algorithm class for a CLI name, looked up in the package so that new algorithms need no change here.
+
+    :param name: "sac", "tqc", ... (case-insensitive), or any algorithm class name sbx_fast exports.
+    :return: the class.
+    """
+    import sbx_fast
+
+    key = name.lower()
+    class_name = ALGOS.get(key)
+    if class_name is None:
+        # an algorithm sbx_fast exports without an entry in ALGOS yet
+        class_name = next((n for n in getattr(sbx_fast, "__all__", ()) if n.lower() == key and n[:1].isupper()), None)
+    cls = getattr(sbx_fast, class_name, None) if class_name is not None else None
+    if not isinstance(cls, type):
+        raise CliError(f"unknown algorithm {name!r}: available are {', '.join(available_algos())}")
+    return cls
+
+
+def available_algos() -> list[str]:
+    """:return: the CLI names of the algorithms sbx_fast exports now."""
+    import sbx_fast
+
+    names = [name for name, class_name in ALGOS.items() if isinstance(getattr(sbx_fast, class_name, None), type)]
+    exported = [n.lower() for n in getattr(sbx_fast, "__all__", ()) if n[:1].isupper() and n.lower() not in ALGOS]
+    return names + [n for n in exported if _is_algorithm(getattr(sbx_fast, n.upper(), None))]
+
+
+def _is_algorithm(obj: Any) -> bool:
+    return isinstance(obj, type) and all(hasattr(obj, m) for m in ("learn", "predict", "load"))
+
+
+def _safe_name(env_id: str) -> str:
+    # "ALE/Pong-v5" or "module:Env-v0" must not create sub-folders
+    return re.sub(r"[^\w.\-]+", "-", env_id)
+
+
+def run_folder(log_folder: str, algo: str, env_id: str, seed: int) -> str:
+    """:return: ``<log_folder>/<algo>_<env>_<seed>``, where ``train`` writes a run."""
+    return os.path.join(log_folder, f"{algo.lower()}_{_safe_name(env_id)}_{seed}")
+
+
+def latest_run(log_folder: str, algo: str, env_id: str, model_name: str = MODEL_NAME) -> str | None:
+    """The most recently saved model of ``algo`` on ``env_id`` under ``log_folder`` (any seed).
+
+    :return: the model's path, or None if there is none.
+    """
+    prefix = f"{algo.lower()}_{_safe_name(env_id)}_"
+    if not os.path.isdir(log_folder):
+        return None
+    candidates = []
+    for entry in os.listdir(log_folder):
+        path = os.path.join(log_folder, entry, model_name)
+        if entry.startswith(prefix) and entry[len(prefix):].lstrip("-").isdigit() and os.path.isfile(path):
+            candidates.append((os.path.getmtime(path), path))
+    return max(candidates)[1] if candidates else None
+
+
+# ---------------------------------------------------------------------------------------------
+# --hyperparams key=value parsing
+# ---------------------------------------------------------------------------------------------
+
+_CONSTRUCTORS = {"dict": dict, "list": list, "tuple": tuple}
+_BARE_WORD = re.compile(r"[A-Za-z_][\w.\-]*")
+
+
+def _only_literals_and_constructors(tree: ast.Expression) -> bool:
+    """Whether ``tree`` holds nothing but literals and calls of dict / list / tuple with literal arguments."""
+    allowed = (ast.Expression, ast.Constant, ast.List, ast.Tuple, ast.Dict, ast.Set, ast.Load, ast.keyword,
+               ast.UnaryOp, ast.USub, ast.UAdd, ast.Call, ast.Name)
+    callees = set()
+    for node in ast.walk(tree):
+        if not isinstance(node, allowed):
+            return False
+        if isinstance(node, ast.Call):
+            if not (isinstance(node.func, ast.Name) and node.func.id in _CONSTRUCTORS):
+                return False
+            if any(kw.arg is None for kw in node.keywords):  # dict(**x)
+                return False
+            callees.add(id(node.func))
+        elif isinstance(node, ast.UnaryOp) and not isinstance(node.operand, ast.Constant):
+            return False
+    # a name may only be the callee of dict(...), list(...), tuple(...)
+    return all(id(node) in callees for node in ast.walk(tree) if isinstance(node, ast.Name))
+
+
+def parse_value(text: str) -> Any:
+    """A hyperparameter value: a Python literal, dict(...)/list(...)/tuple(...) of literals, or a bare word as a string.
+
+    ``1e-3`` -> 0.001, ``(1, "episode")`` -> a tuple, ``dict(net_arch=[64, 64])`` -> a dict,
+    ``auto_0.1`` or ``relu`` -> the string itself.
+
+    :param text: the text after ``key=``.
+    :return: the value.
+    """
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        pass
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError:
+        tree = None
+    if tree is not None and _only_literals_and_constructors(tree):
+        try:
+            return eval(compile(tree, "<hyperparams>", "eval"), {"__builtins__": {}}, dict(_CONSTRUCTORS))  # noqa: S307
+        except (TypeError, ValueError) as e:
+            raise CliError(f"bad hyperparameter value {text!r}: {e}") from None
+    if _BARE_WORD.fullmatch(text):
+        return text
+    raise CliError(
+        f"bad hyperparameter value {text!r}: expected a Python literal (1e-3, True, [64, 64], (1, 'step'), 'name') "
+        "or dict(...)/list(...)/tuple(...) of literals; quote names inside them, e.g. dict(activation_fn='relu')"
+    )
+
+
+def parse_hyperparams(items: Sequence[str]) -> dict[str, Any]:
+    """``["learning_rate=1e-3", "policy_kwargs=dict(net_arch=[64, 64])"]`` -> a dict (``key:value`` also works, as in the RL Zoo).
+
+    :param items: the ``--hyperparams`` arguments.
+    :return: hyperparameter name -> value.
+    """
+    hyperparams: dict[str, Any] = {}
+    for item in items:
+        match = re.match(r"\s*([A-Za-z_]\w*)\s*[=:](.*)\Z", item, re.DOTALL)
+        if match is None:
+            raise CliError(f"bad hyperparameter {item!r}: expected key=value, e.g. learning_rate=1e-3")
+        hyperparams[match.group(1)] = parse_value(match.group(2).strip())
+    return hyperparams
+
+
+def _check_hyperparams(algo_cls: type, hyperparams: dict[str, Any]) -> None:
+    import inspect
+
+    params = inspect.signature(algo_cls.__init__).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    reserved = {"self", "env", "policy", "seed", "verbose", "_init_setup_model"}
+    valid = sorted(name for name in params if name not in reserved)
+    for key in hyperparams:
+        if key == "policy":
+            continue
+        if key not in valid:
+            hint = " (it is a command-line option)" if key in {"seed", "verbose", "env"} else ""
+            raise CliError(f"unknown hyperparameter {key!r} for {algo_cls.__name__}{hint}; valid: {', '.join(valid)}")
+
+
+# ---------------------------------------------------------------------------------------------
+# train
+# ---------------------------------------------------------------------------------------------
+
+
+def _make_env(env_id: str, n_envs: int, seed: int) -> Any:
+    import gymnasium as gym
+
+    from sbx_fast.common.env_util import make_vec_env
+
+    try:
+        return make_vec_env(env_id, n_envs=n_envs, seed=seed)
+    except gym.error.Error as e:
+        raise CliError(f"unknown environment {env_id!r}: {e}") from None
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return value if isinstance(value, str | int | float | bool | type(None)) else repr(value)
+
+
+def train(args: argparse.Namespace) -> int:
+    """``sbx-fast train``: train, evaluate periodically, save the model and logs, print a summary."""
+    if args.timesteps <= 0:
+        raise CliError(f"--timesteps must be > 0, got {args.timesteps}")
+    if args.n_envs < 1:
+        raise CliError(f"--n-envs must be >= 1, got {args.n_envs}")
+    if args.eval_episodes < 1:
+        raise CliError(f"--eval-episodes must be >= 1, got {args.eval_episodes}")
+    user_hyperparams = parse_hyperparams(args.hyperparams)
+    wall_start = time.perf_counter()
+
+    import jax
+
+    from sbx_fast.common.callbacks import EvalCallback
+    from sbx_fast.common.evaluation import evaluate_policy
+    from sbx_fast.common.logger import configure
+
+    algo = args.algo.lower()
+    algo_cls = resolve_algo(algo)
+    hyperparams = {**PRESETS.get((algo, args.env), {}), **user_hyperparams}
+    _check_hyperparams(algo_cls, hyperparams)
+    policy = hyperparams.pop("policy", None)
+
+    env = _make_env(args.env, args.n_envs, args.seed)
+    eval_env = _make_env(args.env, 1, args.seed + EVAL_SEED_OFFSET)
+    if policy is None:
+        from gymnasium import spaces
+
+        policy = "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy"
+
+    folder = run_folder(args.log_folder, algo, args.env, args.seed)
+    os.makedirs(folder, exist_ok=True)
+    # a rerun of the same (algo, env, seed) replaces the earlier one; stale event files would mix two runs
+    for entry in os.listdir(folder):
+        if entry.startswith("events.out.tfevents."):
+            os.remove(os.path.join(folder, entry))
+    config = {"algo": algo, "env": args.env, "seed": args.seed, "timesteps": args.timesteps, "n_envs": args.n_envs,
+              "policy": policy, "hyperparams": _jsonable(hyperparams)}
+    with open(os.path.join(folder, CONFIG_NAME), "w") as f:
+        json.dump(config, f, indent=2)
+
+    try:
+        model = algo_cls(policy, env, seed=args.seed, verbose=args.verbose, **hyperparams)
+    except (SbxFastInputError, NotImplementedError, TypeError, ValueError) as e:
+        if args.verbose >= 2:
+            raise
+        raise CliError(f"invalid hyperparameters for {algo_cls.__name__}: {e}") from None
+
+    formats = ["stdout"] if args.verbose >= 1 else []
+    formats += ["log", "csv"]
+    if _has_tensorboardx():
+        formats.append("tensorboard")
+    logger = configure(folder, formats)
+    model.set_logger(logger)
+
+    eval_freq = args.eval_freq if args.eval_freq is not None else max(args.timesteps // 10, 1)
+    eval_callback = _TimedEvalCallback(
+        eval_env,
+        n_eval_episodes=args.eval_episodes,
+        eval_freq=max(eval_freq // args.n_envs, 1) if eval_freq > 0 else 0,
+        log_path=folder,
+        best_model_save_path=folder,
+        deterministic=True,
+        verbose=args.verbose,
+    )
+    model_path = os.path.join(folder, MODEL_NAME)
+    interrupted = False
+    learn_start = time.perf_counter()
+    try:
+        model.learn(total_timesteps=args.timesteps, callback=eval_callback, progress_bar=args.progress_bar)
+    except KeyboardInterrupt:
+        interrupted = True
+    learn_time = time.perf_counter() - learn_start
+    model.save(model_path)
+    logger.close()
+    if interrupted:
+        print(f"\nInterrupted after {model.num_timesteps} steps; the model so far is saved in {model_path}", file=sys.stderr)
+        return 130
+
+    final_env = _make_env(args.env, 1, args.seed + EVAL_SEED_OFFSET)
+    mean_return, std_return = evaluate_policy(model, final_env, n_eval_episodes=args.eval_episodes, deterministic=True)
+    final_env.close()
+    eval_env.close()
+    env.close()
+
+    steps = model.num_timesteps
+    train_time = learn_time - eval_callback.eval_time
+    lines = [
+        f"== sbx-fast train: {algo} on {args.env}, seed {args.seed}, {steps} steps ({jax.default_backend()}) ==",
+        f"return      {mean_return:.1f} ± {std_return:.1f} over {args.eval_episodes} episodes (final model, deterministic)",
+    ]
+    if eval_callback.evaluations_timesteps:
+        lines.append(f"best eval   {eval_callback.best_mean_reward:.1f} (saved as {os.path.join(folder, BEST_MODEL_NAME)})")
+    speed = f"learn()     {steps / learn_time:.0f} env steps/s ({steps} steps in {learn_time:.1f} s"
+    if eval_callback.eval_time > 0:
+        speed += f"; {steps / max(train_time, 1e-9):.0f} steps/s without the {eval_callback.eval_time:.1f} s of periodic evaluation"
+    lines += [
+        speed + ")",
+        f"wall time   {time.perf_counter() - wall_start:.1f} s",
+        f"model       {model_path}",
+        f"logs        {folder}{os.sep} ({', '.join(sorted(f for f in os.listdir(folder) if not f.endswith('.zip')))})",
+    ]
+    print("\n".join(lines))
+    return 0
+
+
+def _has_tensorboardx() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("tensorboardX") is not None
+
+
+def _timed_eval_callback_class() -> type:
+    from sbx_fast.common.callbacks import EvalCallback
+
+    class TimedEvalCallback(EvalCallback):
+        """EvalCallback that adds up the time spent evaluating, so the summary can report training speed alone."""
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.eval_time = 0.0
+
+        def _on_step(self) -> bool:
+            start = time.perf_counter()
+            result = super()._on_step()
+            self.eval_time += time.perf_counter() - start
+            return result
+
+    return TimedEvalCallback
+
+
+def _TimedEvalCallback(*args: Any, **kwargs: Any) -> Any:  # noqa: N802 (reads as the class it builds)
+    return _timed_eval_callback_class()(*args, **kwargs)
+
+
+# ---------------------------------------------------------------------------------------------
+# enjoy
+# ---------------------------------------------------------------------------------------------
+
+
+def _has_display() -> bool:
+    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def enjoy(args: argparse.Namespace) -> int:
+    """``sbx-fast enjoy``: load a saved model and evaluate it."""
+    if args.eval_episodes < 1:
+        raise CliError(f"--eval-episodes must be >= 1, got {args.eval_episodes}")
+    if args.render and not _has_display():
+        raise CliError("--render needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set)")
+
+    if args.model is not None:
+        model_path = args.model
+        if not os.path.isfile(model_path) and os.path.isfile(model_path + ".zip"):
+            model_path += ".zip"
+        if not os.path.isfile(model_path):
+            raise CliError(f"no model file {args.model!r}")
+        saved = _read_config(os.path.dirname(model_path))
+        algo = args.algo or saved.get("algo", DEFAULT_ALGO)
+        env_id = args.env or saved.get("env", DEFAULT_ENV)
+    else:
+        algo, env_id = args.algo or DEFAULT_ALGO, args.env or DEFAULT_ENV
+        name = BEST_MODEL_NAME if args.load_best else MODEL_NAME
+        model_path = latest_run(args.log_folder, algo, env_id, name)
+        if model_path is None:
+            pattern = os.path.join(args.log_folder, f"{algo.lower()}_{_safe_name(env_id)}_<seed>", name)
+            raise CliError(
+                f"no saved {algo} model for {env_id} (looked for {pattern}): train one with "
+                f"`sbx-fast train --algo {algo} --env {env_id}`, or pass --model PATH"
+            )
+
+    import gymnasium as gym
+
+    from sbx_fast.common.evaluation import evaluate_policy
+    from sbx_fast.common.monitor import Monitor
+
+    algo_cls = resolve_algo(algo)
+    try:
+        model = algo_cls.load(model_path)
+    except SbxFastInputError as e:
+        raise CliError(f"cannot load {model_path}: {e}") from None
+    try:
+        env = gym.make(env_id, render_mode="human") if args.render else gym.make(env_id)
+    except gym.error.Error as e:
+        raise CliError(f"unknown environment {env_id!r}: {e}") from None
+    if env.observation_space != model.observation_space or env.action_space != model.action_space:
+        raise CliError(
+            f"{model_path} was trained on other spaces than {env_id}'s: observations {model.observation_space} vs "
+            f"{env.observation_space}, actions {model.action_space} vs {env.action_space}"
+        )
+    env = Monitor(env)
+    env.reset(seed=args.seed)
+    env.action_space.seed(args.seed)
+    start = time.perf_counter()
+    rewards, lengths = evaluate_policy(
+        model, env, n_eval_episodes=args.eval_episodes, deterministic=not args.stochastic, return_episode_rewards=True
+    )
+    elapsed = time.perf_counter() - start
+    env.close()
+
+    import numpy as np
+
+    mode = "stochastic" if args.stochastic else "deterministic"
+    print(f"== sbx-fast enjoy: {algo} on {env_id} ({model_path}) ==")
+    print(f"return      {np.mean(rewards):.1f} ± {np.std(rewards):.1f} over {len(rewards)} episodes ({mode})")
+    print(f"episodes    mean length {np.mean(lengths):.0f} steps, {sum(lengths) / elapsed:.0f} steps/s")
+    return 0
+
+
+def _read_config(folder: str) -> dict[str, Any]:
+    try:
+        with open(os.path.join(folder, CONFIG_NAME)) as f:
+            config = json.load(f)
+    except (OSError, ValueError):
+        return {}
+    return config if isinstance(config, dict) else {}
+
+
+# ---------------------------------------------------------------------------------------------
+# argument parsing
+# ---------------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """:return: the parser of ``sbx-fast`` and its subcommands."""
+    from sbx_fast.version import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="sbx-fast",
+        description="Train and evaluate JAX-compiled RL agents with Stable-Baselines3's API.",
+        epilog="Run `sbx-fast train` for the main job: SAC on Pendulum-v1 with tuned defaults.",
+    )
+    parser.add_argument("--version", action="version", version=f"sbx_fast {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+    algo_help = f"algorithm: {', '.join(ALGOS)} (those sbx_fast exports; default {DEFAULT_ALGO})"
+
+    p = commands.add_parser(
+        "train",
+        help="train an agent, evaluate it periodically, save the model and logs",
+        description="Train an agent, evaluate it periodically (best model kept), save the final model and its logs "
+        "(progress.csv, log.txt, evaluations.npz, tensorboard events if tensorboardX is installed) in "
+        "LOG_FOLDER/<algo>_<env>_<seed>/, and print a summary. A rerun with the same algo, env and seed replaces it.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--algo", default=DEFAULT_ALGO, help=algo_help)
+    p.add_argument("--env", default=DEFAULT_ENV, help="gymnasium environment id")
+    p.add_argument("--timesteps", type=int, default=DEFAULT_TIMESTEPS, help="env steps to train for")
+    p.add_argument("--seed", type=int, default=0, help="random seed (networks, exploration, envs)")
+    p.add_argument("--n-envs", type=int, default=1, help="number of parallel training envs")
+    p.add_argument(
+        "--hyperparams", nargs="+", default=[], metavar="KEY=VALUE",
+        help="constructor arguments overriding the defaults, values as Python literals, e.g. learning_rate=1e-3 "
+        "batch_size=128 train_freq=\"(1, 'step')\" policy_kwargs=\"dict(net_arch=[64, 64])\"",
+    )
+    p.add_argument("--eval-freq", type=int, default=None,
+                   help="evaluate every this many env steps (default: timesteps // 10; 0 disables)")
+    p.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation and for the summary")
+    p.add_argument("--log-folder", default="logs", help="where run folders are written")
+    p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false", help="hide the progress bar")
+    p.add_argument("--verbose", type=int, default=1, choices=(0, 1, 2),
+                   help="0: summary only; 1: training logs and evaluations; 2: also tracebacks for bad hyperparameters")
+    p.set_defaults(func=train)
+
+    p = commands.add_parser(
+        "enjoy",
+        help="load a saved model and evaluate it",
+        description="Load a saved model (by default the most recently saved run of ALGO on ENV under LOG_FOLDER) "
+        "and print its mean ± std return.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--algo", default=None, help=f"{algo_help}; with --model, read from its config.json if there is one")
+    p.add_argument("--env", default=None, help=f"gymnasium environment id (default {DEFAULT_ENV}, or the model's)")
+    p.add_argument("--model", default=None, help="path of a model zip (default: the latest run's model.zip)")
+    p.add_argument("--log-folder", default="logs", help="where to look for runs when --model is not given")
+    p.add_argument("--load-best", action="store_true", help="load the run's best_model.zip instead of model.zip")
+    p.add_argument("--eval-episodes", type=int, default=10, help="episodes to evaluate")
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation env")
+    p.add_argument("--stochastic", action="store_true", help="sample actions instead of taking the mode")
+    p.add_argument("--render", action="store_true", help="show the episodes (needs a display)")
+    p.set_defaults(func=enjoy)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``sbx-fast`` and ``python -m sbx_fast``.
+
+    :param argv: the arguments (default: ``sys.argv[1:]``).
+    :return: the exit status: 0 on success, 2 for a user mistake.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return args.func(args)
+    except (CliError, SbxFastInputError) as e:
+        print(f"sbx-fast {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,160 @@
+"""Shared tiny environments and fixtures for the SAC behaviour tests.
+
+Every env here is cheap to step, seeds everything it draws from ``reset(seed=...)``, and ends
+its episodes by truncation after ``ep_length`` steps (reported the gymnasium way, so that the
+VecEnv turns it into ``info["TimeLimit.truncated"]``), unless said otherwise.
+
+Tests get the envs through the ``make_env`` fixture (``make_env("dict")``), so that no test module
+imports this file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+# Tiny networks and budgets: every run test must stay around a second of work plus compilation.
+TINY_KWARGS: dict[str, Any] = dict(
+    learning_starts=10,
+    batch_size=32,
+    buffer_size=1000,
+    policy_kwargs=dict(net_arch=[32, 32]),
+)
+
+
+class SpaceEnv(gym.Env):
+    """Observations drawn from ``observation_space``; reward -||action - 0.5||^2.
+
+    :param observation_space: any space (Box of any shape, Discrete, MultiDiscrete, MultiBinary, Dict).
+    :param action_space: the action space (a bounded Box by default).
+    :param ep_length: steps per episode (then truncated).
+    :param terminate: end episodes by termination instead of truncation.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(
+        self,
+        observation_space: spaces.Space | None = None,
+        action_space: spaces.Space | None = None,
+        ep_length: int = 20,
+        terminate: bool = False,
+    ) -> None:
+        self.observation_space = observation_space if observation_space is not None else spaces.Box(-1, 1, (3,), np.float32)
+        self.action_space = action_space if action_space is not None else spaces.Box(-2.0, 2.0, (2,), np.float32)
+        self.ep_length = ep_length
+        self.terminate = terminate
+        self.t = 0
+
+    def _obs(self) -> Any:
+        return self.observation_space.sample()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self.observation_space.seed(seed)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        self.t += 1
+        reward = -float(np.sum((np.asarray(action, dtype=np.float64) - 0.5) ** 2))
+        done = self.t >= self.ep_length
+        return self._obs(), reward, done and self.terminate, done and not self.terminate, {}
+
+
+class CounterEnv(gym.Env):
+    """Observation ``[t + offset, 2 t + offset]`` (float32), reward ``t + 10``: every stored value is
+    traceable to the step that produced it. Episodes are truncated after ``ep_length`` steps.
+
+    :param ep_length: steps per episode.
+    :param offset: added to every observation (large values make normalization visible).
+    """
+
+    def __init__(self, ep_length: int = 7, offset: float = 100.0) -> None:
+        self.observation_space = spaces.Box(-np.inf, np.inf, (2,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.ep_length = ep_length
+        self.offset = offset
+        self.t = 0
+
+    def _obs(self) -> np.ndarray:
+        return np.array([self.t + self.offset, 2 * self.t + self.offset], dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.t += 1
+        return self._obs(), float(self.t + 10), False, self.t >= self.ep_length, {}
+
+
+class VaryingLengthEnv(SpaceEnv):
+    """Episodes whose length is drawn uniformly in [min_length, max_length] at each reset (seeded)."""
+
+    def __init__(self, min_length: int = 3, max_length: int = 15, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.min_length, self.max_length = min_length, max_length
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
+        obs, info = super().reset(seed=seed, options=options)
+        self.ep_length = int(self.np_random.integers(self.min_length, self.max_length + 1))
+        return obs, info
+
+
+class WrongObsEnv(SpaceEnv):
+    """Declares a Box of shape (3,) but returns observations of shape (4,)."""
+
+    def _obs(self) -> np.ndarray:
+        return np.zeros(4, dtype=np.float32)
+
+
+def _dict_space() -> spaces.Dict:
+    return spaces.Dict(
+        {
+            "vec": spaces.Box(-1.0, 1.0, (3,), np.float32),
+            "mat": spaces.Box(-1.0, 1.0, (2, 3), np.float32),
+            "discrete": spaces.Discrete(4),
+        }
+    )
+
+
+ENV_FACTORIES: dict[str, Callable[..., gym.Env]] = {
+    "box": lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (3,), np.float32), **kw),
+    "box_2x3": lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (2, 3), np.float32), **kw),
+    "box_1": lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (1,), np.float32), **kw),
+    "float64": lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (3,), np.float64), **kw),
+    "image": lambda **kw: SpaceEnv(spaces.Box(0, 255, (8, 8, 3), np.uint8), **kw),
+    "discrete": lambda **kw: SpaceEnv(spaces.Discrete(5), **kw),
+    "multidiscrete": lambda **kw: SpaceEnv(spaces.MultiDiscrete([3, 4]), **kw),
+    "multibinary": lambda **kw: SpaceEnv(spaces.MultiBinary(4), **kw),
+    "dict": lambda **kw: SpaceEnv(_dict_space(), **kw),
+    "varying": lambda **kw: VaryingLengthEnv(**kw),
+    "counter": lambda **kw: CounterEnv(**kw),
+    "wrong_obs": lambda **kw: WrongObsEnv(spaces.Box(-1.0, 1.0, (3,), np.float32), **kw),
+    "discrete_action": lambda **kw: SpaceEnv(action_space=spaces.Discrete(3), **kw),
+    "unbounded_action": lambda **kw: SpaceEnv(action_space=spaces.Box(-np.inf, np.inf, (2,), np.float32), **kw),
+}
+
+
+@pytest.fixture
+def make_env() -> Callable[..., gym.Env]:
+    """``make_env(name, **kwargs)`` builds one of :data:`ENV_FACTORIES` (a fresh instance per call)."""
+
+    def _make(name: str, **kwargs: Any) -> gym.Env:
+        return ENV_FACTORIES[name](**kwargs)
+
+    return _make
+
+
+@pytest.fixture
+def tiny_kwargs() -> dict[str, Any]:
+    """Constructor arguments for a SAC model that trains in a fraction of a second (a fresh copy per test)."""
+    return {key: (dict(value) if isinstance(value, dict) else value) for key, value in TINY_KWARGS.items()}
