@@ -1,9 +1,32 @@
 """sbx_fast: JAX-compiled reinforcement learning with Stable-Baselines3's API.
 
 ``from sbx_fast import SAC`` is a drop-in for ``from stable_baselines3 import SAC``.
+
+The algorithms are imported lazily (on first attribute access), so that ``import sbx_fast`` stays
+light: subprocess env workers and ``sbx-fast --help`` never load JAX.
 """
 
-from sbx_fast.agents.sac import SAC
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from sbx_fast.version import __version__
 
-__all__ = ["SAC", "__version__"]
+# Public name -> module that defines it. New algorithms register here.
+_ALGORITHMS = {"SAC": "sbx_fast.agents.sac"}
+
+__all__ = [*_ALGORITHMS, "__version__"]
+
+if TYPE_CHECKING:
+    from sbx_fast.agents.sac import SAC
+
+
+def __getattr__(name: str) -> Any:
+    if name in _ALGORITHMS:
+        return getattr(importlib.import_module(_ALGORITHMS[name]), name)
+    raise AttributeError(f"module 'sbx_fast' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -4,8 +4,8 @@
 RL Zoo's hyperparameters, a progress bar, an evaluation every 2 000 steps (best model kept), the
 final model and its logs in ``logs/sac_Pendulum-v1_0/``, and a summary (return, env steps/s).
 
-This module imports only the standard library at the top, so that ``--help`` stays quick; JAX and
-the agents are imported by the command that needs them. User mistakes (an unknown algorithm or
+This module imports only the standard library (and the dependency-free errors module) at the top,
+so that ``--help`` stays quick; JAX and the agents are imported by the command that needs them. User mistakes (an unknown algorithm or
 env, bad ``--hyperparams``, a missing model file) end with one line on stderr and exit status 2.
 """
 
@@ -23,8 +23,9 @@ from typing import Any
 
 from sbx_fast.common.errors import SbxFastInputError
 
-# CLI name -> the class name sbx_fast exports. An algorithm becomes available here as soon as
-# ``getattr(sbx_fast, NAME)`` finds it; names listed before their module lands simply report "not available".
+# CLI name -> the class name sbx_fast exports. An algorithm is available here as soon as
+# ``getattr(sbx_fast, NAME)`` finds it (until then ``--algo NAME`` says it is not available yet);
+# an algorithm class sbx_fast lists in ``__all__`` but not here works too, under its lower-cased name.
 ALGOS: dict[str, str] = {"sac": "SAC", "droq": "DroQ", "crossq": "CrossQ", "tqc": "TQC", "ppo": "PPO"}
 
 # Tuned hyperparameters per (algo, env); anything not listed uses the algorithm's own (SB3) defaults.
@@ -56,33 +57,35 @@ class CliError(Exception):
 def resolve_algo(name: str) -> type:
     """The algorithm class for a CLI name, looked up in the package so that new algorithms need no change here.
 
-    :param name: "sac", "tqc", ... (case-insensitive), or any algorithm class name sbx_fast exports.
+    :param name: a key of ALGOS, or the lower-cased name of any algorithm class sbx_fast exports.
     :return: the class.
     """
-    import sbx_fast
-
-    key = name.lower()
-    class_name = ALGOS.get(key)
-    if class_name is None:
-        # an algorithm sbx_fast exports without an entry in ALGOS yet
-        class_name = next((n for n in getattr(sbx_fast, "__all__", ()) if n.lower() == key and n[:1].isupper()), None)
-    cls = getattr(sbx_fast, class_name, None) if class_name is not None else None
-    if not isinstance(cls, type):
-        raise CliError(f"unknown algorithm {name!r}: available are {', '.join(available_algos())}")
+    exported = _exported_algos()
+    cls = exported.get(name.lower())
+    if cls is None:
+        known = "is not in this version of sbx_fast yet" if name.lower() in ALGOS else "unknown"
+        raise CliError(f"algorithm {name!r} {known}: available are {', '.join(exported)}")
     return cls
 
 
-def available_algos() -> list[str]:
-    """:return: the CLI names of the algorithms sbx_fast exports now."""
+def _exported_algos() -> dict[str, type]:
+    """CLI name -> class, for the algorithms sbx_fast exports now (ALGOS first, then any other it lists in __all__)."""
     import sbx_fast
 
-    names = [name for name, class_name in ALGOS.items() if isinstance(getattr(sbx_fast, class_name, None), type)]
-    exported = [n.lower() for n in getattr(sbx_fast, "__all__", ()) if n[:1].isupper() and n.lower() not in ALGOS]
-    return names + [n for n in exported if _is_algorithm(getattr(sbx_fast, n.upper(), None))]
+    found = {}
+    for name, class_name in ALGOS.items():
+        cls = getattr(sbx_fast, class_name, None)
+        if _is_algorithm(cls):
+            found[name] = cls
+    for class_name in getattr(sbx_fast, "__all__", ()):
+        cls = getattr(sbx_fast, class_name, None)
+        if _is_algorithm(cls):
+            found.setdefault(class_name.lower(), cls)
+    return found
 
 
 def _is_algorithm(obj: Any) -> bool:
-    return isinstance(obj, type) and all(hasattr(obj, m) for m in ("learn", "predict", "load"))
+    return isinstance(obj, type) and all(callable(getattr(obj, m, None)) for m in ("learn", "predict", "load"))
 
 
 def _safe_name(env_id: str) -> str:
@@ -106,7 +109,7 @@ def latest_run(log_folder: str, algo: str, env_id: str, model_name: str = MODEL_
     candidates = []
     for entry in os.listdir(log_folder):
         path = os.path.join(log_folder, entry, model_name)
-        if entry.startswith(prefix) and entry[len(prefix):].lstrip("-").isdigit() and os.path.isfile(path):
+        if entry.startswith(prefix) and entry[len(prefix) :].lstrip("-").isdigit() and os.path.isfile(path):
             candidates.append((os.path.getmtime(path), path))
     return max(candidates)[1] if candidates else None
 
@@ -121,8 +124,21 @@ _BARE_WORD = re.compile(r"[A-Za-z_][\w.\-]*")
 
 def _only_literals_and_constructors(tree: ast.Expression) -> bool:
     """Whether ``tree`` holds nothing but literals and calls of dict / list / tuple with literal arguments."""
-    allowed = (ast.Expression, ast.Constant, ast.List, ast.Tuple, ast.Dict, ast.Set, ast.Load, ast.keyword,
-               ast.UnaryOp, ast.USub, ast.UAdd, ast.Call, ast.Name)
+    allowed = (
+        ast.Expression,
+        ast.Constant,
+        ast.List,
+        ast.Tuple,
+        ast.Dict,
+        ast.Set,
+        ast.Load,
+        ast.keyword,
+        ast.UnaryOp,
+        ast.USub,
+        ast.UAdd,
+        ast.Call,
+        ast.Name,
+    )
     callees = set()
     for node in ast.walk(tree):
         if not isinstance(node, allowed):
@@ -170,7 +186,7 @@ def parse_value(text: str) -> Any:
 
 
 def parse_hyperparams(items: Sequence[str]) -> dict[str, Any]:
-    """``["learning_rate=1e-3", "policy_kwargs=dict(net_arch=[64, 64])"]`` -> a dict (``key:value`` also works, as in the RL Zoo).
+    """``["learning_rate=1e-3", "policy_kwargs=dict(net_arch=[64])"]`` -> a dict (the RL Zoo's ``key:value`` works too).
 
     :param items: the ``--hyperparams`` arguments.
     :return: hyperparameter name -> value.
@@ -226,18 +242,20 @@ def _jsonable(value: Any) -> Any:
 
 def train(args: argparse.Namespace) -> int:
     """``sbx-fast train``: train, evaluate periodically, save the model and logs, print a summary."""
-    if args.timesteps <= 0:
-        raise CliError(f"--timesteps must be > 0, got {args.timesteps}")
-    if args.n_envs < 1:
-        raise CliError(f"--n-envs must be >= 1, got {args.n_envs}")
-    if args.eval_episodes < 1:
-        raise CliError(f"--eval-episodes must be >= 1, got {args.eval_episodes}")
+    for option, value, low in (
+        ("--timesteps", args.timesteps, 1),
+        ("--n-envs", args.n_envs, 1),
+        ("--eval-episodes", args.eval_episodes, 1),
+    ):
+        if value < low:
+            raise CliError(f"{option} must be >= {low}, got {value}")
     user_hyperparams = parse_hyperparams(args.hyperparams)
     wall_start = time.perf_counter()
 
     import jax
+    import numpy as np
+    from gymnasium import spaces
 
-    from sbx_fast.common.callbacks import EvalCallback
     from sbx_fast.common.evaluation import evaluate_policy
     from sbx_fast.common.logger import configure
 
@@ -245,26 +263,9 @@ def train(args: argparse.Namespace) -> int:
     algo_cls = resolve_algo(algo)
     hyperparams = {**PRESETS.get((algo, args.env), {}), **user_hyperparams}
     _check_hyperparams(algo_cls, hyperparams)
-    policy = hyperparams.pop("policy", None)
-
     env = _make_env(args.env, args.n_envs, args.seed)
     eval_env = _make_env(args.env, 1, args.seed + EVAL_SEED_OFFSET)
-    if policy is None:
-        from gymnasium import spaces
-
-        policy = "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy"
-
-    folder = run_folder(args.log_folder, algo, args.env, args.seed)
-    os.makedirs(folder, exist_ok=True)
-    # a rerun of the same (algo, env, seed) replaces the earlier one; stale event files would mix two runs
-    for entry in os.listdir(folder):
-        if entry.startswith("events.out.tfevents."):
-            os.remove(os.path.join(folder, entry))
-    config = {"algo": algo, "env": args.env, "seed": args.seed, "timesteps": args.timesteps, "n_envs": args.n_envs,
-              "policy": policy, "hyperparams": _jsonable(hyperparams)}
-    with open(os.path.join(folder, CONFIG_NAME), "w") as f:
-        json.dump(config, f, indent=2)
-
+    policy = hyperparams.pop("policy", "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy")
     try:
         model = algo_cls(policy, env, seed=args.seed, verbose=args.verbose, **hyperparams)
     except (SbxFastInputError, NotImplementedError, TypeError, ValueError) as e:
@@ -272,62 +273,87 @@ def train(args: argparse.Namespace) -> int:
             raise
         raise CliError(f"invalid hyperparameters for {algo_cls.__name__}: {e}") from None
 
-    formats = ["stdout"] if args.verbose >= 1 else []
-    formats += ["log", "csv"]
+    folder = _prepare_run_folder(args, algo, policy, hyperparams)
+    formats = (["stdout"] if args.verbose >= 1 else []) + ["log", "csv"]
     if _has_tensorboardx():
         formats.append("tensorboard")
     logger = configure(folder, formats)
     model.set_logger(logger)
-
     eval_freq = args.eval_freq if args.eval_freq is not None else max(args.timesteps // 10, 1)
-    eval_callback = _TimedEvalCallback(
+    eval_callback = _timed_eval_callback(
         eval_env,
         n_eval_episodes=args.eval_episodes,
+        # EvalCallback counts calls, and each call is n_envs steps
         eval_freq=max(eval_freq // args.n_envs, 1) if eval_freq > 0 else 0,
         log_path=folder,
         best_model_save_path=folder,
         deterministic=True,
         verbose=args.verbose,
     )
+
     model_path = os.path.join(folder, MODEL_NAME)
-    interrupted = False
     learn_start = time.perf_counter()
     try:
         model.learn(total_timesteps=args.timesteps, callback=eval_callback, progress_bar=args.progress_bar)
     except KeyboardInterrupt:
-        interrupted = True
+        model.save(model_path)
+        print(f"\nInterrupted after {model.num_timesteps} steps; the model so far is in {model_path}", file=sys.stderr)
+        return 130
+    finally:
+        logger.close()
     learn_time = time.perf_counter() - learn_start
     model.save(model_path)
-    logger.close()
-    if interrupted:
-        print(f"\nInterrupted after {model.num_timesteps} steps; the model so far is saved in {model_path}", file=sys.stderr)
-        return 130
 
     final_env = _make_env(args.env, 1, args.seed + EVAL_SEED_OFFSET)
     mean_return, std_return = evaluate_policy(model, final_env, n_eval_episodes=args.eval_episodes, deterministic=True)
-    final_env.close()
-    eval_env.close()
-    env.close()
+    for e in (final_env, eval_env, env):
+        e.close()
 
     steps = model.num_timesteps
-    train_time = learn_time - eval_callback.eval_time
+    speed = f"learn()     {steps / learn_time:.0f} env steps/s ({steps} steps in {learn_time:.1f} s"
+    if eval_callback.eval_time > 0:
+        train_time = max(learn_time - eval_callback.eval_time, 1e-9)
+        speed += f"; {steps / train_time:.0f} steps/s without its {eval_callback.eval_time:.1f} s of periodic evaluation"
     lines = [
-        f"== sbx-fast train: {algo} on {args.env}, seed {args.seed}, {steps} steps ({jax.default_backend()}) ==",
+        f"== sbx-fast train: {algo} on {args.env}, seed {args.seed}, {steps} steps, JAX on {jax.default_backend()} ==",
         f"return      {mean_return:.1f} ± {std_return:.1f} over {args.eval_episodes} episodes (final model, deterministic)",
     ]
     if eval_callback.evaluations_timesteps:
-        lines.append(f"best eval   {eval_callback.best_mean_reward:.1f} (saved as {os.path.join(folder, BEST_MODEL_NAME)})")
-    speed = f"learn()     {steps / learn_time:.0f} env steps/s ({steps} steps in {learn_time:.1f} s"
-    if eval_callback.eval_time > 0:
-        speed += f"; {steps / max(train_time, 1e-9):.0f} steps/s without the {eval_callback.eval_time:.1f} s of periodic evaluation"
+        best = int(np.argmax([np.mean(r) for r in eval_callback.evaluations_results]))
+        best_step = eval_callback.evaluations_timesteps[best]
+        lines.append(
+            f"best eval   {eval_callback.best_mean_reward:.1f} at step {best_step} ({os.path.join(folder, BEST_MODEL_NAME)})"
+        )
+    logs = ", ".join(sorted(f for f in os.listdir(folder) if f != MODEL_NAME and f != BEST_MODEL_NAME))
     lines += [
         speed + ")",
         f"wall time   {time.perf_counter() - wall_start:.1f} s",
         f"model       {model_path}",
-        f"logs        {folder}{os.sep} ({', '.join(sorted(f for f in os.listdir(folder) if not f.endswith('.zip')))})",
+        f"logs        {folder}{os.sep}: {logs}",
     ]
     print("\n".join(lines))
     return 0
+
+
+def _prepare_run_folder(args: argparse.Namespace, algo: str, policy: Any, hyperparams: dict[str, Any]) -> str:
+    folder = run_folder(args.log_folder, algo, args.env, args.seed)
+    os.makedirs(folder, exist_ok=True)
+    # a rerun of the same (algo, env, seed) replaces the earlier one, and stale event files would mix two runs
+    for entry in os.listdir(folder):
+        if entry.startswith("events.out.tfevents."):
+            os.remove(os.path.join(folder, entry))
+    config = {
+        "algo": algo,
+        "env": args.env,
+        "seed": args.seed,
+        "timesteps": args.timesteps,
+        "n_envs": args.n_envs,
+        "policy": _jsonable(policy),
+        "hyperparams": _jsonable(hyperparams),
+    }
+    with open(os.path.join(folder, CONFIG_NAME), "w") as f:
+        json.dump(config, f, indent=2)
+    return folder
 
 
 def _has_tensorboardx() -> bool:
@@ -336,27 +362,21 @@ def _has_tensorboardx() -> bool:
     return importlib.util.find_spec("tensorboardX") is not None
 
 
-def _timed_eval_callback_class() -> type:
+def _timed_eval_callback(eval_env: Any, **kwargs: Any) -> Any:
+    """An EvalCallback that also adds up the time spent evaluating, so the summary can give training speed alone."""
     from sbx_fast.common.callbacks import EvalCallback
 
     class TimedEvalCallback(EvalCallback):
-        """EvalCallback that adds up the time spent evaluating, so the summary can report training speed alone."""
-
-        def __init__(self, *args: Any, **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs)
-            self.eval_time = 0.0
+        eval_time = 0.0
 
         def _on_step(self) -> bool:
             start = time.perf_counter()
-            result = super()._on_step()
-            self.eval_time += time.perf_counter() - start
-            return result
+            try:
+                return super()._on_step()
+            finally:
+                self.eval_time += time.perf_counter() - start
 
-    return TimedEvalCallback
-
-
-def _TimedEvalCallback(*args: Any, **kwargs: Any) -> Any:  # noqa: N802 (reads as the class it builds)
-    return _timed_eval_callback_class()(*args, **kwargs)
+    return TimedEvalCallback(eval_env, **kwargs)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -375,6 +395,7 @@ def enjoy(args: argparse.Namespace) -> int:
     if args.render and not _has_display():
         raise CliError("--render needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set)")
 
+    saved: dict[str, Any] = {}
     if args.model is not None:
         model_path = args.model
         if not os.path.isfile(model_path) and os.path.isfile(model_path + ".zip"):
@@ -382,10 +403,10 @@ def enjoy(args: argparse.Namespace) -> int:
         if not os.path.isfile(model_path):
             raise CliError(f"no model file {args.model!r}")
         saved = _read_config(os.path.dirname(model_path))
-        algo = args.algo or saved.get("algo", DEFAULT_ALGO)
-        env_id = args.env or saved.get("env", DEFAULT_ENV)
-    else:
-        algo, env_id = args.algo or DEFAULT_ALGO, args.env or DEFAULT_ENV
+    algo = args.algo or saved.get("algo", DEFAULT_ALGO)
+    env_id = args.env or saved.get("env", DEFAULT_ENV)
+    algo_cls = resolve_algo(algo)
+    if args.model is None:
         name = BEST_MODEL_NAME if args.load_best else MODEL_NAME
         model_path = latest_run(args.log_folder, algo, env_id, name)
         if model_path is None:
@@ -396,11 +417,12 @@ def enjoy(args: argparse.Namespace) -> int:
             )
 
     import gymnasium as gym
+    import numpy as np
 
     from sbx_fast.common.evaluation import evaluate_policy
     from sbx_fast.common.monitor import Monitor
+    from sbx_fast.common.vec_env import DummyVecEnv
 
-    algo_cls = resolve_algo(algo)
     try:
         model = algo_cls.load(model_path)
     except SbxFastInputError as e:
@@ -411,25 +433,22 @@ def enjoy(args: argparse.Namespace) -> int:
         raise CliError(f"unknown environment {env_id!r}: {e}") from None
     if env.observation_space != model.observation_space or env.action_space != model.action_space:
         raise CliError(
-            f"{model_path} was trained on other spaces than {env_id}'s: observations {model.observation_space} vs "
+            f"{model_path} was trained on other spaces than {env_id} has: observations {model.observation_space} vs "
             f"{env.observation_space}, actions {model.action_space} vs {env.action_space}"
         )
-    env = Monitor(env)
-    env.reset(seed=args.seed)
-    env.action_space.seed(args.seed)
+    venv = DummyVecEnv([lambda: Monitor(env)])
+    venv.seed(args.seed)
     start = time.perf_counter()
     rewards, lengths = evaluate_policy(
-        model, env, n_eval_episodes=args.eval_episodes, deterministic=not args.stochastic, return_episode_rewards=True
+        model, venv, n_eval_episodes=args.eval_episodes, deterministic=not args.stochastic, return_episode_rewards=True
     )
     elapsed = time.perf_counter() - start
-    env.close()
-
-    import numpy as np
+    venv.close()
 
     mode = "stochastic" if args.stochastic else "deterministic"
-    print(f"== sbx-fast enjoy: {algo} on {env_id} ({model_path}) ==")
+    print(f"== sbx-fast enjoy: {algo} on {env_id}, {model_path} ==")
     print(f"return      {np.mean(rewards):.1f} ± {np.std(rewards):.1f} over {len(rewards)} episodes ({mode})")
-    print(f"episodes    mean length {np.mean(lengths):.0f} steps, {sum(lengths) / elapsed:.0f} steps/s")
+    print(f"episodes    {np.mean(lengths):.0f} steps on average, {sum(lengths) / elapsed:.0f} steps/s")
     return 0
 
 
@@ -466,25 +485,35 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train an agent, evaluate it periodically (best model kept), save the final model and its logs "
         "(progress.csv, log.txt, evaluations.npz, tensorboard events if tensorboardX is installed) in "
         "LOG_FOLDER/<algo>_<env>_<seed>/, and print a summary. A rerun with the same algo, env and seed replaces it.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--algo", default=DEFAULT_ALGO, help=algo_help)
-    p.add_argument("--env", default=DEFAULT_ENV, help="gymnasium environment id")
-    p.add_argument("--timesteps", type=int, default=DEFAULT_TIMESTEPS, help="env steps to train for")
-    p.add_argument("--seed", type=int, default=0, help="random seed (networks, exploration, envs)")
-    p.add_argument("--n-envs", type=int, default=1, help="number of parallel training envs")
+    p.add_argument("--env", default=DEFAULT_ENV, help="gymnasium environment id (default: %(default)s)")
+    p.add_argument("--timesteps", type=int, default=DEFAULT_TIMESTEPS, help="env steps to train for (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of networks, exploration and envs (default: %(default)s)")
+    p.add_argument("--n-envs", type=int, default=1, help="number of parallel training envs (default: %(default)s)")
     p.add_argument(
-        "--hyperparams", nargs="+", default=[], metavar="KEY=VALUE",
+        "--hyperparams",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
         help="constructor arguments overriding the defaults, values as Python literals, e.g. learning_rate=1e-3 "
-        "batch_size=128 train_freq=\"(1, 'step')\" policy_kwargs=\"dict(net_arch=[64, 64])\"",
+        'batch_size=128 train_freq="(1, \'step\')" policy_kwargs="dict(net_arch=[64, 64])"',
     )
-    p.add_argument("--eval-freq", type=int, default=None,
-                   help="evaluate every this many env steps (default: timesteps // 10; 0 disables)")
-    p.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation and for the summary")
-    p.add_argument("--log-folder", default="logs", help="where run folders are written")
+    p.add_argument(
+        "--eval-freq", type=int, default=None, help="evaluate every this many env steps (default: timesteps // 10; 0 disables)"
+    )
+    p.add_argument(
+        "--eval-episodes", type=int, default=10, help="episodes per evaluation and in the summary (default: %(default)s)"
+    )
+    p.add_argument("--log-folder", default="logs", help="where run folders are written (default: %(default)s)")
     p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false", help="hide the progress bar")
-    p.add_argument("--verbose", type=int, default=1, choices=(0, 1, 2),
-                   help="0: summary only; 1: training logs and evaluations; 2: also tracebacks for bad hyperparameters")
+    p.add_argument(
+        "--verbose",
+        type=int,
+        default=1,
+        choices=(0, 1, 2),
+        help="0: summary only; 1: training logs and evaluations (default); 2: tracebacks for bad hyperparameters too",
+    )
     p.set_defaults(func=train)
 
     p = commands.add_parser(
@@ -492,15 +521,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="load a saved model and evaluate it",
         description="Load a saved model (by default the most recently saved run of ALGO on ENV under LOG_FOLDER) "
         "and print its mean ± std return.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--algo", default=None, help=f"{algo_help}; with --model, read from its config.json if there is one")
     p.add_argument("--env", default=None, help=f"gymnasium environment id (default {DEFAULT_ENV}, or the model's)")
     p.add_argument("--model", default=None, help="path of a model zip (default: the latest run's model.zip)")
-    p.add_argument("--log-folder", default="logs", help="where to look for runs when --model is not given")
+    p.add_argument("--log-folder", default="logs", help="where runs are looked for without --model (default: %(default)s)")
     p.add_argument("--load-best", action="store_true", help="load the run's best_model.zip instead of model.zip")
-    p.add_argument("--eval-episodes", type=int, default=10, help="episodes to evaluate")
-    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation env")
+    p.add_argument("--eval-episodes", type=int, default=10, help="episodes to evaluate (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation env (default: %(default)s)")
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of taking the mode")
     p.add_argument("--render", action="store_true", help="show the episodes (needs a display)")
     p.set_defaults(func=enjoy)

@@ -440,7 +440,7 @@ class BaseAlgorithm(ABC):
         return [
             "env", "_vec_normalize_env", "replay_buffer", "_logger", "_custom_logger", "state", "_fns", "policy",
             "_last_obs", "_last_original_obs", "_last_episode_starts", "ep_info_buffer", "ep_success_buffer",
-            "actor", "critic", "lr_schedule",
+            "actor", "critic", "lr_schedule", "_prefetched_action",
         ]
 
     def save(self, path: str | pathlib.Path | io.BufferedIOBase, exclude: list[str] | None = None, include: list[str] | None = None) -> None:

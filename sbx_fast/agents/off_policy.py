@@ -36,7 +36,7 @@ from sbx_fast.common.buffers import (
 )
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
-from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
+from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
 from sbx_fast.common.save_util import load_pickle, save_pickle
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, safe_mean, should_collect_more_steps
@@ -57,8 +57,13 @@ def train_phase(
     gradient_steps: jax.Array,
     learning_rate: jax.Array,
     stats: NormStats | None,
-) -> tuple[Any, ReplayData, dict[str, jax.Array]]:
-    """Insert the staged transitions, then run ``gradient_steps`` updates (pure; compiled by the driver).
+    next_obs: Any,
+) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array]:
+    """Insert the staged transitions, run ``gradient_steps`` updates, then draw the exploration action for
+    the envs' current observations with the new actor (pure; compiled by the driver).
+
+    Drawing that action here saves the rollout's next ``predict()`` call, a separate device dispatch
+    that would otherwise wait for these updates anyway.
 
     :param fns: the algorithm's functions (``update(state, batch, key, learning_rate, step)``).
     :param batch_size: minibatch size (static).
@@ -74,7 +79,8 @@ def train_phase(
     :param gradient_steps: number of updates (traced).
     :param learning_rate: learning rate (traced).
     :param stats: VecNormalize statistics or None.
-    :return: (state, storage, metrics averaged over the updates).
+    :param next_obs: the envs' current observations (as ``predict`` sees them).
+    :return: (state, storage, metrics averaged over the updates, actions in [-1, 1] for ``next_obs``).
     """
     data = insert_chunk(data, chunk, chunk_count, chunk_pos)
 
@@ -92,7 +98,9 @@ def train_phase(
     zeros = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
     state, sums = jax.lax.fori_loop(0, gradient_steps, one_step, (state, zeros))
     denominator = jnp.maximum(gradient_steps, 1).astype(jnp.float32)
-    return state, data, jax.tree_util.tree_map(lambda s: s / denominator, sums)
+    key, act_key = jax.random.split(state.key)
+    actions = fns.act(state.actor.params, next_obs, act_key, False)
+    return state.replace(key=key), data, jax.tree_util.tree_map(lambda s: s / denominator, sums), actions
 
 
 class BoundNetwork:
@@ -186,6 +194,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.train_freq = convert_train_freq(train_freq)
         self.use_sde_at_warmup = use_sde_at_warmup
         self.replay_buffer: ReplayBuffer | None = None
+        self._prefetched_action: tuple[Any, jax.Array] | None = None
         self._check_hyperparameters()
         self._check_n_envs(self.n_envs)
 
@@ -323,8 +332,11 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         :param n_envs: number of envs.
         :return: (actions for env.step, actions for the buffer).
         """
+        prefetched, self._prefetched_action = self._prefetched_action, None
         if self.num_timesteps < learning_starts and not (self.use_sde and self.use_sde_at_warmup):
             unscaled_action = np.array([self.action_space.sample() for _ in range(n_envs)])
+        elif prefetched is not None and prefetched[0] is self._last_obs:
+            unscaled_action = self.policy.unscale_action(np.asarray(prefetched[1]).reshape((n_envs, *self.action_space.shape)))
         else:
             unscaled_action, _ = self.predict(self._last_obs, deterministic=False)
         scaled_action = self.policy.scale_action(unscaled_action)
@@ -346,7 +358,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.logger.record("train/learning_rate", learning_rate)
         buffer = self.replay_buffer
         chunk, count, chunk_pos = buffer.take_chunk()
-        self.state, buffer.data, metrics = self._jit_train(
+        next_obs, _ = batch_observation(self._last_obs, self.observation_space)
+        self.state, buffer.data, metrics, actions = self._jit_train(
             self.state,
             buffer.data,
             chunk,
@@ -357,7 +370,10 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             np.int32(gradient_steps),
             np.float32(learning_rate),
             norm_stats_from_env(self._vec_normalize_env),
+            next_obs,
         )
+        # Valid only while the envs still show this observation (checked by identity in _sample_action).
+        self._prefetched_action = (self._last_obs, actions)
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self._record_train_metrics(metrics)
@@ -458,6 +474,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
                      tb_log_name: str = "run", progress_bar: bool = False) -> tuple[int, Any]:
         if self.action_noise is not None and self.n_envs > 1 and not isinstance(self.action_noise, VectorizedActionNoise):
             self.action_noise = VectorizedActionNoise(self.action_noise, self.n_envs)
+        self._prefetched_action = None
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     def learn(self, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 4, tb_log_name: str = "run",

@@ -1,0 +1,162 @@
+"""The command line: ``sbx-fast train`` / ``enjoy`` in-process on tiny budgets, user mistakes (exit 2), ``--help``."""
+
+import contextlib
+import io
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sbx_fast.cli import CliError, main, parse_hyperparams
+
+TINY = [
+    "--timesteps", "300", "--eval-freq", "150", "--eval-episodes", "1",
+    "--hyperparams", "learning_starts=100", "batch_size=32", "policy_kwargs=dict(net_arch=[32, 32])",
+]  # fmt: skip
+RUN = "sac_Pendulum-v1_0"
+
+
+def _run(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(argv)
+    return status, out.getvalue(), err.getvalue()
+
+
+def _return_of(text: str) -> float:
+    match = re.search(r"^return\s+(-?[\d.]+) ± [\d.]+ over", text, re.MULTILINE)
+    assert match is not None, text
+    return float(match.group(1))
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, str]:
+    """One tiny training run (progress bar and stdout logs on), shared by the tests below."""
+    log_folder = str(tmp_path_factory.mktemp("logs"))
+    status, out, err = _run(["train", "--log-folder", log_folder, *TINY])
+    assert status == 0, err
+    return log_folder, out
+
+
+def test_train_writes_model_logs_and_evaluations(trained: tuple[str, str]) -> None:
+    log_folder, _ = trained
+    folder = os.path.join(log_folder, RUN)
+    for name in ("model.zip", "best_model.zip", "progress.csv", "log.txt", "evaluations.npz", "config.json"):
+        assert os.path.isfile(os.path.join(folder, name)), name
+    evaluations = np.load(os.path.join(folder, "evaluations.npz"))
+    assert list(evaluations["timesteps"]) == [150, 300]
+    assert evaluations["results"].shape == (2, 1)
+    with open(os.path.join(folder, "progress.csv")) as f:
+        header = f.readline()
+    assert "eval/mean_reward" in header and "train/actor_loss" in header
+
+
+def test_train_prints_summary(trained: tuple[str, str]) -> None:
+    log_folder, out = trained
+    assert "== sbx-fast train: sac on Pendulum-v1, seed 0, 300 steps" in out
+    assert np.isfinite(_return_of(out))
+    assert re.search(r"^learn\(\)\s+\d+ env steps/s", out, re.MULTILINE)
+    assert re.search(r"^wall time\s+[\d.]+ s", out, re.MULTILINE)
+    assert os.path.join(log_folder, RUN, "model.zip") in out
+    assert "| train/" in out  # the stdout logger at verbose 1
+
+
+def test_enjoy_loads_and_evaluates_the_latest_run(trained: tuple[str, str]) -> None:
+    log_folder, train_out = trained
+    # the train summary evaluates on an env seeded 10 000; the same seed here replays those episodes exactly
+    status, out, err = _run(["enjoy", "--log-folder", log_folder, "--eval-episodes", "1", "--seed", "10000"])
+    assert status == 0, err
+    assert os.path.join(log_folder, RUN, "model.zip") in out
+    assert _return_of(out) == _return_of(train_out)
+
+
+def test_enjoy_with_model_path_and_best_model(trained: tuple[str, str]) -> None:
+    log_folder, _ = trained
+    model = os.path.join(log_folder, RUN, "model")  # ".zip" may be left out, as in SAC.load
+    status, out, err = _run(["enjoy", "--model", model, "--eval-episodes", "1", "--stochastic"])
+    assert status == 0, err
+    assert "over 1 episodes (stochastic)" in out
+    status, out, err = _run(["enjoy", "--log-folder", log_folder, "--load-best", "--eval-episodes", "1"])
+    assert status == 0, err
+    assert "best_model.zip" in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "--algo", "nope"], "algorithm 'nope' unknown: available are sac"),
+        (["train", "--env", "NoSuchEnv-v0"], "unknown environment 'NoSuchEnv-v0'"),
+        (["train", "--hyperparams", "policy_kwargs=dict(net_arch=[64, 64)"], "bad hyperparameter value"),
+        (["train", "--hyperparams", "learning_rate"], "bad hyperparameter 'learning_rate': expected key=value"),
+        (["train", "--hyperparams", "x=__import__('os').getcwd()"], "bad hyperparameter value"),
+        (["train", "--hyperparams", "learning_rat=1e-3"], "unknown hyperparameter 'learning_rat' for SAC"),
+        (["train", "--hyperparams", "gamma=1.5"], "invalid hyperparameters for SAC: gamma must be in [0, 1]"),
+        (["train", "--timesteps", "0"], "--timesteps must be >= 1"),
+        (["enjoy", "--model", "no/such/model.zip"], "no model file 'no/such/model.zip'"),
+        (["enjoy", "--algo", "nope"], "algorithm 'nope' unknown"),
+    ],
+)
+def test_user_mistakes_exit_2_with_one_line(tmp_path, argv: list[str], message: str) -> None:
+    status, out, err = _run([*argv, "--log-folder", str(tmp_path)])
+    assert status == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"sbx-fast {argv[0]}: error: ")
+    assert message in err
+    assert not os.listdir(tmp_path)  # nothing half-written
+
+
+def test_enjoy_without_a_run_says_how_to_make_one(tmp_path) -> None:
+    status, _, err = _run(["enjoy", "--log-folder", str(tmp_path), "--env", "MountainCarContinuous-v0"])
+    assert status == 2
+    assert "no saved sac model for MountainCarContinuous-v0" in err
+    assert "sbx-fast train --algo sac --env MountainCarContinuous-v0" in err
+
+
+def test_enjoy_of_a_foreign_file_exits_2(tmp_path) -> None:
+    bogus = tmp_path / "model.zip"
+    bogus.write_bytes(b"not a zip")
+    status, _, err = _run(["enjoy", "--model", str(bogus)])
+    assert status == 2
+    assert err.startswith("sbx-fast enjoy: error: cannot load") and "Traceback" not in err
+
+
+def test_parse_hyperparams() -> None:
+    parsed = parse_hyperparams([
+        "learning_rate=1e-3", "train_freq=(1, 'episode')",
+        "policy_kwargs=dict(net_arch=dict(pi=[64], qf=[64, 64]), log_std_init=-3)",
+        "ent_coef=auto_0.1", "use_sde=False", "buffer_size:5000", "target_entropy=-2.0", "x=[dict(a=1), tuple([1, 2])]",
+    ])  # fmt: skip
+    assert parsed == {
+        "learning_rate": 1e-3,
+        "train_freq": (1, "episode"),
+        "policy_kwargs": {"net_arch": {"pi": [64], "qf": [64, 64]}, "log_std_init": -3},
+        "ent_coef": "auto_0.1",
+        "use_sde": False,
+        "buffer_size": 5000,
+        "target_entropy": -2.0,
+        "x": [{"a": 1}, (1, 2)],
+    }
+    for bad in ("dict(**{'a': 1})", "dict(a=os)", "open('f')", "dict(a=[1, 2)", "[1, 2"):
+        with pytest.raises(CliError):
+            parse_hyperparams([f"k={bad}"])
+
+
+def test_python_m_sbx_fast_help() -> None:
+    result = subprocess.run([sys.executable, "-m", "sbx_fast", "--help"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "train" in result.stdout and "enjoy" in result.stdout
+
+
+def test_algorithms_register_by_being_exported(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sbx_fast
+    from sbx_fast.cli import resolve_algo
+
+    class TQC(sbx_fast.SAC):
+        pass
+
+    monkeypatch.setattr(sbx_fast, "TQC", TQC, raising=False)
+    assert resolve_algo("tqc") is TQC
+    assert resolve_algo("SAC") is sbx_fast.SAC
