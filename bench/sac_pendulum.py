@@ -268,6 +268,7 @@ def run_worker(args: argparse.Namespace) -> int:
         os.sched_setaffinity(0, cores)
     record: dict[str, Any] = {"lib": args.lib, "mode": args.mode, "seed": args.seed, "threads": args.threads}
     record["pinned_cores"] = cores
+    record["loadavg_start"] = os.getloadavg()[0]  # other processes on the machine skew the timings
     record["xla_flags"] = os.environ.get("XLA_FLAGS", "")
 
     try:
@@ -322,6 +323,7 @@ def run_worker(args: argparse.Namespace) -> int:
     if args.mode == "utd1" and args.predict_calls > 0:
         metrics.update(predict_latency(model, args.predict_calls, args.predict_warmup, args.seed))
     record["metrics"] = metrics
+    record["loadavg_end"] = os.getloadavg()[0]
     emit({**record, "status": "ok"})
     return 0
 
@@ -455,7 +457,9 @@ def results_table(args: argparse.Namespace, libs: list[str], results: list[dict[
     return "\n".join(lines)
 
 
-def header(args: argparse.Namespace, machine: dict[str, Any], probes: dict[str, dict[str, Any]], command: str) -> str:
+def header(
+    args: argparse.Namespace, machine: dict[str, Any], probes: dict[str, dict[str, Any]], command: str, results: list[dict[str, Any]]
+) -> str:
     lines = ["# SAC on Pendulum-v1: sbx_fast vs SB3 (PyTorch) vs SBX (sbx-rl)", ""]
     lines.append(f"- date: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     lines.append(f"- command: `{command}`")
@@ -472,6 +476,12 @@ def header(args: argparse.Namespace, machine: dict[str, Any], probes: dict[str, 
         f"torch.set_num_threads({args.threads}), XLA_FLAGS=`{xla_flags(args.threads, os.environ.get('XLA_FLAGS', ''))}`, "
         + (f"each worker pinned to cores {pinned} (sched_setaffinity)" if pinned else "no pinning (all usable cores)")
     )
+    loads = [r[k] for r in results for k in ("loadavg_start", "loadavg_end") if k in r]
+    if loads:
+        lines.append(
+            f"- 1-minute load average seen by the workers: {min(loads):.2f} to {max(loads):.2f} "
+            f"on {machine['usable_cores']} cores (above the thread count means other processes competed)"
+        )
     lines.append(f"- torch device: `{args.device}`; JAX_PLATFORMS=`{jax_platform(args)}`")
     for lib, p in probes.items():
         b = p.get("backend", {})
@@ -535,6 +545,14 @@ def write_report(path: str, text: str, results: list[dict[str, Any]]) -> None:
             f.write(json.dumps(r) + "\n")
 
 
+def report_text(args, machine, probes, command, results, available) -> str:
+    text = header(args, machine, probes, command, results) + "\n\n" + results_table(args, available, results)
+    fails = failures_text(results)
+    if fails:
+        text += "\n\nFailed runs:\n" + fails
+    return text
+
+
 def run_parent(args: argparse.Namespace) -> int:
     command = " ".join(["python"] + [shlex.quote(a) for a in sys.argv])
     libs = [lib.strip() for lib in args.libs.split(",") if lib.strip()]
@@ -580,19 +598,16 @@ def run_parent(args: argparse.Namespace) -> int:
                 else:
                     summary = f"{r.get('status')}: {r.get('reason')}\n{r.get('stderr_tail', '')}"
                 print(f"[rep {rep + 1}/{args.repeats}] {LABEL[lib]:8s} {mode:5s} {summary}", flush=True)
-        text = header(args, machine, probes, command) + "\n\n" + results_table(args, available, results)
-        fails = failures_text(results)
-        if fails:
-            text += "\n\nFailed runs:\n" + fails
-        if args.out:  # after every repeat, so a run cut short still leaves its results
-            write_report(args.out, text, results)
+                text = report_text(args, machine, probes, command, results, available)
+                if args.out:  # after every run, so a run cut short still leaves its results
+                    write_report(args.out, text, results)
         elapsed = time.perf_counter() - t_begin
         rep_s = time.perf_counter() - t_rep
         if args.budget_s and rep + 1 < args.repeats and elapsed + 1.2 * rep_s > args.budget_s:
             print(f"stopping after {rep + 1} repeat(s): another would pass --budget-s {args.budget_s}", flush=True)
             break
     if not available:
-        text = header(args, machine, probes, command) + "\n\nNo library could be imported."
+        text = header(args, machine, probes, command, results) + "\n\nNo library could be imported."
         if args.out:
             write_report(args.out, text, results)
     print("\n" + text, flush=True)

@@ -206,7 +206,7 @@ def reference_update(
         return linear(th.relu(linear(th.relu(linear(x, p + ".0")), p + ".2")), p + ".4")
 
     def grads_of(loss, names):
-        return dict(zip(names, th.autograd.grad(loss, [params[n] for n in names])))
+        return dict(zip(names, th.autograd.grad(loss, [params[n] for n in names]), strict=True))
 
     for n in params:
         params[n] = params[n].detach().requires_grad_(True)
@@ -218,7 +218,9 @@ def reference_update(
 
     with th.no_grad():
         a_next, log_prob_next = actor(T["next_observations"], noise["next"])
-        q_next = th.min(q("critic_target", 0, T["next_observations"], a_next), q("critic_target", 1, T["next_observations"], a_next))
+        q_next = th.min(
+            q("critic_target", 0, T["next_observations"], a_next), q("critic_target", 1, T["next_observations"], a_next)
+        )
         y = T["rewards"] + (1 - T["dones"]) * gamma * (q_next - alpha * log_prob_next)
     critic_loss = 0.5 * sum(((q("critic", i, T["observations"], T["actions"]) - y) ** 2).mean() for i in (0, 1))
     opts["critic"].step(params, grads_of(critic_loss, opts["critic"].names))
@@ -235,7 +237,9 @@ def reference_update(
             params[t] = (1 - tau) * params[t] + tau * params[n]
     for n in params:
         params[n] = params[n].detach()
-    return dict(actor_loss=actor_loss.item(), critic_loss=critic_loss.item(), ent_coef_loss=ent_loss.item(), ent_coef=alpha.item())
+    return dict(
+        actor_loss=actor_loss.item(), critic_loss=critic_loss.item(), ent_coef_loss=ent_loss.item(), ent_coef=alpha.item()
+    )
 
 
 def run_reference(init: Flat, batches: list[Batch], noises: list[Noise]) -> tuple[Flat, list[dict[str, float]]]:
@@ -248,7 +252,7 @@ def run_reference(init: Flat, batches: list[Batch], noises: list[Noise]) -> tupl
         "critic": Adam([n for n in names if n.startswith("critic.")]),
         "ent": Adam(["log_ent_coef"]),
     }
-    losses = [reference_update(params, opts, b, z) for b, z in zip(batches, noises)]
+    losses = [reference_update(params, opts, b, z) for b, z in zip(batches, noises, strict=True)]
     return {k: v.numpy().copy() for k, v in params.items()}, losses
 
 
@@ -274,7 +278,12 @@ def _layout() -> dict[str, tuple[tuple[Any, ...], str]]:
     picks one member of the critic ensemble (the leading axis).
     """
     layout: dict[str, tuple[tuple[Any, ...], str]] = {}
-    actor_layers = {"latent_pi.0": ("MLP_0", "Linear_0"), "latent_pi.2": ("MLP_0", "Linear_1"), "mu": ("Linear_0",), "log_std": ("Linear_1",)}
+    actor_layers = {
+        "latent_pi.0": ("MLP_0", "Linear_0"),
+        "latent_pi.2": ("MLP_0", "Linear_1"),
+        "mu": ("Linear_0",),
+        "log_std": ("Linear_1",),
+    }
     for sb3, flax_path in actor_layers.items():
         layout[f"actor.{sb3}.weight"] = (("actor", "params", "params", *flax_path, "kernel"), "kernel")
         layout[f"actor.{sb3}.bias"] = (("actor", "params", "params", *flax_path, "bias"), "bias")
@@ -416,14 +425,16 @@ def report(title: str, rows, losses_a, losses_b, tol_param: float, tol_delta: fl
         bad = rel > tol_param or rel_delta > tol_delta
         ok &= not bad
         print(f"{n:34s} {rel:10.2e} {rel_delta:18.2e}{'   <-- MISMATCH' if bad else ''}")
-    for step, (la, lb) in enumerate(zip(losses_a, losses_b)):
+    for step, (la, lb) in enumerate(zip(losses_a, losses_b, strict=True)):
         for k in la:
             rel = abs(la[k] - lb[k]) / max(abs(lb[k]), 1e-6)  # ent_coef_loss is exactly 0 at log_alpha = 0
             bad = rel > tol_loss
             ok &= not bad
             print(f"update {step} {k:20s} {la[k]: .8e} vs {lb[k]: .8e}  rel {rel:.2e}{'   <-- MISMATCH' if bad else ''}")
     worst = max((r[1] for r in rows), default=0.0), max((r[2] for r in rows), default=0.0)
-    print(f"worst: parameter {worst[0]:.2e} (tol {tol_param:g}), change {worst[1]:.2e} (tol {tol_delta:g}) -> {'OK' if ok else 'MISMATCH'}")
+    print(
+        f"worst: parameter {worst[0]:.2e} (tol {tol_param:g}), change {worst[1]:.2e} (tol {tol_delta:g}) -> {'OK' if ok else 'MISMATCH'}"
+    )
     return ok
 
 
@@ -460,10 +471,18 @@ def main(argv=None) -> int:
     noises = make_noises(args.updates, args.seed)
     names = list(init)
 
-    sb3_losses = [sb3_update(sb3, b, z) for b, z in zip(batches, noises)]
+    sb3_losses = [sb3_update(sb3, b, z) for b, z in zip(batches, noises, strict=True)]
     after_sb3 = sb3_flat(sb3)
     after_ref, ref_losses = run_reference(init, batches, noises)
-    ok = report("SB3 vs reference (the harness and the spec)", compare(after_ref, after_sb3, init, names), ref_losses, sb3_losses, 1e-6, 1e-2, 1e-6)
+    ok = report(
+        "SB3 vs reference (the harness and the spec)",
+        compare(after_ref, after_sb3, init, names),
+        ref_losses,
+        sb3_losses,
+        1e-6,
+        1e-2,
+        1e-6,
+    )
 
     try:
         fast = build_sbx_fast(args.seed)
@@ -476,7 +495,7 @@ def main(argv=None) -> int:
         load_rows = compare(loaded, init, init, names)
         worst = max(r[1] for r in load_rows)
         print(f"\nweights copied into sbx_fast and read back: worst relative error {worst:.2e}")
-        fast_losses = [sbx_fast_update(fast, b, z) for b, z in zip(batches, noises)]
+        fast_losses = [sbx_fast_update(fast, b, z) for b, z in zip(batches, noises, strict=True)]
     except NotImplementedError as exc:
         print(f"\n== sbx_fast vs SB3: NOT WIRED YET ({exc})")
         return 0 if ok else 1

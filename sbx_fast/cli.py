@@ -5,8 +5,9 @@ RL Zoo's hyperparameters, a progress bar, an evaluation every 2 000 steps (best 
 final model and its logs in ``logs/sac_Pendulum-v1_0/``, and a summary (return, env steps/s).
 
 This module imports only the standard library (and the dependency-free errors module) at the top,
-so that ``--help`` stays quick; JAX and the agents are imported by the command that needs them. User mistakes (an unknown algorithm or
-env, bad ``--hyperparams``, a missing model file) end with one line on stderr and exit status 2.
+so that ``--help`` stays quick; JAX and the agents are imported by the command that needs them.
+User mistakes (an unknown algorithm or env, bad ``--hyperparams``, a missing model file) end with
+one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -304,10 +305,12 @@ def train(args: argparse.Namespace) -> int:
     learn_time = time.perf_counter() - learn_start
     model.save(model_path)
 
+    eval_start = time.perf_counter()
     final_env = _make_env(args.env, 1, args.seed + EVAL_SEED_OFFSET)
     mean_return, std_return = evaluate_policy(model, final_env, n_eval_episodes=args.eval_episodes, deterministic=True)
     for e in (final_env, eval_env, env):
         e.close()
+    final_eval_time = time.perf_counter() - eval_start
 
     steps = model.num_timesteps
     speed = f"learn()     {steps / learn_time:.0f} env steps/s ({steps} steps in {learn_time:.1f} s"
@@ -327,7 +330,8 @@ def train(args: argparse.Namespace) -> int:
     logs = ", ".join(sorted(f for f in os.listdir(folder) if f != MODEL_NAME and f != BEST_MODEL_NAME))
     lines += [
         speed + ")",
-        f"wall time   {time.perf_counter() - wall_start:.1f} s",
+        f"wall time   {time.perf_counter() - wall_start:.1f} s (setup {learn_start - wall_start:.1f} s: imports, envs, "
+        f"building and compiling the model; learn() {learn_time:.1f} s; final evaluation {final_eval_time:.1f} s)",
         f"model       {model_path}",
         f"logs        {folder}{os.sep}: {logs}",
     ]
@@ -415,6 +419,8 @@ def enjoy(args: argparse.Namespace) -> int:
                 f"no saved {algo} model for {env_id} (looked for {pattern}): train one with "
                 f"`sbx-fast train --algo {algo} --env {env_id}`, or pass --model PATH"
             )
+        saved = _read_config(os.path.dirname(model_path))
+    seed = args.seed if args.seed is not None else int(saved.get("seed", 0))
 
     import gymnasium as gym
     import numpy as np
@@ -437,7 +443,8 @@ def enjoy(args: argparse.Namespace) -> int:
             f"{env.observation_space}, actions {model.action_space} vs {env.action_space}"
         )
     venv = DummyVecEnv([lambda: Monitor(env)])
-    venv.seed(args.seed)
+    # the episodes train's summary was computed on
+    venv.seed(seed + EVAL_SEED_OFFSET)
     start = time.perf_counter()
     rewards, lengths = evaluate_policy(
         model, venv, n_eval_episodes=args.eval_episodes, deterministic=not args.stochastic, return_episode_rewards=True
@@ -528,7 +535,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-folder", default="logs", help="where runs are looked for without --model (default: %(default)s)")
     p.add_argument("--load-best", action="store_true", help="load the run's best_model.zip instead of model.zip")
     p.add_argument("--eval-episodes", type=int, default=10, help="episodes to evaluate (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation env (default: %(default)s)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="evaluate on the episodes `train --seed SEED` reports in its summary (default: the run's seed, or 0)",
+    )
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of taking the mode")
     p.add_argument("--render", action="store_true", help="show the episodes (needs a display)")
     p.set_defaults(func=enjoy)
@@ -551,6 +563,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CliError, SbxFastInputError) as e:
         print(f"sbx-fast {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # `sbx-fast enjoy | head`: the reader left; say nothing more
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":

@@ -10,6 +10,9 @@ imports this file.
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from collections.abc import Callable
 from typing import Any
 
@@ -17,6 +20,34 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
+
+_CACHE_ENV = "SBX_FAST_TEST_JAX_CACHE"
+_session_cache_dir: str | None = None
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Share compiled XLA executables between the many small models of one test session.
+
+    Every SAC model jit-compiles its own functions; models with the same spaces and hyperparameters
+    compile the same program, and JAX's persistent cache turns the second compilation into a file read
+    (about 5 s -> 0.5 s a model on 2 CPU cores). The cache lives in a temporary folder removed at the end
+    of the session, unless ``SBX_FAST_TEST_JAX_CACHE`` names a folder to keep it in.
+    """
+    global _session_cache_dir
+    import jax
+
+    cache_dir = os.environ.get(_CACHE_ENV)
+    if not cache_dir:
+        cache_dir = _session_cache_dir = tempfile.mkdtemp(prefix="sbx_fast_jax_cache_")
+    jax.config.update("jax_compilation_cache_dir", cache_dir)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if _session_cache_dir is not None:
+        shutil.rmtree(_session_cache_dir, ignore_errors=True)
+
 
 # Tiny networks and budgets: every run test must stay around a second of work plus compilation.
 TINY_KWARGS: dict[str, Any] = dict(

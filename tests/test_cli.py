@@ -66,8 +66,8 @@ def test_train_prints_summary(trained: tuple[str, str]) -> None:
 
 def test_enjoy_loads_and_evaluates_the_latest_run(trained: tuple[str, str]) -> None:
     log_folder, train_out = trained
-    # the train summary evaluates on an env seeded 10 000; the same seed here replays those episodes exactly
-    status, out, err = _run(["enjoy", "--log-folder", log_folder, "--eval-episodes", "1", "--seed", "10000"])
+    # by default enjoy replays the episodes of train's summary, so the two returns agree exactly
+    status, out, err = _run(["enjoy", "--log-folder", log_folder, "--eval-episodes", "1"])
     assert status == 0, err
     assert os.path.join(log_folder, RUN, "model.zip") in out
     assert _return_of(out) == _return_of(train_out)
@@ -79,6 +79,9 @@ def test_enjoy_with_model_path_and_best_model(trained: tuple[str, str]) -> None:
     status, out, err = _run(["enjoy", "--model", model, "--eval-episodes", "1", "--stochastic"])
     assert status == 0, err
     assert "over 1 episodes (stochastic)" in out
+    status, out, err = _run(["enjoy", "--model", model, "--eval-episodes", "1", "--seed", "1"])
+    assert status == 0, err
+    assert _return_of(out) != _return_of(trained[1])  # other initial states
     status, out, err = _run(["enjoy", "--log-folder", log_folder, "--load-best", "--eval-episodes", "1"])
     assert status == 0, err
     assert "best_model.zip" in out
