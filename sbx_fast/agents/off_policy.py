@@ -97,10 +97,17 @@ def train_phase(
     )
     zeros = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
     state, sums = jax.lax.fori_loop(0, gradient_steps, one_step, (state, zeros))
-    denominator = jnp.maximum(gradient_steps, 1).astype(jnp.float32)
+    # Means over the steps that computed each value: actor and alpha losses exist on policy steps only.
+    n_steps_done = jnp.maximum(gradient_steps, 1).astype(jnp.float32)
+    n_policy = jnp.maximum(sums.pop("policy_update", n_steps_done), 1.0)
+    means = {name: value / (n_policy if name in POLICY_METRICS else n_steps_done) for name, value in sums.items()}
     key, act_key = jax.random.split(state.key)
     actions = fns.act(state.actor.params, next_obs, act_key, False)
-    return state.replace(key=key), data, jax.tree_util.tree_map(lambda s: s / denominator, sums), actions
+    return state.replace(key=key), data, means, actions
+
+
+# Metrics that only policy steps produce (averaged over those when policy_delay > 1).
+POLICY_METRICS = frozenset({"actor_loss", "ent_coef_loss"})
 
 
 class BoundNetwork:

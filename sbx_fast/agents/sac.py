@@ -114,12 +114,14 @@ class SACConfig:
     :param target_update_interval: update the target every this many gradient steps (of a training phase).
     :param target_entropy: target entropy of the temperature loss.
     :param learn_ent_coef: whether alpha is learned ("auto") or fixed.
+    :param policy_delay: update the actor and alpha every this many critic updates.
     """
 
     tau: float
     target_update_interval: int
     target_entropy: float
     learn_ent_coef: bool
+    policy_delay: int = 1
 
 
 @dataclass(frozen=True)
@@ -175,20 +177,48 @@ class SACFunctions:
             return jnp.tanh(mean)
         return squashed_gaussian_sample(key, mean, log_std)[0]
 
+    # -- what DroQ, TQC, ... replace ----------------------------------------------------------
+    def critic_values(self, critic_params: Any, obs: jax.Array, actions: jax.Array, key: jax.Array) -> jax.Array:
+        """Q-values of the ensemble, shape (n_critics, batch) (TQC: (n_critics, batch, n_quantiles)).
+
+        :param critic_params: critic (or target) parameters.
+        :param obs: features.
+        :param actions: actions in [-1, 1].
+        :param key: PRNG key (for dropout; unused by SAC).
+        """
+        return self.critic.apply(critic_params, obs, actions)
+
+    def td_target(self, batch: Transitions, next_q: jax.Array, next_log_prob: jax.Array, ent_coef: jax.Array) -> jax.Array:
+        """The critics' regression target (SAC: the soft TD target over the min of the target critics)."""
+        return soft_td_target(batch.rewards, batch.dones, batch.discounts, next_q, next_log_prob, ent_coef)
+
+    def critic_loss(self, q_values: jax.Array, target: jax.Array) -> jax.Array:
+        """The critics' loss (SAC: 0.5 * sum of the mean squared errors)."""
+        return critic_loss_fn(q_values, target)
+
+    def actor_loss(self, log_prob: jax.Array, q_values: jax.Array, ent_coef: jax.Array) -> jax.Array:
+        """The actor's loss from the critics' values at its own actions (SAC: min over critics)."""
+        return actor_loss_fn(log_prob, q_values, ent_coef)
+
+    # -- one gradient step ------------------------------------------------------------------------
     def update(self, state: SACState, batch: Transitions, key: jax.Array, learning_rate: jax.Array, step: jax.Array):
-        """One gradient step of SAC, in SB3's order.
+        """One gradient step, in SB3's order: entropy coefficient, critics, actor, target critics.
+
+        With ``policy_delay`` k > 1 the entropy coefficient and the actor are updated on every k-th
+        step only (counted by ``state.n_updates``), through ``lax.cond``: one compiled program for both.
 
         :param state: the current state.
         :param batch: a minibatch.
-        :param key: PRNG key for the two action samples.
+        :param key: PRNG key for the action samples (and dropout masks).
         :param learning_rate: learning rate of all three optimizers (traced).
         :param step: index of this step within the training phase (target_update_interval counts it).
-        :return: (new state, metrics dict of scalars).
+        :return: (new state, metrics dict of scalars; ``policy_update`` is 1 where the actor was updated).
         """
         cfg = self.config
-        key_pi, key_next = jax.random.split(key)
+        key_pi, key_next, key_target, key_critic, key_actor = jax.random.split(key, 5)
         obs = self.features(batch.observations)
         next_obs = self.features(batch.next_observations)
+        is_policy_step = (state.n_updates + 1) % cfg.policy_delay == 0
 
         # Actions for the current states, with the VJP kept for the actor step at the end.
         def sample_pi(actor_params: Any) -> tuple[jax.Array, jax.Array]:
@@ -199,33 +229,37 @@ class SACFunctions:
 
         # 1. Entropy coefficient: the old value is used for this whole step, as in SB3.
         ent_coef = jnp.exp(jax.lax.stop_gradient(state.log_ent_coef.params))
-        log_ent_coef = state.log_ent_coef
-        ent_loss = jnp.zeros(())
-        if cfg.learn_ent_coef:
-            ent_loss, ent_grad = jax.value_and_grad(ent_coef_loss_fn)(log_ent_coef.params, log_prob, cfg.target_entropy)
-            log_ent_coef = apply_gradients(log_ent_coef, ent_grad, self.ent_tx, learning_rate)
 
-        # 2. Critics: regress onto the soft TD target of the target networks.
+        def temperature_step(log_ent_coef: Trainable) -> tuple[Trainable, jax.Array]:
+            loss, grad = jax.value_and_grad(ent_coef_loss_fn)(log_ent_coef.params, log_prob, cfg.target_entropy)
+            return apply_gradients(log_ent_coef, grad, self.ent_tx, learning_rate), loss
+
+        log_ent_coef, ent_loss = state.log_ent_coef, jnp.zeros(())
+        if cfg.learn_ent_coef:
+            log_ent_coef, ent_loss = _maybe(is_policy_step, cfg.policy_delay, temperature_step, log_ent_coef)
+
+        # 2. Critics: regress onto the target computed with the target networks.
         next_mean, next_log_std = self.actor.apply(state.actor.params, next_obs)
         next_actions, next_log_prob = squashed_gaussian_sample(key_next, next_mean, next_log_std)
-        next_q = self.critic.apply(state.critic_target, next_obs, next_actions)
-        target = jax.lax.stop_gradient(
-            soft_td_target(batch.rewards, batch.dones, batch.discounts, next_q, next_log_prob, ent_coef)
-        )
+        next_q = self.critic_values(state.critic_target, next_obs, next_actions, key_target)
+        target = jax.lax.stop_gradient(self.td_target(batch, next_q, next_log_prob, ent_coef))
 
         def critic_objective(critic_params: Any) -> jax.Array:
-            return critic_loss_fn(self.critic.apply(critic_params, obs, batch.actions), target)
+            return self.critic_loss(self.critic_values(critic_params, obs, batch.actions, key_critic), target)
 
         critic_loss, critic_grad = jax.value_and_grad(critic_objective)(state.critic.params)
         critic = apply_gradients(state.critic, critic_grad, self.critic_tx, learning_rate)
 
         # 3. Actor: through the updated critics, with the actions sampled at the start.
-        def actor_objective(actions: jax.Array, log_p: jax.Array) -> jax.Array:
-            return actor_loss_fn(log_p, self.critic.apply(critic.params, obs, actions), ent_coef)
+        def actor_step(actor: Trainable) -> tuple[Trainable, jax.Array]:
+            def objective(actions: jax.Array, log_p: jax.Array) -> jax.Array:
+                return self.actor_loss(log_p, self.critic_values(critic.params, obs, actions, key_actor), ent_coef)
 
-        actor_loss, (grad_actions, grad_log_prob) = jax.value_and_grad(actor_objective, argnums=(0, 1))(actions_pi, log_prob)
-        (actor_grad,) = actor_vjp((grad_actions, grad_log_prob))
-        actor = apply_gradients(state.actor, actor_grad, self.actor_tx, learning_rate)
+            loss, (grad_actions, grad_log_prob) = jax.value_and_grad(objective, argnums=(0, 1))(actions_pi, log_prob)
+            (grad,) = actor_vjp((grad_actions, grad_log_prob))
+            return apply_gradients(actor, grad, self.actor_tx, learning_rate), loss
+
+        actor, actor_loss = _maybe(is_policy_step, cfg.policy_delay, actor_step, state.actor)
 
         # 4. Target critics, every target_update_interval steps of the phase.
         do_update = (step % cfg.target_update_interval) == 0
@@ -235,8 +269,21 @@ class SACFunctions:
         new_state = state.replace(
             actor=actor, critic=critic, critic_target=critic_target, log_ent_coef=log_ent_coef, n_updates=state.n_updates + 1
         )
-        metrics = {"actor_loss": actor_loss, "critic_loss": critic_loss, "ent_coef": ent_coef, "ent_coef_loss": ent_loss}
+        metrics = {
+            "actor_loss": actor_loss,
+            "critic_loss": critic_loss,
+            "ent_coef": ent_coef,
+            "ent_coef_loss": ent_loss,
+            "policy_update": is_policy_step.astype(jnp.float32),
+        }
         return new_state, metrics
+
+
+def _maybe(condition: jax.Array, policy_delay: int, step_fn: Any, trainable: Trainable) -> tuple[Trainable, jax.Array]:
+    """``step_fn(trainable)`` where ``condition`` holds, else ``(trainable, 0)``; no branch when every step is one."""
+    if policy_delay == 1:
+        return step_fn(trainable)
+    return jax.lax.cond(condition, step_fn, lambda t: (t, jnp.zeros(())), trainable)
 
 
 # ---------------------------------------------------------------------------------------------
