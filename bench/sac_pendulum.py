@@ -35,6 +35,7 @@ from --device (cpu -> cpu, cuda -> cuda).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -71,13 +72,11 @@ def default_threads() -> int:
     return min(len(usable_cores()), 8)
 
 
-def xla_flags(threads: int, existing: str = "") -> str:
-    """XLA_FLAGS with the CPU thread knobs for ``threads`` replacing any given ones."""
-    keep = [
-        f
-        for f in existing.split()
-        if "xla_cpu_multi_thread_eigen" not in f and "intra_op_parallelism_threads" not in f
-    ]
+def xla_flags(threads: int, existing: str = "", thread_flags: bool = True) -> str:
+    """XLA_FLAGS with the CPU thread knobs for ``threads`` replacing any given ones (none if not ``thread_flags``)."""
+    keep = [f for f in existing.split() if "xla_cpu_multi_thread_eigen" not in f and "intra_op_parallelism_threads" not in f]
+    if not thread_flags:
+        return " ".join(keep)
     eigen = "true" if threads > 1 else "false"
     # intra_op_parallelism_threads has no leading "--": that is the form XLA's flag parser
     # accepts (with "--" it aborts on an unknown flag).
@@ -88,7 +87,7 @@ def worker_env(args: argparse.Namespace) -> dict[str, str]:
     env = dict(os.environ)
     for var in THREAD_VARS:
         env[var] = str(args.threads)
-    env["XLA_FLAGS"] = xla_flags(args.threads, env.get("XLA_FLAGS", ""))
+    env["XLA_FLAGS"] = xla_flags(args.threads, env.get("XLA_FLAGS", ""), not args.no_xla_thread_flags)
     env["JAX_PLATFORMS"] = jax_platform(args)
     if args.jax_matmul_precision != "default":
         env["JAX_DEFAULT_MATMUL_PRECISION"] = args.jax_matmul_precision
@@ -124,10 +123,8 @@ def import_lib(lib: str):
     def versions(*names: str) -> dict[str, str]:
         out = {}
         for name in names:
-            try:
+            with contextlib.suppress(PackageNotFoundError):
                 out[name] = version(name)
-            except PackageNotFoundError:
-                pass
         return out
 
     if lib == "sb3":
@@ -225,7 +222,7 @@ def step_metrics(
     out["steady_grad_steps_per_s"] = rate * gradient_steps
     out["steady_window_env_steps"] = steps[-1] - steps[steady]
     # Robust to load spikes from other processes (shared machines): the median step time.
-    intervals = sorted(b - a for a, b in zip(times[steady:-1], times[steady + 1 :]))
+    intervals = sorted(b - a for a, b in zip(times[steady:-1], times[steady + 1 :], strict=True))
     if intervals:
         out["median_step_env_steps_per_s"] = 1.0 / max(intervals[len(intervals) // 2], 1e-9)
     # Time the first `skip` learning steps took beyond what they'd take at steady state:
@@ -261,7 +258,7 @@ def predict_latency(model, calls: int, warmup: int, seed: int) -> dict[str, floa
 def run_worker(args: argparse.Namespace) -> int:
     for var in THREAD_VARS:  # direct invocation without the parent
         os.environ.setdefault(var, str(args.threads))
-    os.environ.setdefault("XLA_FLAGS", xla_flags(args.threads))
+    os.environ.setdefault("XLA_FLAGS", xla_flags(args.threads, "", not args.no_xla_thread_flags))
     os.environ.setdefault("JAX_PLATFORMS", jax_platform(args))
     cores = pinned_cores(args.threads, not args.no_pin)
     if cores is not None:
@@ -364,6 +361,8 @@ def worker_command(args: argparse.Namespace, lib: str, mode: str) -> list[str]:
     cmd += ["--jax-matmul-precision", args.jax_matmul_precision]
     if args.no_pin:
         cmd.append("--no-pin")
+    if args.no_xla_thread_flags:
+        cmd.append("--no-xla-thread-flags")
     return cmd
 
 
@@ -450,7 +449,8 @@ def results_table(args: argparse.Namespace, libs: list[str], results: list[dict[
                 cell += f" ({fmt(min(vals))}-{fmt(max(vals))})"
             cells.append(cell)
         for o in others:
-            ok = "sbx_fast" in med and o in med and med[o] != 0
+            # A ratio of a noise-level (negative) warm-up overhead would mean nothing.
+            ok = "sbx_fast" in med and o in med and med[o] > 0 and med["sbx_fast"] > 0
             cells.append(f"{med['sbx_fast'] / med[o]:.2f}x" if ok else "-")
         cells.append(better)
         lines.append("| " + " | ".join(cells) + " |")
@@ -458,7 +458,11 @@ def results_table(args: argparse.Namespace, libs: list[str], results: list[dict[
 
 
 def header(
-    args: argparse.Namespace, machine: dict[str, Any], probes: dict[str, dict[str, Any]], command: str, results: list[dict[str, Any]]
+    args: argparse.Namespace,
+    machine: dict[str, Any],
+    probes: dict[str, dict[str, Any]],
+    command: str,
+    results: list[dict[str, Any]],
 ) -> str:
     lines = ["# SAC on Pendulum-v1: sbx_fast vs SB3 (PyTorch) vs SBX (sbx-rl)", ""]
     lines.append(f"- date: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
@@ -468,12 +472,16 @@ def header(
         f"{platform.system()} {platform.release()}; Python {machine['python']}"
     )
     gpus = machine.get("gpus")
-    jax_kinds = sorted({p["backend"].get("jax_device_kind") for p in probes.values() if "backend" in p and "jax_device_kind" in p["backend"]})
-    lines.append(f"- GPU: {'; '.join(gpus) if gpus else 'none found by nvidia-smi'}; JAX device kind: {', '.join(jax_kinds) or '-'}")
+    jax_kinds = sorted(
+        {p["backend"].get("jax_device_kind") for p in probes.values() if "backend" in p and "jax_device_kind" in p["backend"]}
+    )
+    lines.append(
+        f"- GPU: {'; '.join(gpus) if gpus else 'none found by nvidia-smi'}; JAX device kind: {', '.join(jax_kinds) or '-'}"
+    )
     pinned = pinned_cores(args.threads, not args.no_pin)
     lines.append(
         f"- threads: {args.threads} for every library: {'/'.join(THREAD_VARS)}={args.threads}, "
-        f"torch.set_num_threads({args.threads}), XLA_FLAGS=`{xla_flags(args.threads, os.environ.get('XLA_FLAGS', ''))}`, "
+        f"torch.set_num_threads({args.threads}), XLA_FLAGS=`{worker_env(args)['XLA_FLAGS']}`, "
         + (f"each worker pinned to cores {pinned} (sched_setaffinity)" if pinned else "no pinning (all usable cores)")
     )
     loads = [r[k] for r in results for k in ("loadavg_start", "loadavg_end") if k in r]
@@ -492,7 +500,13 @@ def header(
                 f"  - SB3: torch threads {b.get('torch_num_threads')} (interop {b.get('torch_num_interop_threads')})"
                 + (f", CUDA device {b['torch_cuda_device']}" if "torch_cuda_device" in b else "")
             )
-    precisions = sorted({p["backend"]["jax_default_matmul_precision"] for p in probes.values() if "jax_default_matmul_precision" in p.get("backend", {})})
+    precisions = sorted(
+        {
+            p["backend"]["jax_default_matmul_precision"]
+            for p in probes.values()
+            if "jax_default_matmul_precision" in p.get("backend", {})
+        }
+    )
     sb3_backend = probes.get("sb3", {}).get("backend", {})
     lines.append(
         f"- matmul precision: JAX `jax_default_matmul_precision` = {', '.join(precisions) or '-'} "
@@ -562,12 +576,20 @@ def run_parent(args: argparse.Namespace) -> int:
     t_begin = time.perf_counter()
     machine = machine_info()
     print(f"machine: {machine['cpu']}, {machine['logical_cores']} cores, GPUs: {machine.get('gpus', 'none')}", flush=True)
-    print(f"threads: {args.threads}, XLA_FLAGS: {xla_flags(args.threads, os.environ.get('XLA_FLAGS', ''))}", flush=True)
+    print(
+        f"threads: {args.threads}, XLA_FLAGS: {worker_env(args)['XLA_FLAGS']}",
+        flush=True,
+    )
 
     probes: dict[str, dict[str, Any]] = {}
     available = []
     for lib in libs:
         p = spawn(args, lib, "probe")
+        if "Unknown flag in XLA_FLAGS" in p.get("stderr_tail", "") and not args.no_xla_thread_flags:
+            # An XLA build without these CPU knobs aborts at start: rely on the pinning alone.
+            print("  this XLA rejects the CPU thread flags: dropping them (pinning still bounds the threads)", flush=True)
+            args.no_xla_thread_flags = True
+            p = spawn(args, lib, "probe")
         probes[lib] = p
         if p.get("status") == "ok":
             available.append(lib)
@@ -624,15 +646,32 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--repeats", type=int, default=3, help="runs per library and mode (default 3)")
     p.add_argument("--steps", type=int, default=6000, help="total env steps of the UTD 1 run (default 6000)")
     p.add_argument(
-        "--steps-utd20", type=int, default=2200, help="total env steps of the UTD 20 run (default 2200: 1200 past learning_starts)"
+        "--steps-utd20",
+        type=int,
+        default=2200,
+        help="total env steps of the UTD 20 run (default 2200: 1200 past learning_starts)",
     )
     p.add_argument("--learning-starts", type=int, default=1000, help="SAC learning_starts (default 1000)")
     p.add_argument("--skip", type=int, default=100, help="learning steps left out of the UTD 1 steady state (default 100)")
-    p.add_argument("--skip-utd20", type=int, default=50, help="learning steps left out of the UTD 20 steady state (default 50)")
+    p.add_argument(
+        "--skip-utd20", type=int, default=50, help="learning steps left out of the UTD 20 steady state (default 50)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed passed to every SAC (default 0)")
-    p.add_argument("--threads", type=int, default=default_threads(), help="CPU threads for every library (default: usable cores, at most 8)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=default_threads(),
+        help="CPU threads for every library (default: usable cores, at most 8)",
+    )
     p.add_argument("--no-pin", action="store_true", help="don't pin workers to --threads cores")
-    p.add_argument("--device", default="cpu", help="torch device for SB3: cpu or cuda (JAX: JAX_PLATFORMS, else derived from this)")
+    p.add_argument(
+        "--no-xla-thread-flags",
+        action="store_true",
+        help="leave the XLA CPU thread flags out (used automatically if XLA rejects them)",
+    )
+    p.add_argument(
+        "--device", default="cpu", help="torch device for SB3: cpu or cuda (JAX: JAX_PLATFORMS, else derived from this)"
+    )
     p.add_argument(
         "--jax-matmul-precision",
         default="default",
@@ -642,7 +681,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--predict-calls", type=int, default=2000, help="timed predict() calls (default 2000; 0 skips)")
     p.add_argument("--predict-warmup", type=int, default=200, help="untimed predict() calls first (default 200)")
     p.add_argument("--out", default=None, help="write the markdown report here (and the raw runs beside it as .jsonl)")
-    p.add_argument("--budget-s", type=float, default=0, help="start no repeat that would end past this many seconds (0: no limit)")
+    p.add_argument(
+        "--budget-s", type=float, default=0, help="start no repeat that would end past this many seconds (0: no limit)"
+    )
     p.add_argument("--worker-timeout", type=float, default=3600, help="seconds before a worker is killed (default 3600)")
     # worker side
     p.add_argument("--lib", choices=LIBS, help=argparse.SUPPRESS)

@@ -432,9 +432,8 @@ def report(title: str, rows, losses_a, losses_b, tol_param: float, tol_delta: fl
             ok &= not bad
             print(f"update {step} {k:20s} {la[k]: .8e} vs {lb[k]: .8e}  rel {rel:.2e}{'   <-- MISMATCH' if bad else ''}")
     worst = max((r[1] for r in rows), default=0.0), max((r[2] for r in rows), default=0.0)
-    print(
-        f"worst: parameter {worst[0]:.2e} (tol {tol_param:g}), change {worst[1]:.2e} (tol {tol_delta:g}) -> {'OK' if ok else 'MISMATCH'}"
-    )
+    verdict = "OK" if ok else "MISMATCH"
+    print(f"worst: parameter {worst[0]:.2e} (tol {tol_param:g}), change {worst[1]:.2e} (tol {tol_delta:g}) -> {verdict}")
     return ok
 
 
