@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 from sbx_fast.common.vec_env.util import copy_obs, copy_obs_dict, dict_to_obs, obs_space_info
 
@@ -137,10 +138,17 @@ class DummyVecEnv(VecEnv):
 
     def _save_obs(self, env_idx: int, obs: Any) -> None:
         for key in self.keys:
-            if key is None:
-                self.buf_obs[key][env_idx] = obs
-            else:
-                self.buf_obs[key][env_idx] = obs[key]
+            value = obs if key is None else obs[key]
+            expected = self.buf_obs[key].shape[1:]
+            # numpy would silently broadcast e.g. a (1,) observation into a (3,) buffer: check first.
+            if np.shape(value) != expected:
+                where = "" if key is None else f" for key {key!r}"
+                raise SbxFastInputError(
+                    f"Env {env_idx} returned an observation of shape {np.shape(value)}{where}, but its observation_space "
+                    f"{self.observation_space} has shape {expected}. Fix the env or its observation_space "
+                    "(sbx_fast.common.env_checker.check_env finds such bugs)."
+                )
+            self.buf_obs[key][env_idx] = value
 
     def _obs_from_buf(self) -> VecEnvObs:
         return dict_to_obs(self.observation_space, copy_obs_dict(self.buf_obs))
