@@ -14,12 +14,20 @@ from typing import TYPE_CHECKING, Any
 from sbx_fast.version import __version__
 
 # Public name -> module that defines it. New algorithms register here.
-_ALGORITHMS = {"SAC": "sbx_fast.agents.sac"}
+_ALGORITHMS = {
+    "SAC": "sbx_fast.agents.sac",
+    "TQC": "sbx_fast.agents.tqc",
+    "DroQ": "sbx_fast.agents.droq",
+    "CrossQ": "sbx_fast.agents.crossq",
+}
 
 __all__ = [*_ALGORITHMS, "__version__"]
 
 if TYPE_CHECKING:
+    from sbx_fast.agents.crossq import CrossQ
+    from sbx_fast.agents.droq import DroQ
     from sbx_fast.agents.sac import SAC
+    from sbx_fast.agents.tqc import TQC
 
 
 def __getattr__(name: str) -> Any:

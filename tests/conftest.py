@@ -31,11 +31,14 @@ def pytest_configure(config: pytest.Config) -> None:
     Every SAC model jit-compiles its own functions; models with the same spaces and hyperparameters
     compile the same program, and JAX's persistent cache turns the second compilation into a file read
     (about 5 s -> 0.5 s a model on 2 CPU cores). The cache lives in a temporary folder removed at the end
-    of the session, unless ``SBX_FAST_TEST_JAX_CACHE`` names a folder to keep it in.
+    of the session, unless ``SBX_FAST_TEST_JAX_CACHE`` names a folder to keep it in (or JAX already has
+    a cache folder, from ``JAX_COMPILATION_CACHE_DIR``).
     """
     global _session_cache_dir
     import jax
 
+    if jax.config.jax_compilation_cache_dir:  # the user's own cache (JAX_COMPILATION_CACHE_DIR) is kept
+        return
     cache_dir = os.environ.get(_CACHE_ENV)
     if not cache_dir:
         cache_dir = _session_cache_dir = tempfile.mkdtemp(prefix="sbx_fast_jax_cache_")
@@ -50,6 +53,9 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 
 
 # Tiny networks and budgets: every run test must stay around a second of work plus compilation.
+# Compilation dominates (about 4 s on 2 CPU cores for each new combination of spaces and static
+# hyperparameters; a cache hit costs about 1 s of tracing), so the default envs share their shapes:
+# "box", "float64", "varying" and "counter" have Pendulum-v1's spaces (obs (3,), action (1,)).
 TINY_KWARGS: dict[str, Any] = dict(
     learning_starts=10,
     batch_size=32,
@@ -61,8 +67,9 @@ TINY_KWARGS: dict[str, Any] = dict(
 class SpaceEnv(gym.Env):
     """Observations drawn from ``observation_space``; reward -||action - 0.5||^2.
 
-    :param observation_space: any space (Box of any shape, Discrete, MultiDiscrete, MultiBinary, Dict).
-    :param action_space: the action space (a bounded Box by default).
+    :param observation_space: any space (Box of any shape, Discrete, MultiDiscrete, MultiBinary, Dict);
+        Box(-1, 1, (3,)) by default.
+    :param action_space: the action space; Box(-2, 2, (1,)) (Pendulum's) by default.
     :param ep_length: steps per episode (then truncated).
     :param terminate: end episodes by termination instead of truncation.
     """
@@ -77,7 +84,7 @@ class SpaceEnv(gym.Env):
         terminate: bool = False,
     ) -> None:
         self.observation_space = observation_space if observation_space is not None else spaces.Box(-1, 1, (3,), np.float32)
-        self.action_space = action_space if action_space is not None else spaces.Box(-2.0, 2.0, (2,), np.float32)
+        self.action_space = action_space if action_space is not None else spaces.Box(-2.0, 2.0, (1,), np.float32)
         self.ep_length = ep_length
         self.terminate = terminate
         self.t = 0
@@ -100,7 +107,7 @@ class SpaceEnv(gym.Env):
 
 
 class CounterEnv(gym.Env):
-    """Observation ``[t + offset, 2 t + offset]`` (float32), reward ``t + 10``: every stored value is
+    """Observation ``[t, 2 t, 3 t] + offset`` (float32), reward ``t + 10``: every stored value is
     traceable to the step that produced it. Episodes are truncated after ``ep_length`` steps.
 
     :param ep_length: steps per episode.
@@ -108,14 +115,14 @@ class CounterEnv(gym.Env):
     """
 
     def __init__(self, ep_length: int = 7, offset: float = 100.0) -> None:
-        self.observation_space = spaces.Box(-np.inf, np.inf, (2,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (3,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.ep_length = ep_length
         self.offset = offset
         self.t = 0
 
     def _obs(self) -> np.ndarray:
-        return np.array([self.t + self.offset, 2 * self.t + self.offset], dtype=np.float32)
+        return np.array([self.t, 2 * self.t, 3 * self.t], dtype=np.float32) + np.float32(self.offset)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
@@ -141,10 +148,15 @@ class VaryingLengthEnv(SpaceEnv):
 
 
 class WrongObsEnv(SpaceEnv):
-    """Declares a Box of shape (3,) but returns observations of shape (4,)."""
+    """Declares a Box of shape (3,) but returns observations of shape ``obs_shape`` ((4,) by default;
+    (1,) and () are the sneaky ones, since numpy would broadcast them into a (3,) buffer)."""
+
+    def __init__(self, *args: Any, obs_shape: tuple[int, ...] = (4,), **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.obs_shape = obs_shape
 
     def _obs(self) -> np.ndarray:
-        return np.zeros(4, dtype=np.float32)
+        return np.full(self.obs_shape, 0.5, dtype=np.float32)
 
 
 def _dict_space() -> spaces.Dict:
@@ -157,16 +169,25 @@ def _dict_space() -> spaces.Dict:
     )
 
 
+def _two_actions(make: Callable[..., gym.Env]) -> Callable[..., gym.Env]:
+    """The observation-space envs act in 2 dimensions (their programs are their own anyway)."""
+
+    def factory(**kwargs: Any) -> gym.Env:
+        kwargs.setdefault("action_space", spaces.Box(-2.0, 2.0, (2,), np.float32))
+        return make(**kwargs)
+
+    return factory
+
+
 ENV_FACTORIES: dict[str, Callable[..., gym.Env]] = {
     "box": lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (3,), np.float32), **kw),
-    "box_2x3": lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (2, 3), np.float32), **kw),
-    "box_1": lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (1,), np.float32), **kw),
+    "box_2x3": _two_actions(lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (2, 3), np.float32), **kw)),
     "float64": lambda **kw: SpaceEnv(spaces.Box(-1.0, 1.0, (3,), np.float64), **kw),
-    "image": lambda **kw: SpaceEnv(spaces.Box(0, 255, (8, 8, 3), np.uint8), **kw),
-    "discrete": lambda **kw: SpaceEnv(spaces.Discrete(5), **kw),
-    "multidiscrete": lambda **kw: SpaceEnv(spaces.MultiDiscrete([3, 4]), **kw),
-    "multibinary": lambda **kw: SpaceEnv(spaces.MultiBinary(4), **kw),
-    "dict": lambda **kw: SpaceEnv(_dict_space(), **kw),
+    "image": _two_actions(lambda **kw: SpaceEnv(spaces.Box(0, 255, (8, 8, 3), np.uint8), **kw)),
+    "discrete": _two_actions(lambda **kw: SpaceEnv(spaces.Discrete(5), **kw)),
+    "multidiscrete": _two_actions(lambda **kw: SpaceEnv(spaces.MultiDiscrete([3, 4]), **kw)),
+    "multibinary": _two_actions(lambda **kw: SpaceEnv(spaces.MultiBinary(4), **kw)),
+    "dict": _two_actions(lambda **kw: SpaceEnv(_dict_space(), **kw)),
     "varying": lambda **kw: VaryingLengthEnv(**kw),
     "counter": lambda **kw: CounterEnv(**kw),
     "wrong_obs": lambda **kw: WrongObsEnv(spaces.Box(-1.0, 1.0, (3,), np.float32), **kw),

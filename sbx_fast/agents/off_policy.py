@@ -102,7 +102,7 @@ def train_phase(
     n_policy = jnp.maximum(sums.pop("policy_update", n_steps_done), 1.0)
     means = {name: value / (n_policy if name in POLICY_METRICS else n_steps_done) for name, value in sums.items()}
     key, act_key = jax.random.split(state.key)
-    actions = fns.act(state.actor.params, next_obs, act_key, False)
+    actions = fns.act(fns.actor_variables(state), next_obs, act_key, False)
     return state.replace(key=key), data, means, actions
 
 
@@ -267,10 +267,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         if issubclass(buffer_class, NStepReplayBuffer):
             kwargs.setdefault("n_steps", self.n_steps)
             kwargs.setdefault("gamma", self.gamma)
-        if self.train_freq.unit == TrainFrequencyUnit.STEP:
-            kwargs.setdefault("chunk_size", self.train_freq.frequency)
-        else:
-            kwargs.setdefault("chunk_size", 64)
+        kwargs.setdefault("chunk_size", self._chunk_rows())
         return buffer_class(
             self.buffer_size,
             self.observation_space,
@@ -280,6 +277,16 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             optimize_memory_usage=self.optimize_memory_usage,
             **kwargs,
         )
+
+    def _chunk_rows(self) -> int:
+        """Vec-env steps staged on the host per device write: at least one rollout (so a training call writes
+        its rollout itself), and up to 64 small rows, so that warm-up does not pay a device write per step."""
+        leaves = jax.tree_util.tree_leaves(obs_storage_spec(self.observation_space), is_leaf=lambda x: isinstance(x, tuple))
+        row_bytes = self.n_envs * (2 * sum(int(np.prod(shape)) * np.dtype(dtype).itemsize for shape, dtype in leaves) + 64)
+        rows = int(np.clip((256 * 1024) // max(row_bytes, 1), 1, 64))
+        if self.train_freq.unit == TrainFrequencyUnit.STEP:
+            rows = max(rows, self.train_freq.frequency)
+        return rows
 
     def _sample_observation(self) -> Any:
         spec = obs_storage_spec(self.observation_space)
@@ -381,14 +388,20 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         )
         # Valid only while the envs still show this observation (checked by identity in _sample_action).
         self._prefetched_action = (self._last_obs, actions)
+        # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
+        # no device sync); a phase without one logs no actor or entropy loss, as SB3's delayed algorithms.
+        delay = int(getattr(self._fns.config, "policy_delay", 1))
+        policy_steps = (self._n_updates + gradient_steps) // delay - self._n_updates // delay
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self._record_train_metrics(metrics)
+        self._record_train_metrics(metrics, policy_steps > 0)
 
-    def _record_train_metrics(self, metrics: dict[str, jax.Array]) -> None:
+    def _record_train_metrics(self, metrics: dict[str, jax.Array], policy_updated: bool = True) -> None:
         for name, value in metrics.items():
             key = self._metric_keys.get(name)
             if key is None or (name == "ent_coef_loss" and not self._fns.config.learn_ent_coef):
+                continue
+            if name in POLICY_METRICS and not policy_updated:
                 continue
             self.logger.record(key, value)
 
@@ -408,15 +421,15 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         for i, done in enumerate(dones):
             if done and infos[i].get("terminal_observation") is not None:
                 terminal = infos[i]["terminal_observation"]
+                if self._vec_normalize_env is not None:
+                    # Our VecNormalize keeps the raw terminal observation; SB3's only has the normalized one.
+                    raw = infos[i].get("original_terminal_observation")
+                    terminal = raw if raw is not None else self._vec_normalize_env.unnormalize_obs(terminal)
                 if isinstance(next_obs, dict):
-                    if self._vec_normalize_env is not None:
-                        terminal = self._vec_normalize_env.unnormalize_obs(terminal)
                     for key in next_obs:
                         next_obs[key][i] = terminal[key]
                 else:
                     next_obs[i] = terminal
-                    if self._vec_normalize_env is not None:
-                        next_obs[i] = self._vec_normalize_env.unnormalize_obs(next_obs[i, :])
         replay_buffer.add(self._last_original_obs, next_obs, buffer_action, reward_, dones, infos)
         self._last_obs = new_obs
         if self._vec_normalize_env is not None:

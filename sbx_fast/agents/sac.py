@@ -62,7 +62,12 @@ def ent_coef_loss_fn(log_ent_coef: jax.Array, log_prob: jax.Array, target_entrop
 
 
 def soft_td_target(
-    rewards: jax.Array, dones: jax.Array, discounts: jax.Array, next_q: jax.Array, next_log_prob: jax.Array, ent_coef: jax.Array
+    rewards: jax.Array,
+    dones: jax.Array,
+    discounts: jax.Array,
+    next_q: jax.Array,
+    next_log_prob: jax.Array,
+    ent_coef: jax.Array,
 ) -> jax.Array:
     """r + (1 - done) * discount * (min_i Q_target_i(s', a') - alpha * log pi(a'|s')).
 
@@ -90,15 +95,112 @@ def critic_loss_fn(q_values: jax.Array, target: jax.Array) -> jax.Array:
     return 0.5 * jnp.sum(jnp.mean((q_values - target[None, :]) ** 2, axis=1))
 
 
-def actor_loss_fn(log_prob: jax.Array, q_values: jax.Array, ent_coef: jax.Array) -> jax.Array:
-    """mean(alpha * log pi(a|s) - min_i Q_i(s, a)).
+def actor_loss_fn(log_prob: jax.Array, q_values: jax.Array, ent_coef: jax.Array, q_reduction: str = "min") -> jax.Array:
+    """mean(alpha * log pi(a|s) - min_i Q_i(s, a)) (``q_reduction="mean"``: the ensemble mean instead of the min).
 
     :param log_prob: shape (batch,).
     :param q_values: critics at (s, a ~ pi), shape (n_critics, batch).
     :param ent_coef: alpha.
+    :param q_reduction: "min" (SAC, clipped double Q) or "mean" over the critics (DroQ's paper, REDQ).
     :return: the scalar loss.
     """
-    return jnp.mean(ent_coef * log_prob - jnp.min(q_values, axis=0))
+    q = jnp.mean(q_values, axis=0) if q_reduction == "mean" else jnp.min(q_values, axis=0)
+    return jnp.mean(ent_coef * log_prob - q)
+
+
+# ---------------------------------------------------------------------------------------------
+# Steps shared by the SAC family (SAC, TQC, DroQ use them through SACFunctions.update; CrossQ
+# calls them from its own update, whose order differs)
+# ---------------------------------------------------------------------------------------------
+
+
+def sample_actions(apply_actor: Callable[[Any], Any], actor_params: Any, key: jax.Array, has_aux: bool = False) -> tuple:
+    """Reparameterised actions and log-probabilities, with the VJP back to the actor parameters kept for
+    a later policy-gradient step (the critics in between never need the actor's graph).
+
+    :param apply_actor: ``apply_actor(actor_params) -> (mean, log_std)`` on the batch of observations
+        (``-> ((mean, log_std), aux)`` with ``has_aux``: CrossQ's updated normalization statistics).
+    :param actor_params: actor parameters.
+    :param key: PRNG key of the Gaussian noise.
+    :param has_aux: whether ``apply_actor`` also returns an auxiliary output (passed through, no gradient).
+    :return: (actions, log-probabilities, vjp function of (d actions, d log_prob) -> (d actor_params,)),
+        then ``aux`` with ``has_aux``.
+    """
+
+    def sample(params: Any) -> Any:
+        if has_aux:
+            (mean, log_std), aux = apply_actor(params)
+            return squashed_gaussian_sample(key, mean, log_std), aux
+        mean, log_std = apply_actor(params)
+        return squashed_gaussian_sample(key, mean, log_std)
+
+    if has_aux:
+        (actions, log_prob), vjp, aux = jax.vjp(sample, actor_params, has_aux=True)
+        return actions, log_prob, vjp, aux
+    (actions, log_prob), vjp = jax.vjp(sample, actor_params)
+    return actions, log_prob, vjp
+
+
+def temperature_update(
+    log_ent_coef: Trainable,
+    log_prob: jax.Array,
+    target_entropy: float,
+    tx: optax.GradientTransformation,
+    learning_rate: jax.Array,
+) -> tuple[Trainable, jax.Array]:
+    """One optimizer step of the entropy temperature log(alpha) on :func:`ent_coef_loss_fn`.
+
+    :param log_ent_coef: log(alpha) and its optimizer state.
+    :param log_prob: log-probabilities of fresh actions, shape (batch,).
+    :param target_entropy: the entropy to aim for.
+    :param tx: the temperature's optimizer.
+    :param learning_rate: learning rate of this step.
+    :return: (updated temperature, loss).
+    """
+    loss, grad = jax.value_and_grad(ent_coef_loss_fn)(log_ent_coef.params, log_prob, target_entropy)
+    return apply_gradients(log_ent_coef, grad, tx, learning_rate), loss
+
+
+def policy_gradient_step(
+    actor: Trainable,
+    actions: jax.Array,
+    log_prob: jax.Array,
+    actor_vjp: Callable,
+    objective: Callable[[jax.Array, jax.Array], jax.Array],
+    tx: optax.GradientTransformation,
+    learning_rate: jax.Array,
+) -> tuple[Trainable, jax.Array]:
+    """One actor step: the loss as a function of the sampled actions and log-probabilities, its gradient
+    carried back to the actor parameters through the VJP from :func:`sample_actions`.
+
+    :param actor: actor parameters and optimizer state.
+    :param actions: actions sampled at the batch's observations.
+    :param log_prob: their log-probabilities.
+    :param actor_vjp: the VJP of the sampling.
+    :param objective: ``objective(actions, log_prob) -> loss`` (critics and alpha closed over).
+    :param tx: the actor's optimizer.
+    :param learning_rate: learning rate of this step.
+    :return: (updated actor, loss).
+    """
+    loss, (grad_actions, grad_log_prob) = jax.value_and_grad(objective, argnums=(0, 1))(actions, log_prob)
+    (grad,) = actor_vjp((grad_actions, grad_log_prob))
+    return apply_gradients(actor, grad, tx, learning_rate), loss
+
+
+def maybe_apply(condition: jax.Array, policy_delay: int, step_fn: Callable, operand: Any, zeros: Any) -> Any:
+    """``step_fn(operand)`` where ``condition`` holds, else ``(operand, zeros)``, as one ``lax.cond`` (one compiled
+    program for policy and critic-only steps); no branch at all when every step is a policy step.
+
+    :param condition: traced boolean (is this a policy step).
+    :param policy_delay: the delay (static); 1 calls ``step_fn`` directly.
+    :param step_fn: ``operand -> (new operand, outputs)``.
+    :param operand: what the step updates.
+    :param zeros: outputs reported on skipped steps (same structure as step_fn's).
+    :return: (operand, outputs).
+    """
+    if policy_delay == 1:
+        return step_fn(operand)
+    return jax.lax.cond(condition, step_fn, lambda o: (o, zeros), operand)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -166,7 +268,7 @@ class SACFunctions:
     def act(self, actor_params: Any, obs: Any, key: jax.Array, deterministic: bool) -> jax.Array:
         """Actions in [-1, 1]: tanh(mean) if deterministic, else a squashed Gaussian sample.
 
-        :param actor_params: actor parameters.
+        :param actor_params: actor variables (as :meth:`actor_variables` returns them).
         :param obs: a batch of observations.
         :param key: PRNG key (unused if deterministic).
         :param deterministic: whether to return the mode.
@@ -176,6 +278,14 @@ class SACFunctions:
         if deterministic:
             return jnp.tanh(mean)
         return squashed_gaussian_sample(key, mean, log_std)[0]
+
+    def actor_variables(self, state: SACState) -> Any:
+        """What :meth:`act` needs from the state (CrossQ adds the actor's normalization statistics).
+
+        :param state: the state.
+        :return: the actor's flax variables.
+        """
+        return state.actor.params
 
     # -- what DroQ, TQC, ... replace ----------------------------------------------------------
     def critic_values(self, critic_params: Any, obs: jax.Array, actions: jax.Array, key: jax.Array) -> jax.Array:
@@ -206,6 +316,9 @@ class SACFunctions:
 
         With ``policy_delay`` k > 1 the entropy coefficient and the actor are updated on every k-th
         step only (counted by ``state.n_updates``), through ``lax.cond``: one compiled program for both.
+        The temperature step then runs after the critic step: it reads only the actor's (unchanged)
+        log-probabilities and the critic reads the old alpha, so the result is the same, and critic-only
+        steps skip the actor's forward pass at the current observations.
 
         :param state: the current state.
         :param batch: a minibatch.
@@ -220,25 +333,15 @@ class SACFunctions:
         next_obs = self.features(batch.next_observations)
         is_policy_step = (state.n_updates + 1) % cfg.policy_delay == 0
 
-        # Actions for the current states, with the VJP kept for the actor step at the end.
-        def sample_pi(actor_params: Any) -> tuple[jax.Array, jax.Array]:
-            mean, log_std = self.actor.apply(actor_params, obs)
-            return squashed_gaussian_sample(key_pi, mean, log_std)
+        def sample_pi(actor_params: Any) -> tuple[jax.Array, jax.Array, Callable]:
+            return sample_actions(lambda p: self.actor.apply(p, obs), actor_params, key_pi)
 
-        (actions_pi, log_prob), actor_vjp = jax.vjp(sample_pi, state.actor.params)
-
-        # 1. Entropy coefficient: the old value is used for this whole step, as in SB3.
+        # Without a delay, SB3's order: actions for the current states first (their VJP is kept for the actor step).
+        pi_sample = sample_pi(state.actor.params) if cfg.policy_delay == 1 else None
+        # The entropy coefficient before this step is used throughout it, as in SB3.
         ent_coef = jnp.exp(jax.lax.stop_gradient(state.log_ent_coef.params))
 
-        def temperature_step(log_ent_coef: Trainable) -> tuple[Trainable, jax.Array]:
-            loss, grad = jax.value_and_grad(ent_coef_loss_fn)(log_ent_coef.params, log_prob, cfg.target_entropy)
-            return apply_gradients(log_ent_coef, grad, self.ent_tx, learning_rate), loss
-
-        log_ent_coef, ent_loss = state.log_ent_coef, jnp.zeros(())
-        if cfg.learn_ent_coef:
-            log_ent_coef, ent_loss = _maybe(is_policy_step, cfg.policy_delay, temperature_step, log_ent_coef)
-
-        # 2. Critics: regress onto the target computed with the target networks.
+        # 1. Critics: regress onto the target computed with the target networks.
         next_mean, next_log_std = self.actor.apply(state.actor.params, next_obs)
         next_actions, next_log_prob = squashed_gaussian_sample(key_next, next_mean, next_log_std)
         next_q = self.critic_values(state.critic_target, next_obs, next_actions, key_target)
@@ -250,21 +353,35 @@ class SACFunctions:
         critic_loss, critic_grad = jax.value_and_grad(critic_objective)(state.critic.params)
         critic = apply_gradients(state.critic, critic_grad, self.critic_tx, learning_rate)
 
-        # 3. Actor: through the updated critics, with the actions sampled at the start.
-        def actor_step(actor: Trainable) -> tuple[Trainable, jax.Array]:
+        # 2. Entropy coefficient and actor (through the updated critics), on policy steps.
+        def policy_step(operand: tuple[Trainable, Trainable]) -> tuple[tuple[Trainable, Trainable], tuple[jax.Array, ...]]:
+            actor, log_ent_coef = operand
+            actions_pi, log_prob, actor_vjp = pi_sample if pi_sample is not None else sample_pi(actor.params)
+            ent_loss = jnp.zeros(())
+            if cfg.learn_ent_coef:
+                log_ent_coef, ent_loss = temperature_update(
+                    log_ent_coef, log_prob, cfg.target_entropy, self.ent_tx, learning_rate
+                )
+
             def objective(actions: jax.Array, log_p: jax.Array) -> jax.Array:
                 return self.actor_loss(log_p, self.critic_values(critic.params, obs, actions, key_actor), ent_coef)
 
-            loss, (grad_actions, grad_log_prob) = jax.value_and_grad(objective, argnums=(0, 1))(actions_pi, log_prob)
-            (grad,) = actor_vjp((grad_actions, grad_log_prob))
-            return apply_gradients(actor, grad, self.actor_tx, learning_rate), loss
+            actor, actor_loss = policy_gradient_step(
+                actor, actions_pi, log_prob, actor_vjp, objective, self.actor_tx, learning_rate
+            )
+            return (actor, log_ent_coef), (actor_loss, ent_loss)
 
-        actor, actor_loss = _maybe(is_policy_step, cfg.policy_delay, actor_step, state.actor)
+        zeros = (jnp.zeros(()), jnp.zeros(()))
+        (actor, log_ent_coef), (actor_loss, ent_loss) = maybe_apply(
+            is_policy_step, cfg.policy_delay, policy_step, (state.actor, state.log_ent_coef), zeros
+        )
 
-        # 4. Target critics, every target_update_interval steps of the phase.
+        # 3. Target critics, every target_update_interval steps of the phase.
         do_update = (step % cfg.target_update_interval) == 0
         updated_target = soft_update(critic.params, state.critic_target, cfg.tau)
-        critic_target = jax.tree_util.tree_map(lambda new, old: jnp.where(do_update, new, old), updated_target, state.critic_target)
+        critic_target = jax.tree_util.tree_map(
+            lambda new, old: jnp.where(do_update, new, old), updated_target, state.critic_target
+        )
 
         new_state = state.replace(
             actor=actor, critic=critic, critic_target=critic_target, log_ent_coef=log_ent_coef, n_updates=state.n_updates + 1
@@ -277,13 +394,6 @@ class SACFunctions:
             "policy_update": is_policy_step.astype(jnp.float32),
         }
         return new_state, metrics
-
-
-def _maybe(condition: jax.Array, policy_delay: int, step_fn: Any, trainable: Trainable) -> tuple[Trainable, jax.Array]:
-    """``step_fn(trainable)`` where ``condition`` holds, else ``(trainable, 0)``; no branch when every step is one."""
-    if policy_delay == 1:
-        return step_fn(trainable)
-    return jax.lax.cond(condition, step_fn, lambda t: (t, jnp.zeros(())), trainable)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -305,7 +415,9 @@ def parse_ent_coef(ent_coef: str | float) -> tuple[bool, float]:
             try:
                 init = float(ent_coef.split("_", 1)[1])
             except ValueError as e:
-                raise SbxFastInputError(f"Cannot read the initial value in ent_coef={ent_coef!r} (expected e.g. 'auto_0.1')") from e
+                raise SbxFastInputError(
+                    f"Cannot read the initial value in ent_coef={ent_coef!r} (expected e.g. 'auto_0.1')"
+                ) from e
         if not init > 0:
             raise SbxFastInputError(f"The initial value of ent_coef must be > 0, got {init}")
         return True, init
@@ -345,6 +457,8 @@ class SAC(OffPolicyAlgorithm):
         initial value 0.1) or a fixed float.
     :param target_update_interval: update the target networks every this many gradient steps.
     :param target_entropy: target entropy when learning alpha; "auto" means -prod(action_space.shape).
+    :param policy_delay: update the actor and the entropy coefficient every this many critic updates
+        (not in SB3's SAC; SBX's, default 1: every step).
     :param use_sde: generalized State-Dependent Exploration (not implemented yet: raises NotImplementedError).
     :param sde_sample_freq: resample the gSDE noise matrix every n steps (-1: only at rollout start).
     :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up.
@@ -389,6 +503,7 @@ class SAC(OffPolicyAlgorithm):
         ent_coef: str | float = "auto",
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
+        policy_delay: int = 1,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         use_sde_at_warmup: bool = False,
@@ -429,8 +544,11 @@ class SAC(OffPolicyAlgorithm):
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
         self.target_update_interval = target_update_interval
+        self.policy_delay = policy_delay
         if not isinstance(target_update_interval, (int, np.integer)) or target_update_interval < 1:
             raise SbxFastInputError(f"target_update_interval must be an int >= 1, got {target_update_interval!r}")
+        if not isinstance(policy_delay, (int, np.integer)) or isinstance(policy_delay, bool) or policy_delay < 1:
+            raise SbxFastInputError(f"policy_delay must be an int >= 1, got {policy_delay!r}")
         parse_ent_coef(ent_coef)
         if _init_setup_model:
             self._setup_model()
@@ -447,11 +565,12 @@ class SAC(OffPolicyAlgorithm):
         except (TypeError, ValueError) as e:
             raise SbxFastInputError(f"target_entropy must be 'auto' or a float, got {self.target_entropy!r}") from e
 
-    def _build_functions(self, spec: OffPolicyNetSpec) -> SACFunctions:
+    def _function_kwargs(self, spec: OffPolicyNetSpec) -> dict[str, Any]:
+        """The fields of :class:`SACFunctions` (the subclasses replace the critic and add their own)."""
         learn_ent, init_ent = parse_ent_coef(self.ent_coef)
         lr0 = self.lr_schedule(1.0)
         n_actions = action_dim(self.action_space)
-        return SACFunctions(
+        return dict(
             observation_space=self.observation_space,
             normalize_images=spec.normalize_images,
             actor=SquashedGaussianActor(spec.pi_arch, n_actions, spec.activation_fn, spec.dtype),
@@ -464,12 +583,16 @@ class SAC(OffPolicyAlgorithm):
                 target_update_interval=int(self.target_update_interval),
                 target_entropy=self._resolved_target_entropy(),
                 learn_ent_coef=learn_ent,
+                policy_delay=int(getattr(self, "policy_delay", 1)),  # models saved before policy_delay existed
             ),
             init_log_ent_coef=float(np.log(init_ent)),
         )
 
+    def _build_functions(self, spec: OffPolicyNetSpec) -> SACFunctions:
+        return SACFunctions(**self._function_kwargs(spec))
+
     def _actor_params(self) -> Any:
-        return self.state.actor.params
+        return self._fns.actor_variables(self.state)
 
     def _excluded_save_params(self) -> list[str]:
         return super()._excluded_save_params()

@@ -51,15 +51,78 @@ class Linear(nn.Module):
         return y.astype(bias.dtype) + bias
 
 
+def _lowbias32(x: jax.Array) -> jax.Array:
+    # A bijective 32-bit integer hash with low bias (C. Wellons, "hash-prospector"): two multiply-xorshift rounds.
+    x = x ^ (x >> 16)
+    x = x * jnp.uint32(0x7FEB352D)
+    x = x ^ (x >> 15)
+    x = x * jnp.uint32(0x846CA68B)
+    return x ^ (x >> 16)
+
+
+def hashed_keep_mask(key: jax.Array, shape: Sequence[int], rate: float) -> jax.Array:
+    """Dropout's keep mask from a counter-based hash: element i is dropped iff h(i) < rate * 2^32, with
+    h(i) = lowbias32(lowbias32(i xor s0) + s1) and (s0, s1) drawn from ``key``.
+
+    Why not ``jax.random.bernoulli``: its threefry generator costs ~20 rounds per 64 random bits, which on a
+    CPU takes as long as the critic's matmuls (measured on 2 cores: 1.6 ms for a DroQ critic pass of
+    2 x 256 x 256 x 2 masks, against 1.1 ms for one of its 256x256 layers; XLA's RngBitGenerator, jax's
+    "rbg", is slower still there). The hash costs ~10 integer operations per element, fuses with the
+    multiply, and is as reproducible: the same key gives the same mask. For a fixed key h is a bijection
+    of the 32-bit integers, so the masks of one tensor are distinct draws; P(drop) = round(rate * 2^32) / 2^32.
+
+    :param key: PRNG key (threefry, as everywhere else); only two 32-bit words are drawn from it.
+    :param shape: shape of the mask.
+    :param rate: drop probability in [0, 1).
+    :return: boolean mask, True where the element is kept.
+    """
+    seeds = jax.random.bits(key, (2,), jnp.uint32)
+    size = 1
+    for n in shape:
+        size *= int(n)
+    index = jax.lax.iota(jnp.uint32, size).reshape(tuple(shape))
+    hashed = _lowbias32(_lowbias32(index ^ seeds[0]) + seeds[1])
+    threshold = min(int(round(rate * 2.0**32)), 2**32 - 1)
+    return hashed >= jnp.uint32(threshold)
+
+
+DROPOUT_RNGS = ("hash", "threefry")
+
+
+class Dropout(nn.Module):
+    """Inverted dropout (kept units scaled by 1 / (1 - rate)); the mask comes from the module's "dropout" rng.
+
+    :param rate: drop probability.
+    :param rng_impl: "hash" (:func:`hashed_keep_mask`, cheap on CPUs) or "threefry" (``jax.random.bernoulli``,
+        as flax's ``nn.Dropout``).
+    """
+
+    rate: float
+    rng_impl: str = "hash"
+
+    @nn.compact
+    def __call__(self, x: jax.Array, deterministic: bool = True) -> jax.Array:
+        if deterministic or self.rate == 0.0:
+            return x
+        key = self.make_rng("dropout")
+        keep_prob = 1.0 - self.rate
+        if self.rng_impl == "threefry":
+            keep = jax.random.bernoulli(key, keep_prob, x.shape)
+        else:
+            keep = hashed_keep_mask(key, x.shape, self.rate)
+        return jnp.where(keep, x / jnp.asarray(keep_prob, x.dtype), jnp.zeros((), x.dtype))
+
+
 class MLP(nn.Module):
-    """Hidden layers ``net_arch``, each followed by ``activation_fn``; optional layer norm / dropout after
-    each dense layer (used by DroQ). No output layer.
+    """Hidden layers ``net_arch``, each followed by ``activation_fn``; optional dropout and layer norm after
+    each dense layer, before the activation (DroQ's critic: Dense -> Dropout -> LayerNorm -> ReLU). No output layer.
 
     :param net_arch: sizes of the hidden layers.
     :param activation_fn: activation after each hidden layer.
     :param use_layer_norm: apply layer normalisation after each dense layer (before the activation).
     :param dropout_rate: dropout probability after each dense layer (0 disables it).
     :param dtype: computation dtype of the matmuls.
+    :param dropout_rng: how dropout masks are drawn: "hash" or "threefry" (see :class:`Dropout`).
     """
 
     net_arch: Sequence[int]
@@ -67,13 +130,14 @@ class MLP(nn.Module):
     use_layer_norm: bool = False
     dropout_rate: float = 0.0
     dtype: jnp.dtype | None = None
+    dropout_rng: str = "hash"
 
     @nn.compact
     def __call__(self, x: jax.Array, deterministic: bool = True) -> jax.Array:
         for size in self.net_arch:
             x = Linear(size, dtype=self.dtype)(x)
             if self.dropout_rate > 0:
-                x = nn.Dropout(rate=self.dropout_rate, deterministic=deterministic)(x)
+                x = Dropout(self.dropout_rate, self.dropout_rng)(x, deterministic)
             if self.use_layer_norm:
                 x = nn.LayerNorm()(x)
             x = self.activation_fn(x)
@@ -81,13 +145,17 @@ class MLP(nn.Module):
 
 
 class QNetwork(nn.Module):
-    """Q(s, a): an MLP on the concatenated features and action, then one linear output.
+    """Q(s, a): an MLP on the concatenated features and action, then one linear output (or ``n_outputs``
+    of them: TQC's quantiles).
 
     :param net_arch: hidden layer sizes.
     :param activation_fn: activation after each hidden layer.
     :param use_layer_norm: layer normalisation in the hidden layers.
     :param dropout_rate: dropout probability in the hidden layers.
     :param dtype: computation dtype of the matmuls.
+    :param n_outputs: None for one scalar Q-value (output shape (batch,)); an int for that many
+        outputs (shape (batch, n_outputs)).
+    :param dropout_rng: how dropout masks are drawn ("hash" or "threefry", see :class:`Dropout`).
     """
 
     net_arch: Sequence[int]
@@ -95,12 +163,17 @@ class QNetwork(nn.Module):
     use_layer_norm: bool = False
     dropout_rate: float = 0.0
     dtype: jnp.dtype | None = None
+    n_outputs: int | None = None
+    dropout_rng: str = "hash"
 
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array, deterministic: bool = True) -> jax.Array:
         x = jnp.concatenate([features, action], axis=-1)
-        x = MLP(self.net_arch, self.activation_fn, self.use_layer_norm, self.dropout_rate, self.dtype)(x, deterministic)
-        return Linear(1, dtype=self.dtype)(x)[..., 0]
+        mlp = MLP(self.net_arch, self.activation_fn, self.use_layer_norm, self.dropout_rate, self.dtype, self.dropout_rng)
+        x = mlp(x, deterministic)
+        if self.n_outputs is None:
+            return Linear(1, dtype=self.dtype)(x)[..., 0]
+        return Linear(self.n_outputs, dtype=self.dtype)(x)
 
 
 class QEnsemble(nn.Module):
@@ -113,6 +186,9 @@ class QEnsemble(nn.Module):
     :param use_layer_norm: layer normalisation in the hidden layers.
     :param dropout_rate: dropout probability in the hidden layers.
     :param dtype: computation dtype of the matmuls.
+    :param n_outputs: outputs per critic: None for a scalar Q-value (ensemble output (n_critics, batch)),
+        an int for a vector (output (n_critics, batch, n_outputs): TQC's quantiles).
+    :param dropout_rng: how dropout masks are drawn ("hash" or "threefry", see :class:`Dropout`).
     """
 
     net_arch: Sequence[int]
@@ -121,6 +197,8 @@ class QEnsemble(nn.Module):
     use_layer_norm: bool = False
     dropout_rate: float = 0.0
     dtype: jnp.dtype | None = None
+    n_outputs: int | None = None
+    dropout_rng: str = "hash"
 
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array, deterministic: bool = True) -> jax.Array:
@@ -132,6 +210,13 @@ class QEnsemble(nn.Module):
             out_axes=0,
             axis_size=self.n_critics,
         )
-        return ensemble(self.net_arch, self.activation_fn, self.use_layer_norm, self.dropout_rate, self.dtype)(
-            features, action, deterministic
+        critic = ensemble(
+            self.net_arch,
+            self.activation_fn,
+            self.use_layer_norm,
+            self.dropout_rate,
+            self.dtype,
+            self.n_outputs,
+            self.dropout_rng,
         )
+        return critic(features, action, deterministic)

@@ -230,6 +230,8 @@ class VecNormalize(VecEnvWrapper):
             if not done:
                 continue
             if "terminal_observation" in infos[idx]:
+                # Kept raw too: clipping makes the normalized one impossible to undo exactly.
+                infos[idx]["original_terminal_observation"] = infos[idx]["terminal_observation"]
                 infos[idx]["terminal_observation"] = self.normalize_obs(infos[idx]["terminal_observation"])
 
         self.returns[dones] = 0

@@ -1,0 +1,77 @@
+"""Train SAC to trot the elastic quadruped forward, then compare its speed with a random policy's.
+
+Needs the mujoco extra (``pip install -e ".[mujoco]"``). On a 2-core CPU, 100k steps take about an
+hour; ``--timesteps 20000`` gives a first look in a few minutes.
+
+    python examples/train_quadruped.py --timesteps 100000
+    python examples/train_quadruped.py --task pronk
+
+The same script runs on Stable-Baselines3 with ``from stable_baselines3 import SAC``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import numpy as np
+
+import sbx_fast.envs  # noqa: F401  (registers sbx_fast/ElasticQuadruped-v0)
+from sbx_fast import SAC
+
+ENV_IDS = {"trot": "sbx_fast/ElasticQuadruped-v0", "pronk": "sbx_fast/ElasticQuadrupedPronk-v0"}
+
+
+def mean_speed(env: gym.Env, policy, n_episodes: int = 5, seed: int = 100) -> tuple[float, float, float]:
+    """
+    Run ``n_episodes`` and measure the trunk's mean forward speed over each (distance / duration).
+
+    :return: mean speed (m/s), mean return, fraction of episodes that ended in a fall
+    """
+    speeds, returns, falls = [], [], 0
+    for episode in range(n_episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        x0, steps, total, done = env.unwrapped.data.qpos[0], 0, 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            steps, total, done = steps + 1, total + reward, terminated or truncated
+        falls += int(terminated)
+        speeds.append((info["x_position"] - x0) / (steps / env.unwrapped.task.config.control_frequency))
+        returns.append(total)
+    return float(np.mean(speeds)), float(np.mean(returns)), falls / n_episodes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--task", default="trot", choices=sorted(ENV_IDS))
+    parser.add_argument("--timesteps", type=int, default=100_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--save", default="sac_quadruped")
+    args = parser.parse_args()
+
+    env = gym.make(ENV_IDS[args.task])
+    model = SAC(
+        "MlpPolicy",
+        env,
+        learning_rate=1e-3,
+        buffer_size=300_000,
+        learning_starts=5_000,
+        batch_size=256,
+        gamma=0.98,
+        policy_kwargs=dict(net_arch=[256, 256]),
+        verbose=1,
+        seed=args.seed,
+    )
+    model.learn(total_timesteps=args.timesteps, log_interval=10)
+    model.save(args.save)
+
+    eval_env = gym.make(ENV_IDS[args.task])
+    rng = np.random.default_rng(0)
+    random_speed, random_return, random_falls = mean_speed(eval_env, lambda obs: rng.uniform(-1, 1, 8))
+    speed, ret, falls = mean_speed(eval_env, lambda obs: model.predict(obs, deterministic=True)[0])
+    print(f"random policy: mean forward speed {random_speed:+.3f} m/s, return {random_return:.1f}, falls {random_falls:.0%}")
+    print(f"SAC ({args.timesteps} steps): mean forward speed {speed:+.3f} m/s, return {ret:.1f}, falls {falls:.0%}")
+
+
+if __name__ == "__main__":
+    main()

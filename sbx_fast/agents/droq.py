@@ -1,0 +1,221 @@
+"""DroQ (Hiraoka et al., ICLR 2022, "Dropout Q-Functions for Doubly Efficient Reinforcement Learning",
+https://arxiv.org/abs/2110.02034).
+
+SAC at a high update-to-data ratio (20 gradient steps per env step) whose critics carry dropout (rate 0.01)
+and layer normalization after every hidden dense layer: Dense -> Dropout -> LayerNorm -> ReLU. As in the
+paper, dropout is on wherever the algorithm evaluates a critic during training: the target critics at the
+next state, the online critics in their loss, and the critics in the actor's loss; it is off in evaluation
+(``model.critic(obs, actions)``; the actor has no dropout, so ``predict`` is unaffected).
+
+Actor loss: the paper (following REDQ) maximizes the **mean** of the ensemble, alpha * log pi - mean_i Q_i;
+SBX's DroQ configuration (its SAC with dropout) takes the min, as SAC does. The default here is the paper's
+mean: with dropout and layer norm the critics' overestimation is already held down by the min in the
+target, and the mean gives the actor a less pessimistic, lower-variance gradient. ``actor_q_reduction="min"``
+gives SBX's choice.
+
+Dropout masks are drawn from explicit keys: each gradient step splits its key into one key for the target
+critics, one for the online critics' loss and one for the actor's critic pass; flax derives a distinct key
+per layer and per ensemble member from those. Same seed, same masks. By default the masks come from a
+counter-based hash of the key (``policy_kwargs dropout_rng="hash"``, see :func:`sbx_fast.nets.mlp.hashed_keep_mask`)
+because threefry bits cost as much as the critics' matmuls on a CPU; ``dropout_rng="threefry"`` uses
+``jax.random.bernoulli`` as flax's ``nn.Dropout`` does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import jax
+
+from sbx_fast.agents.sac import SAC, SACFunctions, actor_loss_fn
+from sbx_fast.common.buffers import ReplayBuffer
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.noise import ActionNoise
+from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.nets.mlp import DROPOUT_RNGS, QEnsemble
+from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
+
+ACTOR_Q_REDUCTIONS = ("mean", "min")
+
+
+@dataclass(frozen=True)
+class DroQFunctions(SACFunctions):
+    """SAC's functions with dropout critics in training mode and a choice of ensemble reduction in the actor loss.
+
+    :param actor_q_reduction: "mean" (the paper) or "min" (SBX's configuration) over the critics in the actor loss.
+    """
+
+    actor_q_reduction: str = "mean"
+
+    def critic_values(self, critic_params: Any, obs: jax.Array, actions: jax.Array, key: jax.Array) -> jax.Array:
+        """Q-values with dropout on, masks drawn from ``key`` (target, online and actor passes alike).
+
+        :param critic_params: critic (or target) parameters.
+        :param obs: features.
+        :param actions: actions in [-1, 1].
+        :param key: PRNG key of this pass's dropout masks.
+        """
+        return self.critic.apply(critic_params, obs, actions, deterministic=False, rngs={"dropout": key})
+
+    def actor_loss(self, log_prob: jax.Array, q_values: jax.Array, ent_coef: jax.Array) -> jax.Array:
+        """alpha * log pi minus the mean (or min) of the critics."""
+        return actor_loss_fn(log_prob, q_values, ent_coef, self.actor_q_reduction)
+
+
+class DroQ(SAC):
+    """DroQ: SAC with dropout and layer-normalized critics, at 20 gradient steps per env step.
+
+    Paper: https://arxiv.org/abs/2110.02034. The constructor is SAC's (SB3's arguments, plus
+    ``policy_delay``), with the paper's UTD-20 defaults ``gradient_steps=20`` and ``policy_delay=20``, and
+    ``actor_q_reduction``. SBX's equivalent configuration is
+    ``SAC(..., gradient_steps=20, policy_delay=20, policy_kwargs=dict(dropout_rate=0.01, layer_norm=True))``
+    with a min in the actor loss.
+
+    :param policy: "MlpPolicy" or "MultiInputPolicy" (Dict observations).
+    :param env: the environment: a gymnasium.Env, an env id (str), or a VecEnv.
+    :param learning_rate: learning rate of all optimizers, a float or a schedule of progress_remaining.
+    :param buffer_size: size of the replay buffer.
+    :param learning_starts: how many env steps to collect (with random actions) before learning starts.
+    :param batch_size: minibatch size of each gradient step.
+    :param tau: soft update coefficient of the target networks.
+    :param gamma: discount factor.
+    :param train_freq: update the model every ``train_freq`` steps; an int or ``(frequency, "step" | "episode")``.
+    :param gradient_steps: gradient steps after each rollout (default 20: the update-to-data ratio);
+        -1 means as many as env steps collected.
+    :param action_noise: action noise for exploration (usually None).
+    :param replay_buffer_class: replay buffer class (a subclass of sbx_fast's ReplayBuffer), or None.
+    :param replay_buffer_kwargs: keyword arguments for the replay buffer.
+    :param optimize_memory_usage: store each observation once in the buffer.
+    :param n_steps: length of the n-step return (1: one-step targets).
+    :param ent_coef: entropy coefficient: "auto", "auto_<init>" or a fixed float.
+    :param target_update_interval: update the target networks every this many gradient steps.
+    :param target_entropy: target entropy when learning alpha; "auto" means -prod(action_space.shape).
+    :param policy_delay: update the actor and the entropy coefficient every this many critic updates (default 20).
+    :param actor_q_reduction: how the actor loss combines the critics: "mean" (default, the paper) or
+        "min" (SAC's and SBX's DroQ configuration).
+    :param use_sde: gSDE (not implemented yet: raises NotImplementedError).
+    :param sde_sample_freq: resample the gSDE noise matrix every n steps.
+    :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up.
+    :param stats_window_size: number of episodes averaged for the rollout/* statistics.
+    :param tensorboard_log: folder for tensorboard logs, or None.
+    :param policy_kwargs: network options: those of SAC plus dropout_rate (0.01), layer_norm (True) and
+        dropout_rng ("hash" or "threefry": how the dropout masks are drawn).
+    :param verbose: 0 no output, 1 info, 2 debug.
+    :param seed: seed of the PRNG keys (dropout masks included), the warm-up actions and the environment.
+    :param device: accepted for compatibility; JAX runs on its default device.
+    :param _init_setup_model: build the networks at construction (False when loading).
+    """
+
+    algo_name: ClassVar[str] = "DroQ"
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 20,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        policy_delay: int = 20,
+        actor_q_reduction: str = "mean",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            ent_coef=ent_coef,
+            target_update_interval=target_update_interval,
+            target_entropy=target_entropy,
+            policy_delay=policy_delay,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            use_sde_at_warmup=use_sde_at_warmup,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        if actor_q_reduction not in ACTOR_Q_REDUCTIONS:
+            raise SbxFastInputError(f"actor_q_reduction must be one of {ACTOR_Q_REDUCTIONS}, got {actor_q_reduction!r}")
+        self.actor_q_reduction = actor_q_reduction
+        if _init_setup_model:
+            self._setup_model()
+
+    def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
+        return parse_off_policy_kwargs(self.policy_kwargs, extra_keys=("dropout_rate", "layer_norm", "dropout_rng"))
+
+    def _build_functions(self, spec: OffPolicyNetSpec) -> DroQFunctions:
+        dropout_rate = spec.extra.get("dropout_rate", 0.01)
+        layer_norm = spec.extra.get("layer_norm", True)
+        dropout_rng = spec.extra.get("dropout_rng", "hash")
+        try:
+            dropout_rate = float(dropout_rate)
+        except (TypeError, ValueError) as e:
+            raise SbxFastInputError(f"policy_kwargs dropout_rate must be a float in [0, 1), got {dropout_rate!r}") from e
+        if not 0.0 <= dropout_rate < 1.0:
+            raise SbxFastInputError(f"policy_kwargs dropout_rate must be in [0, 1), got {dropout_rate!r}")
+        if dropout_rng not in DROPOUT_RNGS:
+            raise SbxFastInputError(f"policy_kwargs dropout_rng must be one of {DROPOUT_RNGS}, got {dropout_rng!r}")
+        kwargs = self._function_kwargs(spec)
+        kwargs["critic"] = QEnsemble(
+            spec.qf_arch,
+            spec.n_critics,
+            spec.activation_fn,
+            use_layer_norm=bool(layer_norm),
+            dropout_rate=dropout_rate,
+            dtype=spec.dtype,
+            dropout_rng=dropout_rng,
+        )
+        return DroQFunctions(**kwargs, actor_q_reduction=getattr(self, "actor_q_reduction", "mean"))
+
+    def learn(self, total_timesteps: int, callback: Any = None, log_interval: int = 4, tb_log_name: str = "DroQ",
+              reset_num_timesteps: bool = True, progress_bar: bool = False) -> DroQ:
+        """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
+
+        :param total_timesteps: number of env steps to train for.
+        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
+        :param log_interval: dump the logs every this many episodes.
+        :param tb_log_name: name of the tensorboard run.
+        :param reset_num_timesteps: restart the timestep count (False continues it).
+        :param progress_bar: show a progress bar (tqdm and rich).
+        :return: the trained model.
+        """
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)

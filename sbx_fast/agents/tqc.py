@@ -1,0 +1,263 @@
+"""Truncated Quantile Critics (Kuznetsov et al. 2020, "Controlling Overestimation Bias with Truncated
+Mixture of Continuous Distributional Quantile Critics", https://arxiv.org/abs/2005.04269).
+
+SAC with distributional critics: each of the ``n_critics`` networks outputs ``n_quantiles`` quantiles of the
+return. The target pools the target critics' quantiles at the next state, sorts them and drops the
+``top_quantiles_to_drop_per_net * n_critics`` largest (the truncation that controls overestimation); each
+critic regresses all its quantiles onto all the kept target atoms with the quantile Huber loss; the actor
+maximizes the mean over all quantiles of all critics. Everything else (order of the update, entropy
+temperature, target networks) is SAC's, as in sb3-contrib's ``TQC.train``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from sbx_fast.agents.sac import SAC, SACFunctions
+from sbx_fast.common.buffers import ReplayBuffer, Transitions
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.noise import ActionNoise
+from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.nets.mlp import QEnsemble
+from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
+
+# ---------------------------------------------------------------------------------------------
+# The math
+# ---------------------------------------------------------------------------------------------
+
+
+def truncated_quantile_target(
+    rewards: jax.Array,
+    dones: jax.Array,
+    discounts: jax.Array,
+    next_quantiles: jax.Array,
+    next_log_prob: jax.Array,
+    ent_coef: jax.Array,
+    n_target_quantiles: int,
+) -> jax.Array:
+    """The pooled, sorted and truncated target atoms: r + (1 - done) * discount * (z_(k) - alpha * log pi(a'|s')),
+    for the ``n_target_quantiles`` smallest z_(k) of all target critics' quantiles at (s', a').
+
+    :param rewards: shape (batch,).
+    :param dones: 1 for terminations only, shape (batch,).
+    :param discounts: gamma (or gamma^k for n-step returns), shape (batch,).
+    :param next_quantiles: target critics' quantiles, shape (n_critics, batch, n_quantiles).
+    :param next_log_prob: log pi of the next actions, shape (batch,).
+    :param ent_coef: alpha.
+    :param n_target_quantiles: how many of the n_critics * n_quantiles sorted atoms are kept (static).
+    :return: target atoms, shape (batch, n_target_quantiles), sorted ascending.
+    """
+    n_critics, batch, n_quantiles = next_quantiles.shape
+    pooled = jnp.transpose(next_quantiles, (1, 0, 2)).reshape(batch, n_critics * n_quantiles)
+    kept = jnp.sort(pooled, axis=-1)[:, :n_target_quantiles]
+    soft = kept - ent_coef * next_log_prob[:, None]
+    return rewards[:, None] + ((1.0 - dones) * discounts)[:, None] * soft
+
+
+def quantile_huber_loss(quantiles: jax.Array, target: jax.Array) -> jax.Array:
+    """The quantile regression loss with a Huber kappa of 1, averaged (not summed) over the quantiles, as
+    sb3-contrib's ``quantile_huber_loss(..., sum_over_quantiles=False)``:
+
+    mean over (critic i, sample b, quantile j, target atom k) of
+    |tau_j - 1[delta < 0]| * huber(delta), with delta = target_bk - quantile_ibj and tau_j = (j + 0.5) / n_quantiles.
+
+    :param quantiles: the critics' quantiles at (s, a), shape (n_critics, batch, n_quantiles).
+    :param target: target atoms, shape (batch, n_target_quantiles) (no gradient flows into them).
+    :return: the scalar loss.
+    """
+    n_quantiles = quantiles.shape[-1]
+    tau = (jnp.arange(n_quantiles, dtype=quantiles.dtype) + 0.5) / n_quantiles
+    delta = target[None, :, None, :] - quantiles[..., None]  # (n_critics, batch, n_quantiles, n_target)
+    abs_delta = jnp.abs(delta)
+    huber = jnp.where(abs_delta > 1.0, abs_delta - 0.5, 0.5 * delta**2)
+    weight = jnp.abs(tau[None, None, :, None] - jax.lax.stop_gradient((delta < 0).astype(delta.dtype)))
+    return jnp.mean(weight * huber)
+
+
+def tqc_actor_loss(log_prob: jax.Array, quantiles: jax.Array, ent_coef: jax.Array) -> jax.Array:
+    """mean(alpha * log pi(a|s) - mean over critics and quantiles of Z(s, a)).
+
+    :param log_prob: shape (batch,).
+    :param quantiles: the critics' quantiles at (s, a ~ pi), shape (n_critics, batch, n_quantiles).
+    :param ent_coef: alpha.
+    :return: the scalar loss.
+    """
+    return jnp.mean(ent_coef * log_prob - jnp.mean(quantiles, axis=(0, 2)))
+
+
+@dataclass(frozen=True)
+class TQCFunctions(SACFunctions):
+    """SAC's functions with quantile critics (``critic`` outputs (n_critics, batch, n_quantiles)).
+
+    :param n_target_quantiles: number of pooled target atoms kept after truncation.
+    """
+
+    n_target_quantiles: int = 46
+
+    def td_target(self, batch: Transitions, next_q: jax.Array, next_log_prob: jax.Array, ent_coef: jax.Array) -> jax.Array:
+        """Truncated pooled quantile target, shape (batch, n_target_quantiles)."""
+        return truncated_quantile_target(
+            batch.rewards, batch.dones, batch.discounts, next_q, next_log_prob, ent_coef, self.n_target_quantiles
+        )
+
+    def critic_loss(self, q_values: jax.Array, target: jax.Array) -> jax.Array:
+        """Quantile Huber loss of every critic's quantiles against the kept target atoms."""
+        return quantile_huber_loss(q_values, target)
+
+    def actor_loss(self, log_prob: jax.Array, q_values: jax.Array, ent_coef: jax.Array) -> jax.Array:
+        """alpha * log pi minus the mean of all quantiles of all critics."""
+        return tqc_actor_loss(log_prob, q_values, ent_coef)
+
+
+# ---------------------------------------------------------------------------------------------
+# The SB3-shaped shell
+# ---------------------------------------------------------------------------------------------
+
+
+class TQC(SAC):
+    """Truncated Quantile Critics (TQC): SAC with distributional critics whose largest target quantiles are dropped.
+
+    Paper: https://arxiv.org/abs/2005.04269. Same constructor, defaults and behaviour as
+    ``sb3_contrib.TQC`` (plus ``policy_delay``, as in SBX's TQC); the update is one compiled JAX function.
+
+    :param policy: "MlpPolicy" or "MultiInputPolicy" (Dict observations).
+    :param env: the environment: a gymnasium.Env, an env id (str), or a VecEnv.
+    :param learning_rate: learning rate of all optimizers, a float or a schedule of progress_remaining.
+    :param buffer_size: size of the replay buffer.
+    :param learning_starts: how many env steps to collect (with random actions) before learning starts.
+    :param batch_size: minibatch size of each gradient step.
+    :param tau: soft update coefficient of the target networks.
+    :param gamma: discount factor.
+    :param train_freq: update the model every ``train_freq`` steps; an int or ``(frequency, "step" | "episode")``.
+    :param gradient_steps: gradient steps after each rollout; -1 means as many as env steps collected.
+    :param action_noise: action noise for exploration (usually None).
+    :param replay_buffer_class: replay buffer class (a subclass of sbx_fast's ReplayBuffer), or None.
+    :param replay_buffer_kwargs: keyword arguments for the replay buffer.
+    :param optimize_memory_usage: store each observation once in the buffer.
+    :param n_steps: length of the n-step return (1: one-step targets).
+    :param ent_coef: entropy coefficient: "auto", "auto_<init>" or a fixed float.
+    :param target_update_interval: update the target networks every this many gradient steps.
+    :param target_entropy: target entropy when learning alpha; "auto" means -prod(action_space.shape).
+    :param top_quantiles_to_drop_per_net: how many of the largest target quantiles to drop per critic
+        (``top_quantiles_to_drop_per_net * n_critics`` of the pooled ``n_quantiles * n_critics``).
+    :param policy_delay: update the actor and the entropy coefficient every this many critic updates (default 1).
+    :param use_sde: gSDE (not implemented yet: raises NotImplementedError).
+    :param sde_sample_freq: resample the gSDE noise matrix every n steps.
+    :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up.
+    :param stats_window_size: number of episodes averaged for the rollout/* statistics.
+    :param tensorboard_log: folder for tensorboard logs, or None.
+    :param policy_kwargs: network options: those of SAC plus n_quantiles (25, quantiles per critic) and
+        n_critics (2).
+    :param verbose: 0 no output, 1 info, 2 debug.
+    :param seed: seed of the PRNG keys, the warm-up actions and the environment.
+    :param device: accepted for compatibility; JAX runs on its default device.
+    :param _init_setup_model: build the networks at construction (False when loading).
+    """
+
+    algo_name: ClassVar[str] = "TQC"
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        top_quantiles_to_drop_per_net: int = 2,
+        policy_delay: int = 1,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            ent_coef=ent_coef,
+            target_update_interval=target_update_interval,
+            target_entropy=target_entropy,
+            policy_delay=policy_delay,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            use_sde_at_warmup=use_sde_at_warmup,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        self.top_quantiles_to_drop_per_net = top_quantiles_to_drop_per_net
+        if _init_setup_model:
+            self._setup_model()
+
+    def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
+        return parse_off_policy_kwargs(self.policy_kwargs, extra_keys=("n_quantiles",))
+
+    def _build_functions(self, spec: OffPolicyNetSpec) -> TQCFunctions:
+        n_quantiles = spec.extra.get("n_quantiles", 25)
+        if not isinstance(n_quantiles, (int, np.integer)) or isinstance(n_quantiles, bool) or n_quantiles < 1:
+            raise SbxFastInputError(f"policy_kwargs n_quantiles must be an int >= 1, got {n_quantiles!r}")
+        drop = self.top_quantiles_to_drop_per_net
+        if not isinstance(drop, (int, np.integer)) or isinstance(drop, bool) or not 0 <= drop < n_quantiles:
+            raise SbxFastInputError(
+                f"top_quantiles_to_drop_per_net must be an int in [0, n_quantiles) = [0, {n_quantiles}), got {drop!r}: "
+                "at least one target quantile per critic must remain"
+            )
+        kwargs = self._function_kwargs(spec)
+        kwargs["critic"] = QEnsemble(
+            spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype, n_outputs=int(n_quantiles)
+        )
+        return TQCFunctions(**kwargs, n_target_quantiles=int((n_quantiles - drop) * spec.n_critics))
+
+    def learn(self, total_timesteps: int, callback: Any = None, log_interval: int = 4, tb_log_name: str = "TQC",
+              reset_num_timesteps: bool = True, progress_bar: bool = False) -> TQC:
+        """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
+
+        :param total_timesteps: number of env steps to train for.
+        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
+        :param log_interval: dump the logs every this many episodes.
+        :param tb_log_name: name of the tensorboard run.
+        :param reset_num_timesteps: restart the timestep count (False continues it).
+        :param progress_bar: show a progress bar (tqdm and rich).
+        :return: the trained model.
+        """
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)

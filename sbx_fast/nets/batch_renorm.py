@@ -1,0 +1,251 @@
+"""Batch Renormalization (Ioffe 2017, https://arxiv.org/abs/1702.03275) and CrossQ's networks built with it.
+
+Follows sb3-contrib's ``BatchRenorm`` (``sb3_contrib/common/torch_layers.py``) to the formula, so that CrossQ
+here computes what CrossQ there does:
+
+- training mode, batch statistics: mean and **unbiased** variance over the batch (``torch.Tensor.var``);
+- during warm-up (the first ``warmup_steps + 1`` training forwards: the regime switches once the
+  layer's step counter, read before it is incremented, exceeds ``warmup_steps``) it normalizes with the batch
+  statistics, as BatchNorm does;
+- afterwards it renormalizes: r = clip(sigma_B / sigma_run, 1/r_max, r_max), d = clip((mu_B - mu_run) / sigma_run,
+  -d_max, d_max) (both without gradient; sigma = sqrt(var + eps)), and normalizes with
+  mean mu_B - d * sqrt(var_B) / r and variance var_B / r^2, which equals ((x - mu_B) / sigma_B) * r + d;
+- every training forward moves the running statistics towards the batch's:
+  running += (1 - momentum) * (batch - running), and counts one step;
+- evaluation mode normalizes with the running statistics and changes nothing.
+
+``momentum`` is the decay of the running averages as in flax's ``BatchNorm`` (0.99); sb3-contrib and PyTorch
+call 1 - momentum their momentum (0.01). The running statistics (``mean``, ``var``, ``steps``) live in flax's
+"batch_stats" collection, which CrossQ keeps in its state beside the parameters (and so in saved models).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+from sbx_fast.nets.distributions import LOG_STD_MAX, LOG_STD_MIN
+from sbx_fast.nets.mlp import Activation, Linear
+
+# The smallest variance whose square root is differentiated: a feature constant over the batch (a dead
+# ReLU unit) has variance 0, where d sqrt / d var is infinite.
+_SQRT_FLOOR = 1e-30
+
+
+def batch_renorm_statistics(
+    x: jax.Array,
+    running_mean: jax.Array,
+    running_var: jax.Array,
+    steps: jax.Array,
+    momentum: float,
+    epsilon: float,
+    warmup_steps: int,
+    r_max: float = 3.0,
+    d_max: float = 5.0,
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """The training-mode statistics of Batch Renormalization and the updated running averages (pure).
+
+    :param x: inputs, shape (batch, features).
+    :param running_mean: running mean, shape (features,).
+    :param running_var: running variance, shape (features,).
+    :param steps: training forwards done so far (int scalar, traced).
+    :param momentum: decay of the running averages (0.99).
+    :param epsilon: added to variances before square roots.
+    :param warmup_steps: forwards that use the plain batch statistics (the regime switches once steps > warmup_steps).
+    :param r_max: bound of the scale correction r.
+    :param d_max: bound of the shift correction d.
+    :return: (mean and variance to normalize with, new running mean, new running variance).
+    """
+    n = x.shape[0]
+    batch_mean = jnp.mean(x, axis=0)
+    batch_var = jnp.sum((x - batch_mean) ** 2, axis=0) / max(n - 1, 1)  # unbiased, as torch's var()
+    running_std = jnp.sqrt(running_var + epsilon)
+    r = jax.lax.stop_gradient(jnp.sqrt(batch_var + epsilon) / running_std)
+    r = jnp.clip(r, 1.0 / r_max, r_max)
+    d = jax.lax.stop_gradient((batch_mean - running_mean) / running_std)
+    d = jnp.clip(d, -d_max, d_max)
+    renorm_mean = batch_mean - d * jnp.sqrt(jnp.maximum(batch_var, _SQRT_FLOOR)) / r
+    renorm_var = batch_var / r**2
+    warmed_up = steps > warmup_steps
+    mean = jnp.where(warmed_up, renorm_mean, batch_mean)
+    var = jnp.where(warmed_up, renorm_var, batch_var)
+    decay = 1.0 - momentum
+    new_mean = running_mean + decay * (jax.lax.stop_gradient(batch_mean) - running_mean)
+    new_var = running_var + decay * (jax.lax.stop_gradient(batch_var) - running_var)
+    return mean, var, new_mean, new_var
+
+
+class BatchRenorm(nn.Module):
+    """Batch Renormalization over the leading (batch) axis of (batch, features) inputs.
+
+    :param momentum: decay of the running averages (flax's convention; sb3-contrib's momentum is 1 - this).
+    :param epsilon: added to the variances (sb3-contrib: 0.001).
+    :param warmup_steps: training forwards normalized with the batch statistics before renormalization starts
+        (sb3-contrib: 100 000).
+    :param r_max: bound of the scale correction.
+    :param d_max: bound of the shift correction.
+    """
+
+    momentum: float = 0.99
+    epsilon: float = 0.001
+    warmup_steps: int = 100_000
+    r_max: float = 3.0
+    d_max: float = 5.0
+
+    @nn.compact
+    def __call__(self, x: jax.Array, use_running_average: bool = True) -> jax.Array:
+        """Normalize ``x``.
+
+        :param x: inputs, shape (batch, features).
+        :param use_running_average: evaluation mode (running statistics, nothing updated); False is training
+            mode, which updates the "batch_stats" collection (apply with ``mutable=["batch_stats"]``).
+        :return: the normalized, scaled and shifted inputs.
+        """
+        features = x.shape[-1]
+        running_mean = self.variable("batch_stats", "mean", lambda: jnp.zeros((features,), jnp.float32))
+        running_var = self.variable("batch_stats", "var", lambda: jnp.ones((features,), jnp.float32))
+        steps = self.variable("batch_stats", "steps", lambda: jnp.zeros((), jnp.int32))
+        scale = self.param("scale", nn.initializers.ones, (features,), jnp.float32)
+        bias = self.param("bias", nn.initializers.zeros, (features,), jnp.float32)
+        x = x.astype(jnp.float32)
+        if use_running_average:
+            mean, var = running_mean.value, running_var.value
+        else:
+            mean, var, new_mean, new_var = batch_renorm_statistics(
+                x, running_mean.value, running_var.value, steps.value, self.momentum, self.epsilon, self.warmup_steps,
+                self.r_max, self.d_max,
+            )
+            if not self.is_initializing():
+                running_mean.value, running_var.value = new_mean, new_var
+                steps.value = steps.value + 1
+        return (x - mean) / jnp.sqrt(var + self.epsilon) * scale + bias
+
+
+def _maybe_brn(enabled: bool, momentum: float, epsilon: float, warmup_steps: int, x: jax.Array, train: bool) -> jax.Array:
+    if not enabled:
+        return x
+    return BatchRenorm(momentum=momentum, epsilon=epsilon, warmup_steps=warmup_steps)(x, use_running_average=not train)
+
+
+class BRNQNetwork(nn.Module):
+    """CrossQ's Q(s, a), laid out as sb3-contrib's ``create_mlp`` with BatchRenorm as a pre-linear module:
+    BRN -> Linear -> act for each hidden layer, then BRN -> Linear(1).
+
+    :param net_arch: hidden layer sizes.
+    :param activation_fn: activation after each hidden layer.
+    :param batch_norm: whether to use BatchRenorm layers.
+    :param momentum: BatchRenorm's decay of its running averages.
+    :param epsilon: BatchRenorm's epsilon.
+    :param warmup_steps: BatchRenorm's warm-up.
+    :param dtype: computation dtype of the matmuls.
+    """
+
+    net_arch: Sequence[int]
+    activation_fn: Activation = nn.relu
+    batch_norm: bool = True
+    momentum: float = 0.99
+    epsilon: float = 0.001
+    warmup_steps: int = 100_000
+    dtype: jnp.dtype | None = None
+
+    @nn.compact
+    def __call__(self, features: jax.Array, action: jax.Array, train: bool = False) -> jax.Array:
+        x = jnp.concatenate([features, action], axis=-1)
+        norm = (self.batch_norm, self.momentum, self.epsilon, self.warmup_steps)
+        for size in self.net_arch:
+            x = _maybe_brn(*norm, x, train)
+            x = self.activation_fn(Linear(size, dtype=self.dtype)(x))
+        x = _maybe_brn(*norm, x, train)
+        return Linear(1, dtype=self.dtype)(x)[..., 0]
+
+
+class BRNQEnsemble(nn.Module):
+    """``n_critics`` BatchRenorm Q-networks as one vmapped module, each with its own running statistics.
+    Output shape (n_critics, batch).
+
+    :param net_arch: hidden layer sizes of each critic.
+    :param n_critics: number of critics.
+    :param activation_fn: activation after each hidden layer.
+    :param batch_norm: whether to use BatchRenorm layers.
+    :param momentum: BatchRenorm's decay of its running averages.
+    :param epsilon: BatchRenorm's epsilon.
+    :param warmup_steps: BatchRenorm's warm-up.
+    :param dtype: computation dtype of the matmuls.
+    """
+
+    net_arch: Sequence[int]
+    n_critics: int = 2
+    activation_fn: Activation = nn.relu
+    batch_norm: bool = True
+    momentum: float = 0.99
+    epsilon: float = 0.001
+    warmup_steps: int = 100_000
+    dtype: jnp.dtype | None = None
+
+    @nn.compact
+    def __call__(self, features: jax.Array, action: jax.Array, train: bool = False) -> jax.Array:
+        """Q-values of every critic.
+
+        :param features: observations' features, shape (batch, n_features).
+        :param action: actions, shape (batch, action_dim).
+        :param train: training mode of the BatchRenorm layers (batch statistics; updates "batch_stats").
+        :return: shape (n_critics, batch).
+        """
+        ensemble = nn.vmap(
+            BRNQNetwork,
+            variable_axes={"params": 0, "batch_stats": 0},
+            split_rngs={"params": True},
+            in_axes=None,
+            out_axes=0,
+            axis_size=self.n_critics,
+        )
+        critic = ensemble(
+            self.net_arch, self.activation_fn, self.batch_norm, self.momentum, self.epsilon, self.warmup_steps, self.dtype
+        )
+        return critic(features, action, train)
+
+
+class BRNSquashedGaussianActor(nn.Module):
+    """CrossQ's actor: BRN -> Linear -> act per hidden layer, one more BRN, then the Gaussian's mean and
+    (clipped) log standard deviation (sb3-contrib's ``crossq.policies.Actor``).
+
+    :param net_arch: hidden layer sizes.
+    :param action_dim: number of action dimensions.
+    :param activation_fn: activation after each hidden layer.
+    :param batch_norm: whether to use BatchRenorm layers.
+    :param momentum: BatchRenorm's decay of its running averages.
+    :param epsilon: BatchRenorm's epsilon.
+    :param warmup_steps: BatchRenorm's warm-up.
+    :param dtype: computation dtype of the matmuls.
+    """
+
+    net_arch: Sequence[int]
+    action_dim: int
+    activation_fn: Activation = nn.relu
+    batch_norm: bool = True
+    momentum: float = 0.99
+    epsilon: float = 0.001
+    warmup_steps: int = 100_000
+    dtype: jnp.dtype | None = None
+
+    @nn.compact
+    def __call__(self, features: jax.Array, train: bool = False) -> tuple[jax.Array, jax.Array]:
+        """The Gaussian's parameters.
+
+        :param features: observations' features, shape (batch, n_features).
+        :param train: training mode of the BatchRenorm layers.
+        :return: (mean, log_std), each (batch, action_dim).
+        """
+        norm = (self.batch_norm, self.momentum, self.epsilon, self.warmup_steps)
+        x = features
+        for size in self.net_arch:
+            x = _maybe_brn(*norm, x, train)
+            x = self.activation_fn(Linear(size, dtype=self.dtype)(x))
+        if self.net_arch:
+            x = _maybe_brn(*norm, x, train)
+        mean = Linear(self.action_dim, dtype=self.dtype)(x)
+        log_std = Linear(self.action_dim, dtype=self.dtype)(x)
+        return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
