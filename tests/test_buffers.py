@@ -1,6 +1,5 @@
 """The device replay buffer: layout, sampling, time-outs, n-step returns, memory optimization."""
 
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -19,7 +18,14 @@ def fill(buffer, steps, n_envs=1, done_every=None, timeout_at=()):
         obs = np.full((n_envs, 2), t, np.float32) + np.arange(n_envs)[:, None] * 1000
         done = np.array([done_every is not None and (t + 1) % done_every == 0] * n_envs)
         infos = [{"TimeLimit.truncated": t in timeout_at} for _ in range(n_envs)]
-        buffer.add(obs, obs + 0.5, np.full((n_envs, 1), t / 100, np.float32), np.full(n_envs, float(t)), done | (t in timeout_at), infos)
+        buffer.add(
+            obs,
+            obs + 0.5,
+            np.full((n_envs, 1), t / 100, np.float32),
+            np.full(n_envs, float(t)),
+            done | (t in timeout_at),
+            infos,
+        )
 
 
 @pytest.mark.parametrize("chunk_size", [1, 3])
@@ -79,7 +85,9 @@ def test_n_step_returns_match_a_direct_computation():
     rewards = np.arange(12.0)
     dones = np.array([(t + 1) % 5 == 0 or t == 7 for t in range(12)])
     timeouts = np.array([t == 7 for t in range(12)])
-    for obs, r, disc, nxt, d in zip(batch.observations[:, 0], batch.rewards, batch.discounts, batch.next_observations[:, 0], batch.dones):
+    for obs, r, disc, nxt, d in zip(
+        batch.observations[:, 0], batch.rewards, batch.discounts, batch.next_observations[:, 0], batch.dones, strict=True
+    ):
         i = int(obs)
         expected_r, expected_disc, last = np_nstep(rewards, dones, timeouts, i, n, gamma, newest=11)
         assert r == pytest.approx(expected_r, rel=1e-5)
@@ -94,8 +102,12 @@ def test_vecnormalize_statistics_normalize_at_sampling():
     buffer = ReplayBuffer(100, OBS, ACT)
     fill(buffer, 5)
     stats = NormStats(
-        obs_mean=np.array([2.0, 2.0], np.float32), obs_var=np.array([4.0, 4.0], np.float32), clip_obs=np.float32(10.0),
-        reward_var=np.asarray(9.0, np.float32), clip_reward=np.float32(10.0), epsilon=np.float32(1e-8),
+        obs_mean=np.array([2.0, 2.0], np.float32),
+        obs_var=np.array([4.0, 4.0], np.float32),
+        clip_obs=np.float32(10.0),
+        reward_var=np.asarray(9.0, np.float32),
+        clip_reward=np.float32(10.0),
+        epsilon=np.float32(1e-8),
     )
     batch = sample_transitions(buffer.data, jax.random.PRNGKey(0), 64, jnp.int32(buffer.pos), jnp.bool_(False), 0.99, 1, stats)
     raw_t = np.asarray(batch.rewards) * 3.0  # rewards equal t before scaling
@@ -122,6 +134,3 @@ def test_add_rejects_wrong_observation_shape():
     buffer = ReplayBuffer(10, OBS, ACT)
     with pytest.raises(SbxFastInputError, match="Unexpected observation shape"):
         buffer.add(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 1)), np.zeros(1), np.zeros(1), [{}])
-
-
-

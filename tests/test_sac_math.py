@@ -94,7 +94,9 @@ def test_critic_and_actor_losses():
     target = jnp.array([1.5, 3.0])
     np.testing.assert_allclose(critic_loss_fn(q, target), 0.5 * (np.mean([0.25, 1.0]) + np.mean([2.25, 1.0])), rtol=1e-6)
     log_prob = jnp.array([-1.0, 0.5])
-    np.testing.assert_allclose(actor_loss_fn(log_prob, q, 0.1), np.mean(0.1 * np.array([-1.0, 0.5]) - np.array([0.0, 2.0])), rtol=1e-6)
+    np.testing.assert_allclose(
+        actor_loss_fn(log_prob, q, 0.1), np.mean(0.1 * np.array([-1.0, 0.5]) - np.array([0.0, 2.0])), rtol=1e-6
+    )
 
 
 @pytest.mark.parametrize(

@@ -40,7 +40,9 @@ def is_vec_env(env: Any) -> bool:
     :param env: the object.
     :return: whether it is a vectorized environment.
     """
-    return all(hasattr(env, name) for name in ("num_envs", "step_async", "step_wait", "reset", "observation_space", "action_space"))
+    return all(
+        hasattr(env, name) for name in ("num_envs", "step_async", "step_wait", "reset", "observation_space", "action_space")
+    )
 
 
 def find_vec_normalize(env: Any) -> Any:
@@ -109,7 +111,9 @@ class Policy:
         """Kept for SB3 compatibility: modes are arguments of the compiled functions here."""
 
     def __repr__(self) -> str:
-        return f"{type(self._model).__name__}Policy(actor={self._model.actor!r}, critic={getattr(self._model, 'critic', None)!r})"
+        return (
+            f"{type(self._model).__name__}Policy(actor={self._model.actor!r}, critic={getattr(self._model, 'critic', None)!r})"
+        )
 
 
 class BaseAlgorithm(ABC):
@@ -186,7 +190,8 @@ class BaseAlgorithm(ABC):
         self.n_envs = 1
         if use_sde:
             raise NotImplementedError(
-                "gSDE (use_sde=True) is not implemented in sbx_fast yet; it arrives with its own issue (#4). Use use_sde=False."
+                "gSDE (use_sde=True) is not implemented in sbx_fast yet; it arrives with its own issue (#4). "
+                "Use use_sde=False."
             )
         if env is not None:
             env = self._wrap_env(self._maybe_make_env(env, verbose), verbose, monitor_wrapper)
@@ -244,7 +249,9 @@ class BaseAlgorithm(ABC):
         if self.supported_action_spaces is not None and not isinstance(action_space, self.supported_action_spaces):
             names = " or ".join(s.__name__ for s in self.supported_action_spaces)
             raise UnsupportedSpaceError(f"{self.algo_name} only supports {names} action spaces, got {action_space}")
-        if isinstance(action_space, spaces.Box) and not np.all(np.isfinite(np.concatenate([action_space.low.ravel(), action_space.high.ravel()]))):
+        if isinstance(action_space, spaces.Box) and not np.all(
+            np.isfinite(np.concatenate([action_space.low.ravel(), action_space.high.ravel()]))
+        ):
             raise UnsupportedSpaceError(
                 f"Continuous action space must have a finite lower and upper bound, got {action_space}: "
                 "bound it (e.g. with gymnasium.wrappers.ClipAction and a bounded space) before training"
@@ -263,8 +270,15 @@ class BaseAlgorithm(ABC):
         """Build networks, compiled functions and the state."""
 
     @abstractmethod
-    def learn(self, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 100, tb_log_name: str = "run",
-              reset_num_timesteps: bool = True, progress_bar: bool = False) -> BaseAlgorithm:
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 100,
+        tb_log_name: str = "run",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> BaseAlgorithm:
         """Train the model."""
 
     # -- seeding, env ------------------------------------------------------------------------------
@@ -355,14 +369,22 @@ class BaseAlgorithm(ABC):
         callback.init_callback(self)
         return callback
 
-    def _setup_learn(self, total_timesteps: int, callback: MaybeCallback = None, reset_num_timesteps: bool = True,
-                     tb_log_name: str = "run", progress_bar: bool = False) -> tuple[int, Any]:
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, Any]:
         from sbx_fast.common.utils import configure_logger
 
         if not isinstance(total_timesteps, (int, np.integer)) or total_timesteps < 0:
             raise SbxFastInputError(f"total_timesteps must be an int >= 0, got {total_timesteps!r}")
         if self.env is None:
-            raise SbxFastInputError("This model has no environment: pass env= to load() or call model.set_env(env) before learn()")
+            raise SbxFastInputError(
+                "This model has no environment: pass env= to load() or call model.set_env(env) before learn()"
+            )
         self.start_time = time.time_ns()
         if self.ep_info_buffer is None or reset_num_timesteps:
             self.ep_info_buffer = deque(maxlen=self._stats_window_size)
@@ -390,8 +412,13 @@ class BaseAlgorithm(ABC):
     def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
         """Actions in the policy's space ([-1, 1] for squashed policies) for a batch of observations."""
 
-    def predict(self, observation: Any, state: tuple[np.ndarray, ...] | None = None, episode_start: np.ndarray | None = None,
-                deterministic: bool = False) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+    def predict(
+        self,
+        observation: Any,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """The policy's action for one observation or a batch of them.
 
         :param observation: one observation, or a batch with a leading n_env axis (a dict for Dict spaces).
@@ -414,8 +441,12 @@ class BaseAlgorithm(ABC):
         """:return: the whole state (parameters, optimizer states, targets, counters) as nested dicts of numpy arrays."""
         return jax.tree_util.tree_map(np.asarray, serialization.to_state_dict(self.state))
 
-    def set_parameters(self, load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any], exact_match: bool = True,
-                       device: str = "auto") -> None:
+    def set_parameters(
+        self,
+        load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any],
+        exact_match: bool = True,
+        device: str = "auto",
+    ) -> None:
         """Replace the state with one from :meth:`get_parameters` or from a model file.
 
         :param load_path_or_dict: a dict from ``get_parameters()`` or a path to a model file.
@@ -438,12 +469,28 @@ class BaseAlgorithm(ABC):
     def _excluded_save_params(self) -> list[str]:
         """Attributes never written to the data file (environments, buffers, compiled functions, the state)."""
         return [
-            "env", "_vec_normalize_env", "replay_buffer", "_logger", "_custom_logger", "state", "_fns", "policy",
-            "_last_obs", "_last_original_obs", "_last_episode_starts", "ep_info_buffer", "ep_success_buffer",
-            "actor", "critic", "lr_schedule", "_prefetched_action",
+            "env",
+            "_vec_normalize_env",
+            "replay_buffer",
+            "_logger",
+            "_custom_logger",
+            "state",
+            "_fns",
+            "policy",
+            "_last_obs",
+            "_last_original_obs",
+            "_last_episode_starts",
+            "ep_info_buffer",
+            "ep_success_buffer",
+            "actor",
+            "critic",
+            "lr_schedule",
+            "_prefetched_action",
         ]
 
-    def save(self, path: str | pathlib.Path | io.BufferedIOBase, exclude: list[str] | None = None, include: list[str] | None = None) -> None:
+    def save(
+        self, path: str | pathlib.Path | io.BufferedIOBase, exclude: list[str] | None = None, include: list[str] | None = None
+    ) -> None:
         """Save the model to a zip file, atomically (a crash never leaves a half-written file).
 
         :param path: file path (".zip" is appended if it has no suffix) or a binary file object.
@@ -457,9 +504,16 @@ class BaseAlgorithm(ABC):
         save_to_zip_file(path, data, serialization.to_bytes(self.state))
 
     @classmethod
-    def load(cls: type[SelfBaseAlgorithm], path: str | pathlib.Path | io.BufferedIOBase, env: GymEnv | None = None, device: str = "auto",
-             custom_objects: dict[str, Any] | None = None, print_system_info: bool = False, force_reset: bool = True,
-             **kwargs: Any) -> SelfBaseAlgorithm:
+    def load(
+        cls: type[SelfBaseAlgorithm],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfBaseAlgorithm:
         """Load a model saved by :meth:`save`.
 
         :param path: the model file.
@@ -479,7 +533,8 @@ class BaseAlgorithm(ABC):
             print(f"== SAVED MODEL (sbx_fast {version}) ==")
         if "policy_kwargs" in kwargs and kwargs["policy_kwargs"] != data.get("policy_kwargs"):
             raise ValueError(
-                f"The specified policy kwargs do not equal the stored policy kwargs. Stored kwargs: {data.get('policy_kwargs')}, "
+                "The specified policy kwargs do not equal the stored policy kwargs. "
+                f"Stored kwargs: {data.get('policy_kwargs')}, "
                 f"specified kwargs: {kwargs['policy_kwargs']}"
             )
         for required in ("observation_space", "action_space", "policy_alias"):
@@ -499,7 +554,9 @@ class BaseAlgorithm(ABC):
         try:
             model.state = serialization.from_bytes(model.state, state_bytes)
         except Exception as e:
-            raise SaveFileError(f"The parameters in {path!s} do not fit this model (corrupt file or other architecture): {e}") from e
+            raise SaveFileError(
+                f"The parameters in {path!s} do not fit this model (corrupt file or other architecture): {e}"
+            ) from e
         model.state = jax.tree_util.tree_map(jnp.asarray, model.state)
         if force_reset:
             model._last_obs = None
@@ -531,7 +588,9 @@ def _check_same_structure(current: Any, new: Any, path: str = "") -> None:
             raise SbxFastInputError(f"Parameter entry {path or '/'} should be a dict, got {type(new).__name__}")
         missing, extra = set(current) - set(new), set(new) - set(current)
         if missing or extra:
-            raise SbxFastInputError(f"Parameter entries differ at {path or '/'}: missing {sorted(missing)}, unexpected {sorted(extra)}")
+            raise SbxFastInputError(
+                f"Parameter entries differ at {path or '/'}: missing {sorted(missing)}, unexpected {sorted(extra)}"
+            )
         for key in current:
             _check_same_structure(current[key], new[key], f"{path}/{key}")
         return

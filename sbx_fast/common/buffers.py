@@ -201,7 +201,7 @@ def sample_transitions(
         stop = jnp.where(ends.any(axis=1), jnp.argmax(ends, axis=1), n_steps - 1)
         mask = steps[None, :] <= stop[:, None]
         seq_rewards = normalize_reward(data.rewards[seq, env[:, None]], stats)
-        rewards = jnp.sum(seq_rewards * (gamma ** steps)[None, :] * mask, axis=1)
+        rewards = jnp.sum(seq_rewards * (gamma**steps)[None, :] * mask, axis=1)
         last = (idx + stop) % size
         discounts = (gamma ** (stop + 1)).astype(jnp.float32)
 
@@ -331,7 +331,9 @@ class ReplayBuffer:
         self.data = self._empty(self.buffer_size, with_next=not self.optimize_memory_usage)
         self._new_chunk()
 
-    def add(self, obs: Any, next_obs: Any, action: np.ndarray, reward: np.ndarray, done: np.ndarray, infos: list[dict]) -> None:
+    def add(
+        self, obs: Any, next_obs: Any, action: np.ndarray, reward: np.ndarray, done: np.ndarray, infos: list[dict]
+    ) -> None:
         """Store one vec-env step (one transition per env).
 
         :param obs: observations, shape (n_envs, ...) (a dict of such arrays for Dict spaces).
@@ -376,8 +378,14 @@ class ReplayBuffer:
             key = jax.random.PRNGKey(np.random.randint(2**31 - 1))
         stats = norm_stats_from_env(env)
         return sample_transitions(
-            self.data, key, int(batch_size), jnp.int32(self.pos), jnp.bool_(self.full), getattr(self, "gamma", 0.99),
-            self.n_steps, stats,
+            self.data,
+            key,
+            int(batch_size),
+            jnp.int32(self.pos),
+            jnp.bool_(self.full),
+            getattr(self, "gamma", 0.99),
+            self.n_steps,
+            stats,
         )
 
     # -- numpy views (pull from the device; for inspection and saving) ------------------------
@@ -428,7 +436,10 @@ class DictReplayBuffer(ReplayBuffer):
     """Replay buffer for Dict observation spaces (``MultiInputPolicy``); same arguments as :class:`ReplayBuffer`."""
 
     def __init__(self, buffer_size: int, observation_space: spaces.Dict, action_space: gym.Space, *args, **kwargs) -> None:
-        check(isinstance(observation_space, spaces.Dict), f"DictReplayBuffer needs a Dict observation space, got {observation_space}")
+        check(
+            isinstance(observation_space, spaces.Dict),
+            f"DictReplayBuffer needs a Dict observation space, got {observation_space}",
+        )
         super().__init__(buffer_size, observation_space, action_space, *args, **kwargs)
 
 

@@ -152,7 +152,9 @@ def batch_observation(obs: Any, space: gym.Space) -> tuple[Any, bool]:
     """
     if isinstance(space, spaces.Dict):
         if not isinstance(obs, dict):
-            raise SbxFastInputError(f"The observation must be a dict with keys {list(space.spaces)} for a Dict space, got {type(obs)}")
+            raise SbxFastInputError(
+                f"The observation must be a dict with keys {list(space.spaces)} for a Dict space, got {type(obs)}"
+            )
         missing = set(space.spaces) - set(obs)
         if missing:
             raise SbxFastInputError(f"The observation is missing the keys {sorted(missing)} of its Dict space")

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 
 GymEnv = Union[gym.Env, "VecEnv"]  # noqa: F821  (a VecEnv from sbx_fast.common.vec_env, or SB3's)
-GymObs = Union[tuple, dict[str, Any], np.ndarray, int]
+GymObs = tuple | dict[str, Any] | np.ndarray | int
 Schedule = Callable[[float], float]
 MaybeCallback = Any  # None, a callback, a list of callbacks, or a function(locals, globals) -> bool
 

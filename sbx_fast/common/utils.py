@@ -176,7 +176,9 @@ def get_latest_run_id(log_path: str = "", log_name: str = "") -> int:
     return max_run_id
 
 
-def configure_logger(verbose: int = 0, tensorboard_log: str | None = None, tb_log_name: str = "", reset_num_timesteps: bool = True):
+def configure_logger(
+    verbose: int = 0, tensorboard_log: str | None = None, tb_log_name: str = "", reset_num_timesteps: bool = True
+):
     """The logger ``learn()`` uses unless the user set one: stdout when verbose, tensorboard when asked.
 
     :param verbose: 0 silent, 1 info.
