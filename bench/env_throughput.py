@@ -13,12 +13,18 @@ Usage::
     python bench/env_throughput.py --robots neck --batch-sizes 1 64 --impl jax
 
 It prints the JAX devices and the MJX implementation (``jax`` or ``warp``) used, then a markdown table.
+Each MJX measurement runs in its own subprocess with a time limit (``--timeout``), so that one that hangs
+or crashes leaves a note in its cell instead of stopping the run.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import platform
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -100,6 +106,30 @@ def time_cpu(robot: str, n_steps: int) -> float:
     return n_steps / (time.perf_counter() - start)
 
 
+def worker(robot: str, batch: int, impl: str, budget: int) -> None:
+    """Measure one (robot, batch) in this process and print the result as one JSON line."""
+    rate, compile_seconds, n_steps = time_mjx(robot, batch, impl, budget)
+    print("RESULT " + json.dumps({"rate": rate, "compile": compile_seconds, "steps": n_steps}), flush=True)
+
+
+def measure(robot: str, batch: int, impl: str, budget: int, timeout: float) -> tuple[float, float, int] | str:
+    """
+    Run one measurement in a subprocess, so that a hung or crashed XLA run costs a table cell, not the run.
+
+    :return: (rate, compile seconds, steps) or the reason there is none
+    """
+    command = [sys.executable, __file__, "--worker", robot, str(batch), "--impl", impl, "--budget", str(budget)]
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return f"no result in {timeout:.0f} s"
+    for line in done.stdout.splitlines():
+        if line.startswith("RESULT "):
+            result = json.loads(line[len("RESULT ") :])
+            return result["rate"], result["compile"], result["steps"]
+    return f"failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ''}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
@@ -107,31 +137,43 @@ def main() -> None:
     parser.add_argument("--impl", default="jax", choices=["jax", "warp"], help="MJX implementation")
     parser.add_argument("--budget", type=int, default=20_000, help="world-steps per measured MJX call (about)")
     parser.add_argument("--cpu-steps", type=int, default=3000, help="steps of the CPU gymnasium env to time")
+    parser.add_argument("--timeout", type=float, default=900, help="seconds allowed to one measurement (compile included)")
+    parser.add_argument("--worker", nargs=2, metavar=("ROBOT", "BATCH"), help=argparse.SUPPRESS)
     args = parser.parse_args()
-
-    import jax
-    import mujoco
-    from mujoco import mjx  # noqa: F401
+    if args.worker:
+        worker(args.worker[0], int(args.worker[1]), args.impl, args.budget)
+        return
 
     from importlib.metadata import version
 
+    import jax
+    import mujoco
+
     print(f"jax {jax.__version__}, devices: {jax.devices()}")
     print(f"mujoco {mujoco.__version__}, mujoco-mjx {version('mujoco-mjx')}, MJX implementation: {args.impl}")
-    print(f"host: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+    print(f"host: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, python {platform.python_version()}")
+    print(f"load average before: {os.getloadavg()[0]:.2f} (other processes share the CPU when this exceeds 0)")
     rows = []
     for robot in args.robots:
         cpu_rate = time_cpu(robot, args.cpu_steps)
         for batch in args.batch_sizes:
-            rate, compile_seconds, n_steps = time_mjx(robot, batch, args.impl, args.budget)
-            rows.append((robot, batch, rate, cpu_rate, compile_seconds, n_steps))
-            print(f"  {robot} B={batch}: MJX {rate:,.0f} steps/s (compile {compile_seconds:.0f} s), CPU {cpu_rate:,.0f}", flush=True)
+            result = measure(robot, batch, args.impl, args.budget, args.timeout)
+            rows.append((robot, batch, result, cpu_rate))
+            shown = result if isinstance(result, str) else f"MJX {result[0]:,.0f} steps/s (compile {result[1]:.0f} s)"
+            print(f"  {robot} B={batch}: {shown}; CPU {cpu_rate:,.0f}", flush=True)
 
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
     device = jax.devices()[0]
     print(f"\nDevice: {device.platform} ({getattr(device, 'device_kind', '?')}), MJX `{args.impl}`\n")
     print("| robot | batch | MJX steps/s | CPU MuJoCo gymnasium steps/s (1 core) | MJX / CPU | compile (s) | steps timed |")
     print("|---|---:|---:|---:|---:|---:|---:|")
-    for robot, batch, rate, cpu_rate, compile_seconds, n_steps in rows:
-        print(f"| {robot} | {batch} | {rate:,.0f} | {cpu_rate:,.0f} | {rate / cpu_rate:.2f} | {compile_seconds:.0f} | {n_steps} |")
+    for robot, batch, result, cpu_rate in rows:
+        if isinstance(result, str):
+            print(f"| {robot} | {batch} | {result} | {cpu_rate:,.0f} | | | |")
+            continue
+        rate, compile_seconds, n_steps = result
+        ratio = rate / cpu_rate
+        print(f"| {robot} | {batch} | {rate:,.0f} | {cpu_rate:,.0f} | {ratio:.2f} | {compile_seconds:.0f} | {n_steps} |")
 
 
 if __name__ == "__main__":

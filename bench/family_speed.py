@@ -55,8 +55,10 @@ def _config(lib: str, algo: str) -> tuple[Any, dict[str, Any]]:
         import sbx
 
         if algo == "droq":
-            return sbx.SAC, dict(policy_delay=20, policy_kwargs=dict(net_arch=NET_ARCH, dropout_rate=0.01, layer_norm=True))
-        return getattr(sbx, {"sac": "SAC", "tqc": "TQC", "crossq": "CrossQ"}[algo]), dict(policy_kwargs=dict(net_arch=NET_ARCH))
+            droq_kwargs = dict(net_arch=NET_ARCH, dropout_rate=0.01, layer_norm=True)
+            return sbx.SAC, dict(policy_delay=20, policy_kwargs=droq_kwargs)
+        cls = getattr(sbx, {"sac": "SAC", "tqc": "TQC", "crossq": "CrossQ"}[algo])
+        return cls, dict(policy_kwargs=dict(net_arch=NET_ARCH))
     import sbx_fast
 
     plain = dict(policy_kwargs=dict(net_arch=NET_ARCH))
@@ -88,17 +90,24 @@ def worker(lib: str, algo: str, utd: int, steps: int, seed: int) -> dict[str, An
     model.learn(total_timesteps=steps, reset_num_timesteps=False)
     elapsed = time.perf_counter() - t1
     return dict(
-        lib=lib, algo=algo, utd=utd, steps=steps, warmup_s=warmup_s, elapsed_s=elapsed,
-        env_steps_per_s=steps / elapsed, grad_steps_per_s=steps * utd / elapsed,
+        lib=lib,
+        algo=algo,
+        utd=utd,
+        steps=steps,
+        warmup_s=warmup_s,
+        elapsed_s=elapsed,
+        env_steps_per_s=steps / elapsed,
+        grad_steps_per_s=steps * utd / elapsed,
     )
 
 
 def run_worker(lib: str, algo: str, utd: int, steps: int, seed: int) -> dict[str, Any] | None:
-    cmd = [sys.executable, os.path.abspath(__file__), "--worker", lib, algo, str(utd), "--steps", str(steps), "--seed", str(seed)]
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker", lib, algo, str(utd)]
+    cmd += ["--steps", str(steps), "--seed", str(seed)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     for line in proc.stdout.splitlines():
         if line.startswith(TAG):
-            return json.loads(line[len(TAG):])
+            return json.loads(line[len(TAG) :])
     print(f"  {lib} {algo} utd{utd} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
     return None
 
@@ -138,17 +147,21 @@ def main(argv: list[str] | None = None) -> int:
                     r = run_worker(lib, algo, utd, steps, args.seed)
                     if r is not None:
                         results.setdefault((lib, algo, utd), []).append(r)
-                        print(f"rep {rep} {lib:8s} {algo:15s} utd {utd:2d}: {r['grad_steps_per_s']:8.1f} grad steps/s "
-                              f"{r['env_steps_per_s']:8.1f} env steps/s (warm-up {r['warmup_s']:.1f} s)", flush=True)
+                        print(
+                            f"rep {rep} {lib:8s} {algo:15s} utd {utd:2d}: {r['grad_steps_per_s']:8.1f} grad steps/s "
+                            f"{r['env_steps_per_s']:8.1f} env steps/s (warm-up {r['warmup_s']:.1f} s)",
+                            flush=True,
+                        )
             if args.variants:
                 algos = algos[::-1]  # alternate the order of the variants too
 
     lines = [f"# SAC family speed on {ENV_ID} (median of {args.repeats}; env steps/s and gradient steps/s)", ""]
-    lines.append(f"JAX_PLATFORMS={os.environ.get('JAX_PLATFORMS', 'cpu')}, {os.cpu_count()} CPUs, net_arch {NET_ARCH}, batch 256")
+    platform = os.environ.get("JAX_PLATFORMS", "cpu")
+    lines.append(f"JAX_PLATFORMS={platform}, {os.cpu_count()} CPUs, net_arch {NET_ARCH}, batch 256")
     lines.append("")
     lines.append("| algo | UTD | sbx_fast env/s | sbx_fast grad/s | SBX env/s | SBX grad/s | ratio |")
     lines.append("| --- | --- | --- | --- | --- | --- | --- |")
-    for algo in (VARIANTS if args.variants else algos):
+    for algo in VARIANTS if args.variants else algos:
         for utd in utds:
             ours = results.get(("sbx_fast", algo, utd), [])
             theirs = results.get(("sbx", algo, utd), [])
@@ -158,8 +171,12 @@ def main(argv: list[str] | None = None) -> int:
             def med(rs: list[dict[str, Any]], key: str) -> float | None:
                 return statistics.median(r[key] for r in rs) if rs else None
 
-            o_env, o_grad, t_env, t_grad = med(ours, "env_steps_per_s"), med(ours, "grad_steps_per_s"), med(
-                theirs, "env_steps_per_s"), med(theirs, "grad_steps_per_s")
+            o_env, o_grad, t_env, t_grad = (
+                med(ours, "env_steps_per_s"),
+                med(ours, "grad_steps_per_s"),
+                med(theirs, "env_steps_per_s"),
+                med(theirs, "grad_steps_per_s"),
+            )
             ratio = f"{o_grad / t_grad:.2f}x" if o_grad and t_grad else "-"
 
             def fmt(x: float | None) -> str:

@@ -70,8 +70,12 @@ Layout = dict[str, tuple[tuple[Any, ...], str, int | None]]
 
 def tqc_layout(n_critics: int = 2) -> Layout:
     layout: Layout = {}
-    actor = {"latent_pi.0": ("MLP_0", "Linear_0"), "latent_pi.2": ("MLP_0", "Linear_1"), "mu": ("Linear_0",),
-             "log_std": ("Linear_1",)}
+    actor = {
+        "latent_pi.0": ("MLP_0", "Linear_0"),
+        "latent_pi.2": ("MLP_0", "Linear_1"),
+        "mu": ("Linear_0",),
+        "log_std": ("Linear_1",),
+    }
     for sb3, path in actor.items():
         for leaf, kind in (("weight", "kernel"), ("bias", "vector")):
             flax_leaf = "kernel" if kind == "kernel" else "bias"
@@ -163,8 +167,9 @@ def sb3c_flat(model: Any, nets: tuple[str, ...]) -> Flat:
 # ----------------------------------------------------------------------------- sb3-contrib side
 
 
-def sb3c_update(model: Any, batch: dict[str, np.ndarray], noise_queue: list[np.ndarray],
-                grads: dict[str, list[np.ndarray]]) -> dict[str, float]:
+def sb3c_update(
+    model: Any, batch: dict[str, np.ndarray], noise_queue: list[np.ndarray], grads: dict[str, list[np.ndarray]]
+) -> dict[str, float]:
     """One sb3-contrib train(gradient_steps=1) on ``batch``, drawing the actor's noise from ``noise_queue``;
     the gradients each optimizer applies are appended to ``grads`` (SB3 names)."""
     import torch as th
@@ -213,8 +218,9 @@ def sb3c_update(model: Any, batch: dict[str, np.ndarray], noise_queue: list[np.n
 # ----------------------------------------------------------------------------- sbx_fast side
 
 
-def sbx_fast_update(model: Any, batch: dict[str, np.ndarray], noise: dict[str, np.ndarray], step: int,
-                    by_role: bool) -> dict[str, float]:
+def sbx_fast_update(
+    model: Any, batch: dict[str, np.ndarray], noise: dict[str, np.ndarray], step: int, by_role: bool
+) -> dict[str, float]:
     """One sbx_fast update with the given noise.
 
     ``by_role`` (CrossQ): the next-action sample (drawn in crossq.py) gets noise["next"], the policy-step
@@ -292,13 +298,14 @@ def compare_masked(a: Flat, b: Flat, init: Flat, names: list[str], masks: dict[s
     for n in names:
         keep = ~masks[n].reshape(b[n].shape) if n in masks else np.ones(b[n].shape, bool)
         sub = {k: {n: np.asarray(v[n]).reshape(b[n].shape)[keep]} for k, v in (("a", a), ("b", b), ("init", init))}
-        (_, rel, rel_delta), = compare(sub["a"], sub["b"], sub["init"], [n])
+        ((_, rel, rel_delta),) = compare(sub["a"], sub["b"], sub["init"], [n])
         rows.append((n, rel, rel_delta, int((~keep).sum()), int(keep.size), not np.any(init[n])))
     return rows
 
 
-def report(title: str, rows: list[tuple], losses_a: list[dict], losses_b: list[dict], args: argparse.Namespace,
-           exact_zeros: int) -> bool:
+def report(
+    title: str, rows: list[tuple], losses_a: list[dict], losses_b: list[dict], args: argparse.Namespace, exact_zeros: int
+) -> bool:
     print(f"\n== {title}")
     header = f"{'parameter (sb3-contrib name)':34s} {'rel err':>10s} {'rel err of change':>18s}"
     print(f"{header} {'round-off elements left out':>28s}")
@@ -322,9 +329,11 @@ def report(title: str, rows: list[tuple], losses_a: list[dict], losses_b: list[d
     worst = max((r[1] for r in rows if not r[5]), default=0.0), max(r[2] for r in rows)
     left_out = sum(r[3] for r in rows)
     total = sum(r[4] for r in rows)
-    print(f"worst: parameter {worst[0]:.2e} (tol {args.tol_param:g}), change {worst[1]:.2e} (tol {args.tol_delta:g}), "
-          f"loss {worst_loss:.2e} (tol {args.tol_loss:g}); {left_out} of {total} elements left out as round-off "
-          f"({exact_zeros} of them with a gradient of exactly 0 in sb3-contrib) -> {'OK' if ok else 'MISMATCH'}")
+    print(
+        f"worst: parameter {worst[0]:.2e} (tol {args.tol_param:g}), change {worst[1]:.2e} (tol {args.tol_delta:g}), "
+        f"loss {worst_loss:.2e} (tol {args.tol_loss:g}); {left_out} of {total} elements left out as round-off "
+        f"({exact_zeros} of them with a gradient of exactly 0 in sb3-contrib) -> {'OK' if ok else 'MISMATCH'}"
+    )
     return ok
 
 
@@ -403,8 +412,10 @@ def run_crossq(args: argparse.Namespace, renorm: bool) -> bool:
     load_into_sbx_fast(fast, init, layout)
     worst = max(r[1] for r in compare(sbx_fast_flat(fast, layout), init, init, list(layout)))
     regime = "renormalization regime (step counters past the warm-up)" if renorm else "warm-up regime"
-    print(f"\nCrossQ (actor {list(pi_arch)}, critic {list(qf_arch)}, {regime}): weights and statistics copied into "
-          f"sbx_fast and read back: worst relative error {worst:.2e}")
+    print(
+        f"\nCrossQ (actor {list(pi_arch)}, critic {list(qf_arch)}, {regime}): weights and statistics copied into "
+        f"sbx_fast and read back: worst relative error {worst:.2e}"
+    )
     delay = ref.policy_delay
     batches, noises = make_batches(args.updates, args.seed), make_noises(args.updates, args.seed)
     grads: dict[str, list[np.ndarray]] = {}
@@ -426,8 +437,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--crossq-policy-delay", type=int, default=1, help="CrossQ's policy_delay in both (default 1)")
     p.add_argument("--crossq-net-arch", default="", help="e.g. 256,256 (default: sb3-contrib's pi [256,256], qf [1024,1024]")
-    p.add_argument("--adam-eps", type=float, default=1e-4,
-                   help="CrossQ: Adam's epsilon in both (default 1e-4; 1e-8 is torch's, sb3-contrib's optimizer exactly)")
+    p.add_argument(
+        "--adam-eps",
+        type=float,
+        default=1e-4,
+        help="CrossQ: Adam's epsilon in both (default 1e-4; 1e-8 is torch's, sb3-contrib's optimizer exactly)",
+    )
     p.add_argument("--roundoff", type=float, default=1e-5, help="round-off gradient threshold, relative to the tensor's RMS")
     p.add_argument("--tol-param", type=float, default=1e-5)
     p.add_argument("--tol-delta", type=float, default=1e-2)

@@ -57,7 +57,7 @@ def main() -> None:
         buffer_size=300_000,
         learning_starts=5_000,
         batch_size=256,
-        gamma=0.98,
+        gamma=0.995,  # a long horizon: a lunge forward that ends in a fall must lose to 5 s of trotting
         policy_kwargs=dict(net_arch=[256, 256]),
         verbose=1,
         seed=args.seed,

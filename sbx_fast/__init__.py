@@ -11,6 +11,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+# Registers the gymnasium ids of the elastic robots (sbx_fast/ElasticQuadruped-v0, ...); loads neither MuJoCo nor JAX.
+import sbx_fast.envs  # noqa: E402,F401,I001
 from sbx_fast.version import __version__
 
 # Public name -> module that defines it. New algorithms register here.
@@ -24,10 +26,10 @@ _ALGORITHMS = {
 __all__ = [*_ALGORITHMS, "__version__"]
 
 if TYPE_CHECKING:
-    from sbx_fast.agents.crossq import CrossQ
-    from sbx_fast.agents.droq import DroQ
-    from sbx_fast.agents.sac import SAC
-    from sbx_fast.agents.tqc import TQC
+    from sbx_fast.agents.crossq import CrossQ  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.droq import DroQ  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.sac import SAC  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.tqc import TQC  # noqa: F401 (re-exported lazily by __getattr__)
 
 
 def __getattr__(name: str) -> Any:

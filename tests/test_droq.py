@@ -51,8 +51,14 @@ def test_mlp_layer_order_is_dense_dropout_layernorm_activation():
     mlp = MLP([16], use_layer_norm=True, dropout_rate=0.3)
     x = jax.random.normal(jax.random.PRNGKey(0), (8, 3))
     variables = mlp.init(jax.random.PRNGKey(1), x)
-    y, state = mlp.apply(variables, x, deterministic=False, rngs={"dropout": jax.random.PRNGKey(2)},
-                         capture_intermediates=True, mutable=["intermediates"])
+    y, state = mlp.apply(
+        variables,
+        x,
+        deterministic=False,
+        rngs={"dropout": jax.random.PRNGKey(2)},
+        capture_intermediates=True,
+        mutable=["intermediates"],
+    )
     seen = state["intermediates"]
     dense, dropped, normed = (np.asarray(seen[name]["__call__"][0]) for name in ("Linear_0", "Dropout_0", "LayerNorm_0"))
     kept = dropped != 0
@@ -78,11 +84,11 @@ def test_defaults(make_env):
     assert critic.dropout_rate == 0.01 and critic.use_layer_norm and critic.dropout_rng == "hash"
     assert model._fns.config.policy_delay == 20
     with pytest.raises(SbxFastInputError, match="actor_q_reduction"):
-        DroQ("MlpPolicy", make_env("box"), actor_q_reduction="max")
+        DroQ("MlpPolicy", make_env("box"), buffer_size=100, batch_size=8, actor_q_reduction="max")
     with pytest.raises(SbxFastInputError, match="dropout_rate"):
-        DroQ("MlpPolicy", make_env("box"), policy_kwargs=dict(dropout_rate=1.5))
+        DroQ("MlpPolicy", make_env("box"), buffer_size=100, batch_size=8, policy_kwargs=dict(dropout_rate=1.5))
     with pytest.raises(SbxFastInputError, match="dropout_rng"):
-        DroQ("MlpPolicy", make_env("box"), policy_kwargs=dict(dropout_rng="rbg"))
+        DroQ("MlpPolicy", make_env("box"), buffer_size=100, batch_size=8, policy_kwargs=dict(dropout_rng="rbg"))
 
 
 def test_dropout_on_in_training_off_in_evaluation(make_env):
@@ -92,7 +98,9 @@ def test_dropout_on_in_training_off_in_evaluation(make_env):
     model = DroQ("MlpPolicy", make_env("box"), seed=0, buffer_size=100, batch_size=32, policy_kwargs=policy_kwargs)
     fns, params = model._fns, model.state.critic.params
     rng = np.random.default_rng(0)
-    obs, act = jnp.asarray(rng.uniform(-1, 1, (32, 3)), jnp.float32), jnp.asarray(rng.uniform(-1, 1, (32, 2)), jnp.float32)
+    n_actions = model.action_space.shape[0]
+    obs = jnp.asarray(rng.uniform(-1, 1, (32, 3)), jnp.float32)
+    act = jnp.asarray(rng.uniform(-1, 1, (32, n_actions)), jnp.float32)
     q_a = fns.critic_values(params, obs, act, jax.random.PRNGKey(1))
     q_b = fns.critic_values(params, obs, act, jax.random.PRNGKey(2))
     assert q_a.shape == (2, 32)
@@ -100,9 +108,35 @@ def test_dropout_on_in_training_off_in_evaluation(make_env):
     np.testing.assert_array_equal(q_a, fns.critic_values(params, obs, act, jax.random.PRNGKey(1)))
     q_eval = np.asarray(model.critic(obs, act))
     np.testing.assert_array_equal(q_eval, np.asarray(model.critic(obs, act)))
-    no_dropout = fns.critic.replace(dropout_rate=0.0)
+    no_dropout = fns.critic.clone(dropout_rate=0.0)
     q_without = no_dropout.apply(params, obs, act, deterministic=False, rngs={"dropout": jax.random.PRNGKey(3)})
     np.testing.assert_allclose(q_eval, q_without, rtol=1e-6)
+
+
+def test_policy_delay_in_the_sac_update(make_env, tiny_kwargs):
+    """With policy_delay 3 the critics and their targets move every step, the actor and alpha on steps 3 and 6;
+    a training phase without a policy step logs no actor or entropy loss (as SB3's delayed algorithms)."""
+    model = DroQ("MlpPolicy", make_env("box"), seed=0, gradient_steps=1, policy_delay=3, **tiny_kwargs)
+    model.learn(total_timesteps=tiny_kwargs["learning_starts"])  # fills the buffer, no update yet
+    leaves = jax.tree_util.tree_leaves
+    for k in range(1, 7):
+        before = jax.tree_util.tree_map(np.array, model.state)  # a host copy: the training call donates the state
+        model.logger.name_to_value.clear()
+        model.train(gradient_steps=1, batch_size=model.batch_size)
+        moved = [
+            not all(np.array_equal(a, b) for a, b in zip(leaves(x), leaves(y), strict=True))
+            for x, y in (
+                (before.critic.params, model.state.critic.params),
+                (before.critic_target, model.state.critic_target),
+                (before.actor.params, model.state.actor.params),
+                (before.log_ent_coef.params, model.state.log_ent_coef.params),
+            )
+        ]
+        policy_step = k % 3 == 0
+        assert moved == [True, True, policy_step, policy_step], k
+        logged = model.logger.name_to_value
+        assert "train/critic_loss" in logged and ("train/actor_loss" in logged) == policy_step
+        assert ("train/ent_coef_loss" in logged) == policy_step
 
 
 def test_same_seed_same_training(make_env, tiny_kwargs):

@@ -168,7 +168,9 @@ class CrossQFunctions(SACFunctions):
                 out, updates = self.actor.apply(variables, obs, train=True, mutable=["batch_stats"])
                 return out, _batch_stats(updates)
 
-            actions_pi, log_prob, actor_vjp, actor_batch_stats = sample_actions(apply_actor, actor.params, key_pi, has_aux=True)
+            actions_pi, log_prob, actor_vjp, actor_batch_stats = sample_actions(
+                apply_actor, actor.params, key_pi, has_aux=True
+            )
             ent_loss = jnp.zeros(())
             if cfg.learn_ent_coef:
                 log_ent_coef, ent_loss = temperature_update(
@@ -375,8 +377,15 @@ class CrossQ(SAC):
     def _critic_params(self) -> Any:
         return self._fns.critic_variables(self.state)
 
-    def learn(self, total_timesteps: int, callback: Any = None, log_interval: int = 4, tb_log_name: str = "CrossQ",
-              reset_num_timesteps: bool = True, progress_bar: bool = False) -> CrossQ:
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 4,
+        tb_log_name: str = "CrossQ",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> CrossQ:
         """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
 
         :param total_timesteps: number of env steps to train for.

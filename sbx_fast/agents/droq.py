@@ -206,8 +206,15 @@ class DroQ(SAC):
         )
         return DroQFunctions(**kwargs, actor_q_reduction=getattr(self, "actor_q_reduction", "mean"))
 
-    def learn(self, total_timesteps: int, callback: Any = None, log_interval: int = 4, tb_log_name: str = "DroQ",
-              reset_num_timesteps: bool = True, progress_bar: bool = False) -> DroQ:
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 4,
+        tb_log_name: str = "DroQ",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> DroQ:
         """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
 
         :param total_timesteps: number of env steps to train for.

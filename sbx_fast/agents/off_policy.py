@@ -13,11 +13,9 @@ import copy
 import pathlib
 import sys
 import time
-import warnings
 from functools import partial
 from typing import Any, ClassVar
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -92,7 +90,9 @@ def train_phase(
         return state, jax.tree_util.tree_map(jnp.add, sums, metrics)
 
     metric_shapes = jax.eval_shape(
-        lambda s: fns.update(s, sample_transitions(data, s.key, batch_size, pos, full, gamma, n_steps, stats), s.key, learning_rate, 0)[1],
+        lambda s: fns.update(
+            s, sample_transitions(data, s.key, batch_size, pos, full, gamma, n_steps, stats), s.key, learning_rate, 0
+        )[1],
         state,
     )
     zeros = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
@@ -216,7 +216,10 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             f"batch_size ({self.batch_size}) must not be larger than buffer_size ({self.buffer_size}): "
             "every minibatch is drawn from the replay buffer",
         )
-        check(is_int(self.learning_starts) and self.learning_starts >= 0, f"learning_starts must be an int >= 0, got {self.learning_starts!r}")
+        check(
+            is_int(self.learning_starts) and self.learning_starts >= 0,
+            f"learning_starts must be an int >= 0, got {self.learning_starts!r}",
+        )
         check(0.0 <= float(self.tau) <= 1.0, f"tau must be in [0, 1], got {self.tau!r}")
         check(0.0 <= float(self.gamma) <= 1.0, f"gamma must be in [0, 1], got {self.gamma!r}")
         check(
@@ -338,7 +341,9 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.state = self.state.replace(key=key)
         return np.asarray(actions)
 
-    def _sample_action(self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Actions to take now (env bounds) and to store (policy's [-1, 1] space), as SB3 does.
 
         :param learning_starts: warm-up length (uniform random actions before it).
@@ -408,8 +413,15 @@ class OffPolicyAlgorithm(BaseAlgorithm):
     def _on_step(self) -> None:
         """Hook called after each vec-env step."""
 
-    def _store_transition(self, replay_buffer: ReplayBuffer, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray,
-                          dones: np.ndarray, infos: list[dict[str, Any]]) -> None:
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
         """Store a vec-env step: the un-normalized observations and rewards, and the true terminal observation
         (not the reset one) as next observation where an episode ended."""
         if self._vec_normalize_env is not None:
@@ -435,8 +447,16 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         if self._vec_normalize_env is not None:
             self._last_original_obs = new_obs_
 
-    def collect_rollouts(self, env: Any, callback: Any, train_freq: TrainFreq, replay_buffer: ReplayBuffer,
-                         action_noise: ActionNoise | None = None, learning_starts: int = 0, log_interval: int | None = None) -> RolloutReturn:
+    def collect_rollouts(
+        self,
+        env: Any,
+        callback: Any,
+        train_freq: TrainFreq,
+        replay_buffer: ReplayBuffer,
+        action_noise: ActionNoise | None = None,
+        learning_starts: int = 0,
+        log_interval: int | None = None,
+    ) -> RolloutReturn:
         """Step the envs for one rollout of ``train_freq`` and store the transitions.
 
         :param env: the VecEnv.
@@ -490,15 +510,28 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
         self.logger.dump(step=self.num_timesteps)
 
-    def _setup_learn(self, total_timesteps: int, callback: MaybeCallback = None, reset_num_timesteps: bool = True,
-                     tb_log_name: str = "run", progress_bar: bool = False) -> tuple[int, Any]:
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, Any]:
         if self.action_noise is not None and self.n_envs > 1 and not isinstance(self.action_noise, VectorizedActionNoise):
             self.action_noise = VectorizedActionNoise(self.action_noise, self.n_envs)
         self._prefetched_action = None
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
-    def learn(self, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 4, tb_log_name: str = "run",
-              reset_num_timesteps: bool = True, progress_bar: bool = False) -> OffPolicyAlgorithm:
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "run",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> OffPolicyAlgorithm:
         """Train for ``total_timesteps`` env steps.
 
         :param total_timesteps: number of env steps (over all envs).
@@ -509,7 +542,9 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         :param progress_bar: show a progress bar.
         :return: self.
         """
-        total_timesteps, callback = self._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        total_timesteps, callback = self._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
         callback.on_training_start(locals(), globals())
         while self.num_timesteps < total_timesteps:
             rollout = self.collect_rollouts(
@@ -553,6 +588,3 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         if buffer.observation_space != self.observation_space or buffer.action_space != self.action_space:
             raise SbxFastInputError("The replay buffer's spaces do not match the model's")
         self.replay_buffer = buffer
-
-
-

@@ -597,8 +597,15 @@ class SAC(OffPolicyAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         return super()._excluded_save_params()
 
-    def learn(self, total_timesteps: int, callback: Any = None, log_interval: int = 4, tb_log_name: str = "SAC",
-              reset_num_timesteps: bool = True, progress_bar: bool = False) -> SAC:
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 4,
+        tb_log_name: str = "SAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SAC:
         """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
 
         :param total_timesteps: number of env steps to train for.
@@ -610,6 +617,3 @@ class SAC(OffPolicyAlgorithm):
         :return: the trained model.
         """
         return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
-
-
-

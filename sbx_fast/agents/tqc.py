@@ -2,7 +2,7 @@
 Mixture of Continuous Distributional Quantile Critics", https://arxiv.org/abs/2005.04269).
 
 SAC with distributional critics: each of the ``n_critics`` networks outputs ``n_quantiles`` quantiles of the
-return. The target pools the target critics' quantiles at the next state, sorts them and drops the
+return. The target pools the target critics' quantiles at the next state and drops the
 ``top_quantiles_to_drop_per_net * n_critics`` largest (the truncation that controls overestimation); each
 critic regresses all its quantiles onto all the kept target atoms with the quantile Huber loss; the actor
 maximizes the mean over all quantiles of all critics. Everything else (order of the update, entropy
@@ -39,9 +39,14 @@ def truncated_quantile_target(
     next_log_prob: jax.Array,
     ent_coef: jax.Array,
     n_target_quantiles: int,
-) -> jax.Array:
-    """The pooled, sorted and truncated target atoms: r + (1 - done) * discount * (z_(k) - alpha * log pi(a'|s')),
-    for the ``n_target_quantiles`` smallest z_(k) of all target critics' quantiles at (s', a').
+) -> tuple[jax.Array, jax.Array]:
+    """The pooled target atoms r + (1 - done) * discount * (z - alpha * log pi(a'|s')) over all target critics'
+    quantiles z at (s', a'), and which of them survive the truncation: the ``n_target_quantiles`` smallest z.
+
+    sb3-contrib sorts the pooled atoms and keeps the first ``n_target_quantiles``. The loss is a mean over the
+    kept atoms, so their order does not matter: here a mask marks them instead, found with ``top_k`` of the few
+    largest (an XLA sort of 256 x 50 atoms costs ~10x more on a CPU). Exactly ``n_target_quantiles`` atoms per
+    sample are kept; among tied values which copy is dropped does not change the loss.
 
     :param rewards: shape (batch,).
     :param dones: 1 for terminations only, shape (batch,).
@@ -49,34 +54,70 @@ def truncated_quantile_target(
     :param next_quantiles: target critics' quantiles, shape (n_critics, batch, n_quantiles).
     :param next_log_prob: log pi of the next actions, shape (batch,).
     :param ent_coef: alpha.
-    :param n_target_quantiles: how many of the n_critics * n_quantiles sorted atoms are kept (static).
-    :return: target atoms, shape (batch, n_target_quantiles), sorted ascending.
+    :param n_target_quantiles: how many of the n_critics * n_quantiles pooled atoms are kept (static).
+    :return: (atoms, shape (batch, n_critics * n_quantiles); keep, 1.0 for the kept atoms and 0.0 for the dropped).
     """
     n_critics, batch, n_quantiles = next_quantiles.shape
     pooled = jnp.transpose(next_quantiles, (1, 0, 2)).reshape(batch, n_critics * n_quantiles)
-    kept = jnp.sort(pooled, axis=-1)[:, :n_target_quantiles]
-    soft = kept - ent_coef * next_log_prob[:, None]
-    return rewards[:, None] + ((1.0 - dones) * discounts)[:, None] * soft
+    n_drop = n_critics * n_quantiles - n_target_quantiles
+    if n_drop > 0:
+        _, dropped = jax.lax.top_k(pooled, n_drop)
+        keep = 1.0 - jnp.sum(jax.nn.one_hot(dropped, pooled.shape[-1], dtype=pooled.dtype), axis=1)
+    else:
+        keep = jnp.ones_like(pooled)
+    atoms = rewards[:, None] + ((1.0 - dones) * discounts)[:, None] * (pooled - ent_coef * next_log_prob[:, None])
+    return atoms, keep
 
 
-def quantile_huber_loss(quantiles: jax.Array, target: jax.Array) -> jax.Array:
+def _quantile_huber_terms(quantiles: jax.Array, target: jax.Array, keep: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """delta = target - quantile for every (critic, sample, quantile, atom), the atoms' weights |tau - 1[delta < 0]|
+    (0 for dropped atoms), and the number of pairs averaged over."""
+    n_critics, _, n_quantiles = quantiles.shape
+    tau = (jnp.arange(n_quantiles, dtype=quantiles.dtype) + 0.5) / n_quantiles
+    delta = target[None, :, None, :] - quantiles[..., None]  # (n_critics, batch, n_quantiles, n_target)
+    weight = jnp.abs(tau[None, None, :, None] - (delta < 0).astype(delta.dtype)) * keep[None, :, None, :]
+    count = n_critics * n_quantiles * jnp.sum(keep)
+    return delta, weight, count
+
+
+@jax.custom_vjp
+def _quantile_huber(quantiles: jax.Array, target: jax.Array, keep: jax.Array) -> jax.Array:
+    delta, weight, count = _quantile_huber_terms(quantiles, target, keep)
+    abs_delta = jnp.abs(delta)
+    huber = jnp.where(abs_delta > 1.0, abs_delta - 0.5, 0.5 * delta**2)
+    return jnp.sum(weight * huber) / count
+
+
+def _quantile_huber_fwd(quantiles: jax.Array, target: jax.Array, keep: jax.Array) -> tuple[jax.Array, tuple]:
+    return _quantile_huber(quantiles, target, keep), (quantiles, target, keep)
+
+
+def _quantile_huber_bwd(residuals: tuple, g: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    # d huber / d delta = clip(delta, -1, 1); the weight's indicator has no gradient (sb3-contrib detaches it).
+    # Written out, the backward pass is one fused reduction; XLA's autodiff of the forward materializes the
+    # (n_critics, batch, n_quantiles, n_target) intermediates and takes ~5x longer on a CPU.
+    quantiles, target, keep = residuals
+    delta, weight, count = _quantile_huber_terms(quantiles, target, keep)
+    slope = weight * jnp.clip(delta, -1.0, 1.0) * (g / count)
+    return -jnp.sum(slope, axis=-1), jnp.sum(slope, axis=(0, 2)), jnp.zeros_like(keep)
+
+
+_quantile_huber.defvjp(_quantile_huber_fwd, _quantile_huber_bwd)
+
+
+def quantile_huber_loss(quantiles: jax.Array, target: jax.Array, keep: jax.Array | None = None) -> jax.Array:
     """The quantile regression loss with a Huber kappa of 1, averaged (not summed) over the quantiles, as
     sb3-contrib's ``quantile_huber_loss(..., sum_over_quantiles=False)``:
 
-    mean over (critic i, sample b, quantile j, target atom k) of
+    mean over (critic i, sample b, quantile j, kept target atom k) of
     |tau_j - 1[delta < 0]| * huber(delta), with delta = target_bk - quantile_ibj and tau_j = (j + 0.5) / n_quantiles.
 
     :param quantiles: the critics' quantiles at (s, a), shape (n_critics, batch, n_quantiles).
-    :param target: target atoms, shape (batch, n_target_quantiles) (no gradient flows into them).
+    :param target: target atoms, shape (batch, n_target).
+    :param keep: 1.0 for the atoms that count, 0.0 for truncated ones, shape (batch, n_target); None: all count.
     :return: the scalar loss.
     """
-    n_quantiles = quantiles.shape[-1]
-    tau = (jnp.arange(n_quantiles, dtype=quantiles.dtype) + 0.5) / n_quantiles
-    delta = target[None, :, None, :] - quantiles[..., None]  # (n_critics, batch, n_quantiles, n_target)
-    abs_delta = jnp.abs(delta)
-    huber = jnp.where(abs_delta > 1.0, abs_delta - 0.5, 0.5 * delta**2)
-    weight = jnp.abs(tau[None, None, :, None] - jax.lax.stop_gradient((delta < 0).astype(delta.dtype)))
-    return jnp.mean(weight * huber)
+    return _quantile_huber(quantiles, target, jnp.ones_like(target) if keep is None else keep)
 
 
 def tqc_actor_loss(log_prob: jax.Array, quantiles: jax.Array, ent_coef: jax.Array) -> jax.Array:
@@ -99,15 +140,16 @@ class TQCFunctions(SACFunctions):
 
     n_target_quantiles: int = 46
 
-    def td_target(self, batch: Transitions, next_q: jax.Array, next_log_prob: jax.Array, ent_coef: jax.Array) -> jax.Array:
-        """Truncated pooled quantile target, shape (batch, n_target_quantiles)."""
+    def td_target(self, batch: Transitions, next_q: jax.Array, next_log_prob: jax.Array, ent_coef: jax.Array) -> Any:
+        """The pooled quantile target atoms and the mask of those kept by the truncation."""
         return truncated_quantile_target(
             batch.rewards, batch.dones, batch.discounts, next_q, next_log_prob, ent_coef, self.n_target_quantiles
         )
 
-    def critic_loss(self, q_values: jax.Array, target: jax.Array) -> jax.Array:
+    def critic_loss(self, q_values: jax.Array, target: Any) -> jax.Array:
         """Quantile Huber loss of every critic's quantiles against the kept target atoms."""
-        return quantile_huber_loss(q_values, target)
+        atoms, keep = target
+        return quantile_huber_loss(q_values, atoms, keep)
 
     def actor_loss(self, log_prob: jax.Array, q_values: jax.Array, ent_coef: jax.Array) -> jax.Array:
         """alpha * log pi minus the mean of all quantiles of all critics."""
@@ -248,8 +290,15 @@ class TQC(SAC):
         )
         return TQCFunctions(**kwargs, n_target_quantiles=int((n_quantiles - drop) * spec.n_critics))
 
-    def learn(self, total_timesteps: int, callback: Any = None, log_interval: int = 4, tb_log_name: str = "TQC",
-              reset_num_timesteps: bool = True, progress_bar: bool = False) -> TQC:
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 4,
+        tb_log_name: str = "TQC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> TQC:
         """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
 
         :param total_timesteps: number of env steps to train for.

@@ -115,8 +115,15 @@ class BatchRenorm(nn.Module):
             mean, var = running_mean.value, running_var.value
         else:
             mean, var, new_mean, new_var = batch_renorm_statistics(
-                x, running_mean.value, running_var.value, steps.value, self.momentum, self.epsilon, self.warmup_steps,
-                self.r_max, self.d_max,
+                x,
+                running_mean.value,
+                running_var.value,
+                steps.value,
+                self.momentum,
+                self.epsilon,
+                self.warmup_steps,
+                self.r_max,
+                self.d_max,
             )
             if not self.is_initializing():
                 running_mean.value, running_var.value = new_mean, new_var

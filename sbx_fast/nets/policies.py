@@ -57,7 +57,8 @@ def resolve_activation(activation_fn: Any) -> Callable[[jax.Array], jax.Array]:
         name = repr(activation_fn)
     if name not in _ACTIVATIONS:
         raise SbxFastInputError(
-            f"Unknown activation_fn {activation_fn!r}: pass a jax function (e.g. flax.linen.relu) or one of {sorted(_ACTIVATIONS)}"
+            f"Unknown activation_fn {activation_fn!r}: pass a jax function (e.g. flax.linen.relu) "
+            f"or one of {sorted(_ACTIVATIONS)}"
         )
     return _ACTIVATIONS[name]
 
@@ -94,7 +95,9 @@ def _torch_optimizer(name: str, kwargs: dict[str, Any]) -> tuple[Callable, dict[
     return factory, out
 
 
-def make_optimizer(optimizer_class: Any, optimizer_kwargs: dict[str, Any] | None, learning_rate: float) -> optax.GradientTransformation:
+def make_optimizer(
+    optimizer_class: Any, optimizer_kwargs: dict[str, Any] | None, learning_rate: float
+) -> optax.GradientTransformation:
     """An optax optimizer whose learning rate is a state entry, so a schedule changes it without a recompile.
 
     :param optimizer_class: an optax optimizer factory (``optax.adam``) or a PyTorch optimizer class.
@@ -106,7 +109,9 @@ def make_optimizer(optimizer_class: Any, optimizer_kwargs: dict[str, Any] | None
     if isinstance(optimizer_class, type) and optimizer_class.__module__.startswith("torch"):
         optimizer_class, kwargs = _torch_optimizer(optimizer_class.__name__.lower(), kwargs)
     if not callable(optimizer_class):
-        raise SbxFastInputError(f"optimizer_class must be an optax optimizer factory such as optax.adam, got {optimizer_class!r}")
+        raise SbxFastInputError(
+            f"optimizer_class must be an optax optimizer factory such as optax.adam, got {optimizer_class!r}"
+        )
     return optax.inject_hyperparams(optimizer_class)(learning_rate=learning_rate, **kwargs)
 
 
