@@ -1,33 +1,33 @@
 #!/usr/bin/env python
-"""Gradient steps/s of the SAC family at UTD 1, 5 and 20: sbx_fast against SBX (sbx-rl), same machine, one run.
+"""Gradient steps/s of the SAC family at UTD 1, 5 and 20: sbx_fast against SBX (sbx-rl), measured side by side.
 
-Each measurement is a fresh subprocess on Pendulum-v1 (batch 256, learning_starts 1000, train_freq 1, fixed
-seed, everything else at the algorithm's defaults unless listed below): a first ``learn()`` to
-learning_starts + 50 steps compiles and fills the buffer, then a second ``learn()`` of ``--steps`` env steps
-(``--steps-per-utd`` divides them by the UTD ratio) is timed. Reported: env steps/s and gradient steps/s of
-that second call (it includes the env steps and the logging). Runs alternate between the libraries, the
-order flipping every repeat, so that a shared, noisy CPU hits both alike; the table gives the median
-over repeats and the ratio sbx_fast / SBX of the medians.
+On a shared, noisy CPU the load changes from one minute to the next, so the libraries are not timed in
+separate runs: one process per (algorithm, UTD) builds the sbx_fast model and the SBX model (same
+hyperparameters), warms both up (learning_starts + 50 env steps: buffer filled, everything compiled), then
+alternates timed ``learn()`` chunks of the same number of env steps between them, ``--chunks`` times each,
+the order flipping every round. Reported: the median over chunks of env steps/s and gradient steps/s (a chunk
+includes its env steps, action selection and logging), and the ratio sbx_fast / SBX of the medians.
 
-Configurations (same for both libraries where they both exist):
+Pendulum-v1, batch 256, learning_starts 1000, train_freq 1, seed 0, everything else at each algorithm's
+defaults unless listed:
 
   sac     SAC, net_arch [256, 256]
-  tqc     TQC, net_arch [256, 256], 25 quantiles, 2 critics, 2 dropped per net
-  crossq  CrossQ, net_arch [256, 256] for actor and critic (the issue's benchmark setting; the default
-          critic is [1024, 1024]), policy_delay 3, BatchRenorm
+  tqc     TQC, net_arch [256, 256] (25 quantiles, 2 critics, 2 dropped per net)
+  crossq  CrossQ with net_arch [256, 256] for actor and critic (the issue's benchmark setting; CrossQ's
+          default critic is [1024, 1024]), policy_delay 3, BatchRenorm
   droq    sbx_fast's DroQ (dropout 0.01, layer norm, policy_delay 20, actor loss on the ensemble mean) against
           SBX's DroQ configuration SAC(policy_kwargs=dict(dropout_rate=0.01, layer_norm=True), policy_delay=20)
-          (min in the actor loss); net_arch [256, 256]. policy_delay stays 20 at every UTD.
+          (min in the actor loss), net_arch [256, 256]; policy_delay stays 20 at every UTD
 
-``--variants`` instead times sbx_fast alone at one UTD to find where DroQ's time goes:
-SAC, SAC with policy_delay 20, + layer norm, + dropout (hash masks), + dropout (threefry masks).
+``--variants`` times sbx_fast configurations against each other the same way, to find where DroQ's time goes:
+SAC, SAC with policy_delay 20, DroQ without dropout and layer norm, + layer norm, + dropout with hashed masks
+(DroQ), + dropout with threefry masks.
 
-    python bench/family_speed.py                                    # all algos, UTD 1 5 20, 3 repeats
-    python bench/family_speed.py --algos droq --utds 20 --repeats 5
+    python bench/family_speed.py                              # all four, UTD 1, 5, 20
+    python bench/family_speed.py --algos droq --utds 20 --chunks 9
     python bench/family_speed.py --variants --utds 20
-    python bench/family_speed.py --worker sbx_fast droq 20 --steps 100   # one measurement, prints JSON
 
-Needs the bench extra (sbx-rl) for the SBX rows; set JAX_PLATFORMS to choose the device (cpu by default).
+Needs the bench extra (sbx-rl) for the SBX columns. JAX_PLATFORMS chooses the device (cpu unless set).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ ENV_ID = "Pendulum-v1"
 NET_ARCH = [256, 256]
 LEARNING_STARTS = 1000
 ALGOS = ("sac", "tqc", "crossq", "droq")
-VARIANTS = ("sac", "sac_delay20", "sac_delay20_ln", "droq_hash", "droq_threefry")
+VARIANTS = ("sac", "sac_delay20", "droq_plain", "droq_ln", "droq_hash", "droq_threefry")
 
 
 def _config(lib: str, algo: str) -> tuple[Any, dict[str, Any]]:
@@ -61,133 +61,150 @@ def _config(lib: str, algo: str) -> tuple[Any, dict[str, Any]]:
         return cls, dict(policy_kwargs=dict(net_arch=NET_ARCH))
     import sbx_fast
 
+    def droq(**policy_kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        return sbx_fast.DroQ, dict(policy_kwargs=dict(net_arch=NET_ARCH, **policy_kwargs))
+
     plain = dict(policy_kwargs=dict(net_arch=NET_ARCH))
     table: dict[str, tuple[Any, dict[str, Any]]] = {
         "sac": (sbx_fast.SAC, plain),
         "tqc": (sbx_fast.TQC, plain),
         "crossq": (sbx_fast.CrossQ, plain),
-        "droq": (sbx_fast.DroQ, plain),
-        # --variants: from SAC to DroQ one ingredient at a time
+        "droq": droq(),
+        # --variants: from SAC to DroQ one ingredient at a time (all at policy_delay 20 but the first)
         "sac_delay20": (sbx_fast.SAC, dict(plain, policy_delay=20)),
-        "sac_delay20_ln": (sbx_fast.DroQ, dict(policy_kwargs=dict(net_arch=NET_ARCH, dropout_rate=0.0, layer_norm=True))),
-        "droq_hash": (sbx_fast.DroQ, dict(policy_kwargs=dict(net_arch=NET_ARCH, dropout_rng="hash"))),
-        "droq_threefry": (sbx_fast.DroQ, dict(policy_kwargs=dict(net_arch=NET_ARCH, dropout_rng="threefry"))),
+        "droq_plain": droq(dropout_rate=0.0, layer_norm=False),
+        "droq_ln": droq(dropout_rate=0.0, layer_norm=True),
+        "droq_hash": droq(dropout_rng="hash"),
+        "droq_threefry": droq(dropout_rng="threefry"),
     }
     return table[algo]
 
 
-def worker(lib: str, algo: str, utd: int, steps: int, seed: int) -> dict[str, Any]:
-    """One measurement (runs in its own process)."""
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    cls, kwargs = _config(lib, algo)
-    model = cls(
-        "MlpPolicy", ENV_ID, learning_starts=LEARNING_STARTS, gradient_steps=utd, train_freq=1, seed=seed, verbose=0, **kwargs
-    )
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=LEARNING_STARTS + 50)
-    warmup_s = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    model.learn(total_timesteps=steps, reset_num_timesteps=False)
-    elapsed = time.perf_counter() - t1
-    return dict(
-        lib=lib,
-        algo=algo,
-        utd=utd,
-        steps=steps,
-        warmup_s=warmup_s,
-        elapsed_s=elapsed,
-        env_steps_per_s=steps / elapsed,
-        grad_steps_per_s=steps * utd / elapsed,
-    )
+def worker(entries: list[tuple[str, str]], utd: int, steps: int, chunks: int, seed: int) -> list[dict[str, Any]]:
+    """Build every (lib, algo) model, warm them up, then time alternating chunks (runs in its own process)."""
+    models = []
+    for lib, algo in entries:
+        cls, kwargs = _config(lib, algo)
+        model = cls(
+            "MlpPolicy", ENV_ID, learning_starts=LEARNING_STARTS, gradient_steps=utd, train_freq=1, seed=seed, **kwargs
+        )
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=LEARNING_STARTS + 50)
+        model.learn(total_timesteps=steps, reset_num_timesteps=False)  # a first chunk, untimed
+        models.append((lib, algo, model, time.perf_counter() - t0))
+    rates: list[list[float]] = [[] for _ in models]
+    for round_ in range(chunks):
+        order = list(range(len(models))) if round_ % 2 == 0 else list(range(len(models)))[::-1]
+        for i in order:
+            model = models[i][2]
+            t = time.perf_counter()
+            model.learn(total_timesteps=steps, reset_num_timesteps=False)
+            rates[i].append(steps / (time.perf_counter() - t))
+    out = []
+    for (lib, algo, _, warmup_s), r in zip(models, rates, strict=True):
+        env_rate = statistics.median(r)
+        out.append(
+            dict(
+                lib=lib,
+                algo=algo,
+                utd=utd,
+                steps=steps,
+                chunks=chunks,
+                warmup_s=warmup_s,
+                env_steps_per_s=env_rate,
+                grad_steps_per_s=env_rate * utd,
+                all_env_steps_per_s=r,
+            )
+        )
+    return out
 
 
-def run_worker(lib: str, algo: str, utd: int, steps: int, seed: int) -> dict[str, Any] | None:
-    cmd = [sys.executable, os.path.abspath(__file__), "--worker", lib, algo, str(utd)]
-    cmd += ["--steps", str(steps), "--seed", str(seed)]
+def run_worker(entries: list[tuple[str, str]], utd: int, steps: int, chunks: int, seed: int) -> list[dict[str, Any]]:
+    spec = ",".join(f"{lib}:{algo}" for lib, algo in entries)
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker", spec, str(utd)]
+    cmd += ["--steps", str(steps), "--chunks", str(chunks), "--seed", str(seed)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     for line in proc.stdout.splitlines():
         if line.startswith(TAG):
             return json.loads(line[len(TAG) :])
-    print(f"  {lib} {algo} utd{utd} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
-    return None
+    print(f"  {spec} utd{utd} failed:\n{proc.stderr[-3000:]}", file=sys.stderr)
+    return []
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algos", default=",".join(ALGOS), help=f"subset of {','.join(ALGOS)}")
-    p.add_argument("--utds", default="1,5,20", help="gradient steps per env step to measure (default 1,5,20)")
+    p.add_argument("--utds", default="1,5,20", help="gradient steps per env step (default 1,5,20)")
     p.add_argument("--libs", default="sbx_fast,sbx", help="sbx_fast and/or sbx")
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--steps", type=int, default=None, help="timed env steps (default 2400 / UTD, at least 120)")
+    p.add_argument("--chunks", type=int, default=7, help="timed chunks per model (default 7)")
+    p.add_argument("--steps", type=int, default=None, help="env steps per chunk (default 300 / UTD, at least 15)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--variants", action="store_true", help="sbx_fast only: SAC -> DroQ one ingredient at a time")
-    p.add_argument("--worker", nargs=3, metavar=("LIB", "ALGO", "UTD"), help=argparse.SUPPRESS)
+    p.add_argument("--worker", nargs=2, metavar=("LIB:ALGO,...", "UTD"), help=argparse.SUPPRESS)
     p.add_argument("--out", default=None, help="also write the table (markdown) to this file")
     args = p.parse_args(argv)
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
     if args.worker:
-        lib, algo, utd = args.worker
-        print(TAG + json.dumps(worker(lib, algo, int(utd), args.steps or 120, args.seed)), flush=True)
+        spec, utd = args.worker
+        entries = [tuple(item.split(":")) for item in spec.split(",")]
+        result = worker(entries, int(utd), args.steps or 15, args.chunks, args.seed)
+        print(TAG + json.dumps(result), flush=True)
         return 0
 
     utds = [int(u) for u in args.utds.split(",")]
-    algos = list(VARIANTS) if args.variants else args.algos.split(",")
-    libs = ["sbx_fast"] if args.variants else args.libs.split(",")
-    results: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
-    for rep in range(args.repeats):
-        for utd in utds:
-            steps = args.steps or max(2400 // utd, 120)
-            for algo in algos:
-                order = libs if rep % 2 == 0 else libs[::-1]
-                if args.variants and rep % 2 == 1:
-                    order = libs
-                for lib in order:
-                    if lib == "sbx" and algo not in ALGOS:
-                        continue
-                    r = run_worker(lib, algo, utd, steps, args.seed)
-                    if r is not None:
-                        results.setdefault((lib, algo, utd), []).append(r)
-                        print(
-                            f"rep {rep} {lib:8s} {algo:15s} utd {utd:2d}: {r['grad_steps_per_s']:8.1f} grad steps/s "
-                            f"{r['env_steps_per_s']:8.1f} env steps/s (warm-up {r['warmup_s']:.1f} s)",
-                            flush=True,
-                        )
-            if args.variants:
-                algos = algos[::-1]  # alternate the order of the variants too
+    results: list[dict[str, Any]] = []
+    groups = (
+        [[("sbx_fast", v) for v in VARIANTS]]
+        if args.variants
+        else [[(lib, algo) for lib in args.libs.split(",")] for algo in args.algos.split(",")]
+    )
+    for utd in utds:
+        steps = args.steps or max(300 // utd, 15)
+        for entries in groups:
+            for r in run_worker(entries, utd, steps, args.chunks, args.seed):
+                results.append(r)
+                print(
+                    f"{r['lib']:8s} {r['algo']:14s} utd {utd:2d}: {r['grad_steps_per_s']:8.1f} grad steps/s "
+                    f"{r['env_steps_per_s']:8.1f} env steps/s (warm-up {r['warmup_s']:.1f} s)",
+                    flush=True,
+                )
 
-    lines = [f"# SAC family speed on {ENV_ID} (median of {args.repeats}; env steps/s and gradient steps/s)", ""]
     platform = os.environ.get("JAX_PLATFORMS", "cpu")
-    lines.append(f"JAX_PLATFORMS={platform}, {os.cpu_count()} CPUs, net_arch {NET_ARCH}, batch 256")
+    lines = [f"# SAC family speed on {ENV_ID}: medians of {args.chunks} alternating chunks per model", ""]
+    lines.append(f"JAX_PLATFORMS={platform}, {os.cpu_count()} CPUs, net_arch {NET_ARCH}, batch 256, train_freq 1")
     lines.append("")
-    lines.append("| algo | UTD | sbx_fast env/s | sbx_fast grad/s | SBX env/s | SBX grad/s | ratio |")
-    lines.append("| --- | --- | --- | --- | --- | --- | --- |")
-    for algo in VARIANTS if args.variants else algos:
-        for utd in utds:
-            ours = results.get(("sbx_fast", algo, utd), [])
-            theirs = results.get(("sbx", algo, utd), [])
-            if not ours and not theirs:
-                continue
+    if args.variants:
+        lines.append("| variant | UTD | env steps/s | grad steps/s |")
+        lines.append("| --- | --- | --- | --- |")
+        for r in results:
+            lines.append(f"| {r['algo']} | {r['utd']} | {r['env_steps_per_s']:.0f} | {r['grad_steps_per_s']:.0f} |")
+    else:
+        lines.append("| algo | UTD | sbx_fast env/s | sbx_fast grad/s | SBX env/s | SBX grad/s | sbx_fast / SBX |")
+        lines.append("| --- | --- | --- | --- | --- | --- | --- |")
+        by_key = {(r["lib"], r["algo"], r["utd"]): r for r in results}
+        for algo in args.algos.split(","):
+            for utd in utds:
+                ours, theirs = by_key.get(("sbx_fast", algo, utd)), by_key.get(("sbx", algo, utd))
+                if ours is None and theirs is None:
+                    continue
 
-            def med(rs: list[dict[str, Any]], key: str) -> float | None:
-                return statistics.median(r[key] for r in rs) if rs else None
+                def cell(r: dict[str, Any] | None, key: str) -> str:
+                    return f"{r[key]:.0f}" if r else "-"
 
-            o_env, o_grad, t_env, t_grad = (
-                med(ours, "env_steps_per_s"),
-                med(ours, "grad_steps_per_s"),
-                med(theirs, "env_steps_per_s"),
-                med(theirs, "grad_steps_per_s"),
-            )
-            ratio = f"{o_grad / t_grad:.2f}x" if o_grad and t_grad else "-"
-
-            def fmt(x: float | None) -> str:
-                return f"{x:.0f}" if x is not None else "-"
-
-            lines.append(f"| {algo} | {utd} | {fmt(o_env)} | {fmt(o_grad)} | {fmt(t_env)} | {fmt(t_grad)} | {ratio} |")
+                ratio = f"{ours['env_steps_per_s'] / theirs['env_steps_per_s']:.2f}x" if ours and theirs else "-"
+                lines.append(
+                    f"| {algo} | {utd} | {cell(ours, 'env_steps_per_s')} | {cell(ours, 'grad_steps_per_s')} | "
+                    f"{cell(theirs, 'env_steps_per_s')} | {cell(theirs, 'grad_steps_per_s')} | {ratio} |"
+                )
     table = "\n".join(lines)
     print("\n" + table)
     if args.out:
         with open(args.out, "w") as f:
             f.write(table + "\n")
+        with open(os.path.splitext(args.out)[0] + ".jsonl", "w") as f:
+            for r in results:
+                f.write(json.dumps(r) + "\n")
     return 0
 
 

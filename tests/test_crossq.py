@@ -164,11 +164,12 @@ def test_compiles_once_for_every_policy_delay_phase(make_env):
     """Training phases that start at every phase of the delay (and have any length) run one compiled program."""
     model = small_model(make_env("box")).learn(total_timesteps=12)  # 2 updates: the first compilation
     with count_compiles() as counter:
-        for gradient_steps in (1, 1, 2, 5, 3, 4, 1):
-            model.learn(total_timesteps=1, reset_num_timesteps=False) if gradient_steps == 1 else None
+        for gradient_steps in (1, 2, 5, 3, 4, 1):  # 16 updates: phases start at every offset of the delay of 3
             model.train(gradient_steps=gradient_steps, batch_size=model.batch_size)
+        model.learn(total_timesteps=3, reset_num_timesteps=False)  # and through learn()
         model.predict(np.zeros(3, np.float32), deterministic=True)
     assert model._jit_train._cache_size() == 1
+    assert sum(counter.values()) >= 1, "the listener saw no compilation (predict's first call compiles)"
     train_compiles = {name: n for name, n in counter.items() if "train" in name}
     assert not train_compiles, f"the training call recompiled: {dict(counter)}"
 

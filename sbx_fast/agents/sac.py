@@ -1,12 +1,15 @@
 """Soft Actor-Critic (Haarnoja et al. 2018, "Soft Actor-Critic Algorithms and Applications").
 
-The math is a handful of pure functions of (params, batch, key), compiled by the drivers:
-``sac_losses`` below reads top to bottom as the algorithm. The order of operations follows
-Stable-Baselines3's ``SAC.train`` exactly (entropy coefficient, then critic, then actor, then the
-target networks), so that one update here equals one update there for the same weights and batch.
+The math is a handful of pure functions of (params, batch, key), compiled by the drivers;
+``SACFunctions.update`` reads top to bottom as the algorithm. It computes what Stable-Baselines3's
+``SAC.train`` computes (actions at the current states, entropy coefficient, critic, actor, target
+networks), so that one update here equals one update there for the same weights and batch; the entropy
+coefficient's step runs after the critic's, which reads the old coefficient anyway.
 
-The ``SAC`` class at the bottom is the SB3-shaped shell; DroQ, CrossQ and TQC reuse the actor and
-entropy parts and replace the critic.
+The pieces between the losses and the update (``sample_actions``, ``temperature_update``,
+``policy_gradient_step``, ``maybe_apply``) are shared by the family: TQC and DroQ subclass ``SACFunctions``
+and replace its critic hooks; CrossQ, whose order differs, calls them from its own update.
+The ``SAC`` class at the bottom is the SB3-shaped shell.
 """
 
 from __future__ import annotations

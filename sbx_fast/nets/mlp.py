@@ -102,6 +102,12 @@ class Dropout(nn.Module):
 
     @nn.compact
     def __call__(self, x: jax.Array, deterministic: bool = True) -> jax.Array:
+        """Drop and rescale.
+
+        :param x: inputs.
+        :param deterministic: evaluation mode: return ``x`` unchanged.
+        :return: the inputs with dropped elements zeroed and kept ones divided by 1 - rate.
+        """
         if deterministic or self.rate == 0.0:
             return x
         key = self.make_rng("dropout")
