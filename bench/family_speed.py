@@ -27,7 +27,10 @@ SAC, SAC with policy_delay 20, DroQ without dropout and layer norm, + layer norm
     python bench/family_speed.py --algos droq --utds 20 --chunks 9
     python bench/family_speed.py --variants --utds 20
 
-Needs the bench extra (sbx-rl) for the SBX columns. JAX_PLATFORMS chooses the device (cpu unless set).
+Needs the bench extra (sbx-rl, stable-baselines3, sb3-contrib) for the SBX and SB3 columns (SB3: its SAC, sb3-contrib's
+TQC and CrossQ; no DroQ row, SB3's critics have no dropout). JAX_PLATFORMS chooses JAX's device (cpu unless set),
+TORCH_DEVICE torch's (cpu unless set). ``--threads`` (default 1) bounds both libraries' CPU threads alike
+(XLA's intra-op pool and Eigen, torch.set_num_threads, OMP/MKL).
 """
 
 from __future__ import annotations
@@ -51,6 +54,15 @@ VARIANTS = ("sac", "sac_delay20", "droq_plain", "droq_ln", "droq_hash", "droq_th
 
 def _config(lib: str, algo: str) -> tuple[Any, dict[str, Any]]:
     """(class, constructor kwargs) of one configuration."""
+    if lib == "sb3":  # PyTorch: SB3's SAC, sb3-contrib's TQC and CrossQ (no DroQ configuration exists there)
+        import sb3_contrib
+        import stable_baselines3
+
+        if algo == "droq":
+            raise ValueError("SB3 has no DroQ configuration (its critics have no dropout option)")
+        cls = {"sac": stable_baselines3.SAC, "tqc": sb3_contrib.TQC, "crossq": sb3_contrib.CrossQ}[algo]
+        net = dict(net_arch=NET_ARCH)
+        return cls, dict(policy_kwargs=net, device=os.environ.get("TORCH_DEVICE", "cpu"))
     if lib == "sbx":
         import sbx
 
@@ -82,6 +94,10 @@ def _config(lib: str, algo: str) -> tuple[Any, dict[str, Any]]:
 
 def worker(entries: list[tuple[str, str]], utd: int, steps: int, chunks: int, seed: int) -> list[dict[str, Any]]:
     """Build every (lib, algo) model, warm them up, then time alternating chunks (runs in its own process)."""
+    if any(lib == "sb3" for lib, _ in entries):
+        import torch
+
+        torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     models = []
     for lib, algo in entries:
         cls, kwargs = _config(lib, algo)
@@ -135,15 +151,22 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algos", default=",".join(ALGOS), help=f"subset of {','.join(ALGOS)}")
     p.add_argument("--utds", default="1,5,20", help="gradient steps per env step (default 1,5,20)")
-    p.add_argument("--libs", default="sbx_fast,sbx", help="sbx_fast and/or sbx")
+    p.add_argument("--libs", default="sbx_fast,sbx,sb3", help="subset of sbx_fast,sbx,sb3 (SB3 / sb3-contrib, torch)")
     p.add_argument("--chunks", type=int, default=7, help="timed chunks per model (default 7)")
     p.add_argument("--steps", type=int, default=None, help="env steps per chunk (default 300 / UTD, at least 15)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--variants", action="store_true", help="sbx_fast only: SAC -> DroQ one ingredient at a time")
     p.add_argument("--worker", nargs=2, metavar=("LIB:ALGO,...", "UTD"), help=argparse.SUPPRESS)
     p.add_argument("--out", default=None, help="also write the table (markdown) to this file")
+    p.add_argument("--threads", type=int, default=1, help="CPU threads per library (default 1)")
     args = p.parse_args(argv)
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    if not args.worker:  # the workers inherit these
+        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+            os.environ[var] = str(args.threads)
+        eigen = "true" if args.threads > 1 else "false"
+        threads = f"--xla_cpu_multi_thread_eigen={eigen} intra_op_parallelism_threads={args.threads}"
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + threads).strip()
 
     if args.worker:
         spec, utd = args.worker
@@ -157,7 +180,10 @@ def main(argv: list[str] | None = None) -> int:
     groups = (
         [[("sbx_fast", v) for v in VARIANTS]]
         if args.variants
-        else [[(lib, algo) for lib in args.libs.split(",")] for algo in args.algos.split(",")]
+        else [
+            [(lib, algo) for lib in args.libs.split(",") if not (lib == "sb3" and algo == "droq")]
+            for algo in args.algos.split(",")
+        ]
     )
     for utd in utds:
         steps = args.steps or max(300 // utd, 15)
@@ -172,7 +198,11 @@ def main(argv: list[str] | None = None) -> int:
 
     platform = os.environ.get("JAX_PLATFORMS", "cpu")
     lines = [f"# SAC family speed on {ENV_ID}: medians of {args.chunks} alternating chunks per model", ""]
-    lines.append(f"JAX_PLATFORMS={platform}, {os.cpu_count()} CPUs, net_arch {NET_ARCH}, batch 256, train_freq 1")
+    lines.append(
+        f"JAX_PLATFORMS={platform}, TORCH_DEVICE={os.environ.get('TORCH_DEVICE', 'cpu')}, {os.cpu_count()} CPUs, "
+        f"{args.threads} thread(s) per library, net_arch {NET_ARCH}, batch 256, train_freq 1"
+    )
+    lines.append(f"Command: `python bench/family_speed.py {' '.join(sys.argv[1:])}`")
     lines.append("")
     if args.variants:
         lines.append("| variant | UTD | env steps/s | grad steps/s |")
@@ -180,22 +210,28 @@ def main(argv: list[str] | None = None) -> int:
         for r in results:
             lines.append(f"| {r['algo']} | {r['utd']} | {r['env_steps_per_s']:.0f} | {r['grad_steps_per_s']:.0f} |")
     else:
-        lines.append("| algo | UTD | sbx_fast env/s | sbx_fast grad/s | SBX env/s | SBX grad/s | sbx_fast / SBX |")
-        lines.append("| --- | --- | --- | --- | --- | --- | --- |")
+        lines.append(
+            "| algo | UTD | sbx_fast env/s | sbx_fast grad/s | SBX env/s | SBX grad/s | SB3 env/s | "
+            "sbx_fast / SBX | sbx_fast / SB3 |"
+        )
+        lines.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         by_key = {(r["lib"], r["algo"], r["utd"]): r for r in results}
+
+        def cell(r: dict[str, Any] | None, key: str) -> str:
+            return f"{r[key]:.0f}" if r else "-"
+
+        def ratio(a: dict[str, Any] | None, b: dict[str, Any] | None) -> str:
+            return f"{a['env_steps_per_s'] / b['env_steps_per_s']:.2f}x" if a and b else "-"
+
         for algo in args.algos.split(","):
             for utd in utds:
-                ours, theirs = by_key.get(("sbx_fast", algo, utd)), by_key.get(("sbx", algo, utd))
-                if ours is None and theirs is None:
+                ours, sbx, sb3 = (by_key.get((lib, algo, utd)) for lib in ("sbx_fast", "sbx", "sb3"))
+                if ours is None and sbx is None and sb3 is None:
                     continue
-
-                def cell(r: dict[str, Any] | None, key: str) -> str:
-                    return f"{r[key]:.0f}" if r else "-"
-
-                ratio = f"{ours['env_steps_per_s'] / theirs['env_steps_per_s']:.2f}x" if ours and theirs else "-"
                 lines.append(
                     f"| {algo} | {utd} | {cell(ours, 'env_steps_per_s')} | {cell(ours, 'grad_steps_per_s')} | "
-                    f"{cell(theirs, 'env_steps_per_s')} | {cell(theirs, 'grad_steps_per_s')} | {ratio} |"
+                    f"{cell(sbx, 'env_steps_per_s')} | {cell(sbx, 'grad_steps_per_s')} | {cell(sb3, 'env_steps_per_s')} | "
+                    f"{ratio(ours, sbx)} | {ratio(ours, sb3)} |"
                 )
     table = "\n".join(lines)
     print("\n" + table)
