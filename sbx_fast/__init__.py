@@ -21,6 +21,7 @@ _ALGORITHMS = {
     "TQC": "sbx_fast.agents.tqc",
     "DroQ": "sbx_fast.agents.droq",
     "CrossQ": "sbx_fast.agents.crossq",
+    "PPO": "sbx_fast.agents.ppo",
 }
 
 __all__ = [*_ALGORITHMS, "__version__"]
@@ -28,6 +29,7 @@ __all__ = [*_ALGORITHMS, "__version__"]
 if TYPE_CHECKING:
     from sbx_fast.agents.crossq import CrossQ  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.droq import DroQ  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.ppo import PPO  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.sac import SAC  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.tqc import TQC  # noqa: F401 (re-exported lazily by __getattr__)
 

@@ -1,0 +1,288 @@
+"""Host driver for rollout algorithms (PPO).
+
+The envs step on the host; each env step makes ONE compiled policy call (numpy observations in, numpy
+actions out: the values and log-probabilities are not needed until training and are recomputed there in
+one batched pass with the same parameters). Each training phase is ONE compiled call: GAE and all
+epochs x minibatches (see :meth:`sbx_fast.agents.ppo_core.PPOFunctions.train_on_rollout`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from sbx_fast.agents.base import BaseAlgorithm, Policy
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
+from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
+from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from sbx_fast.common.utils import safe_mean
+
+
+class OnPolicyPolicy(Policy):
+    """``model.policy`` of on-policy algorithms: Gaussian actions are clipped to the bounds, not squashed.
+
+    :param model: the algorithm that owns the parameters.
+    """
+
+    def __init__(self, model: BaseAlgorithm) -> None:
+        super().__init__(model)
+        self.squash_output = False
+
+    def __repr__(self) -> str:
+        return f"ActorCriticPolicy({self._model._fns.network!r})"
+
+
+class OnPolicyAlgorithm(BaseAlgorithm):
+    """Base of on-policy algorithms: rollout collection, the rollout buffer, training phases, logging.
+
+    Arguments are those of :class:`sbx_fast.PPO` (see there), with SB3's meaning and defaults.
+    """
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule,
+        n_steps: int,
+        gamma: float,
+        gae_lambda: float,
+        ent_coef: float,
+        vf_coef: float,
+        max_grad_norm: float,
+        use_sde: bool,
+        sde_sample_freq: int,
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        monitor_wrapper: bool = True,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: str = "auto",
+        supported_action_spaces: tuple[type[spaces.Space], ...] | None = None,
+    ) -> None:
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            support_multi_env=True,
+            monitor_wrapper=monitor_wrapper,
+            seed=seed,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            supported_action_spaces=supported_action_spaces,
+        )
+        self.n_steps = n_steps
+        self.gamma = gamma
+        self.gae_lambda = gae_lambda
+        self.ent_coef = ent_coef
+        self.vf_coef = vf_coef
+        self.max_grad_norm = max_grad_norm
+        self.rollout_buffer_class = rollout_buffer_class
+        self.rollout_buffer_kwargs = dict(rollout_buffer_kwargs or {})
+        self.rollout_buffer: RolloutBuffer | None = None
+
+    # -- hooks -----------------------------------------------------------------------------------
+    def _build_functions(self) -> Any:
+        raise NotImplementedError
+
+    def _compile(self) -> None:
+        raise NotImplementedError
+
+    def _collect_actions(self, obs: Any, step: int) -> np.ndarray:
+        """Sampled actions for the vec-env observations ``obs`` (storage dtype) at rollout step ``step``."""
+        raise NotImplementedError
+
+    def _on_rollout_start(self) -> None:
+        """Hook: called before each rollout (draws its PRNG key and gSDE noise)."""
+
+    # -- setup -----------------------------------------------------------------------------------
+    def _sample_observation(self) -> Any:
+        def zeros(s: Any) -> Any:
+            if isinstance(s, dict):
+                return {key: zeros(sub) for key, sub in s.items()}
+            shape, dtype = s
+            return np.zeros((1, *shape), dtype)
+
+        return zeros(obs_storage_spec(self.observation_space))
+
+    def _make_rollout_buffer(self) -> RolloutBuffer:
+        buffer_class = self.rollout_buffer_class
+        if buffer_class is None:
+            buffer_class = DictRolloutBuffer if isinstance(self.observation_space, spaces.Dict) else RolloutBuffer
+        if not (isinstance(buffer_class, type) and issubclass(buffer_class, RolloutBuffer)):
+            raise SbxFastInputError(
+                f"rollout_buffer_class must be sbx_fast.common.buffers.RolloutBuffer or a subclass, got {buffer_class!r} "
+                "(the buffers of stable_baselines3 hold torch tensors and cannot feed compiled updates)"
+            )
+        return buffer_class(
+            self.n_steps,
+            self.observation_space,
+            self.action_space,
+            device=self.device,
+            gamma=self.gamma,
+            gae_lambda=self.gae_lambda,
+            n_envs=self.n_envs,
+            **self.rollout_buffer_kwargs,
+        )
+
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        self._fns = self._build_functions()
+        self.state = self._fns.init(self._key_from_seed(), self._sample_observation())
+        self.rollout_buffer = self._make_rollout_buffer()
+        self.policy = OnPolicyPolicy(self)
+        self._compile()
+
+    def _check_n_envs(self, n_envs: int) -> None:
+        # The rollout buffer is shaped by n_envs: a new env count gets a new buffer.
+        if self.rollout_buffer is not None and self.rollout_buffer.n_envs != n_envs:
+            self.n_envs = n_envs
+            self.rollout_buffer = self._make_rollout_buffer()
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "rollout_buffer"]
+
+    # -- acting ----------------------------------------------------------------------------------
+    def predict(
+        self,
+        observation: Any,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """The policy's action for one observation or a batch (Box actions clipped to the bounds, as SB3).
+
+        :param observation: one observation, or a batch with a leading n_env axis (a dict for Dict spaces).
+        :param state: recurrent state (unused by MLP policies, returned as is).
+        :param episode_start: episode starts (unused by MLP policies).
+        :param deterministic: return the mode (Gaussian mean, argmax) instead of a sample.
+        :return: (actions, the state).
+        """
+        obs, vectorized = batch_observation(observation, self.observation_space)
+        actions = self._predict_scaled(obs, deterministic)
+        space = self.action_space
+        if isinstance(space, spaces.Box):
+            actions = np.clip(actions.reshape((-1, *space.shape)), space.low, space.high).astype(space.dtype, copy=False)
+        else:
+            actions = actions.reshape((-1, *space.shape)).astype(space.dtype, copy=False)
+        if not vectorized:
+            actions = actions[0]
+        return actions, state
+
+    # -- collection ------------------------------------------------------------------------------
+    def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: RolloutBuffer, n_rollout_steps: int) -> bool:
+        """Fill ``rollout_buffer`` with ``n_rollout_steps`` steps of every env, as SB3's ``collect_rollouts``.
+
+        :param env: the VecEnv.
+        :param callback: the callback (its ``on_step`` returning False stops training).
+        :param rollout_buffer: where to store the rollout.
+        :param n_rollout_steps: steps per env.
+        :return: False if the callback stopped the rollout early.
+        """
+        if self._last_obs is None:
+            raise SbxFastInputError("No previous observation: call learn(), which resets the env first")
+        n_steps = 0
+        rollout_buffer.reset()
+        self._on_rollout_start()
+        callback.on_rollout_start()
+        space = self.action_space
+        is_box = isinstance(space, spaces.Box)
+        low, high = (space.low, space.high) if is_box else (None, None)
+        obs_space = self.observation_space
+        dones = self._last_episode_starts
+        while n_steps < n_rollout_steps:
+            obs, _ = batch_observation(self._last_obs, obs_space)
+            actions = self._collect_actions(obs, n_steps)
+            # Box actions are sampled from an unbounded Gaussian: the env gets them clipped, the buffer unclipped.
+            clipped_actions = np.clip(actions, low, high) if is_box else actions
+            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            self.num_timesteps += env.num_envs
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            self._update_info_buffer(infos, dones)
+            n_steps += 1
+            rollout_buffer.add(obs, actions, rewards, self._last_episode_starts)
+            for idx, done in enumerate(dones):
+                # Time-outs are bootstrapped with gamma * V(terminal obs) in the training call (SB3 issue #633).
+                if done and infos[idx].get("TimeLimit.truncated", False):
+                    terminal_obs = infos[idx].get("terminal_observation")
+                    if terminal_obs is not None:
+                        rollout_buffer.add_timeout(idx, terminal_obs)
+            self._last_obs = new_obs
+            self._last_episode_starts = dones
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
+    def train(self) -> None:
+        """Update the policy on the collected rollout (one compiled call)."""
+        raise NotImplementedError
+
+    # -- logging and the loop --------------------------------------------------------------------
+    def dump_logs(self, iteration: int = 0) -> None:
+        """Write the rollout/* and time/* statistics.
+
+        :param iteration: the training iteration (logged when > 0).
+        """
+        time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
+        fps = int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
+        if iteration > 0:
+            self.logger.record("time/iterations", iteration, exclude="tensorboard")
+        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
+            self.logger.record("rollout/ep_rew_mean", safe_mean([ep_info["r"] for ep_info in self.ep_info_buffer]))
+            self.logger.record("rollout/ep_len_mean", safe_mean([ep_info["l"] for ep_info in self.ep_info_buffer]))
+        self.logger.record("time/fps", fps)
+        self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        if len(self.ep_success_buffer) > 0:
+            self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
+        self.logger.dump(step=self.num_timesteps)
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "OnPolicyAlgorithm",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> OnPolicyAlgorithm:
+        """Train for at least ``total_timesteps`` env steps (whole rollouts of n_steps * n_envs).
+
+        :param total_timesteps: number of env steps (over all envs).
+        :param callback: a callback, a list of them, or a function(locals, globals) -> bool.
+        :param log_interval: dump logs every this many iterations (rollout + update).
+        :param tb_log_name: name of the tensorboard run.
+        :param reset_num_timesteps: restart the timestep count (False continues the previous run).
+        :param progress_bar: show a progress bar.
+        :return: self.
+        """
+        iteration = 0
+        total_timesteps, callback = self._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        callback.on_training_start(locals(), globals())
+        while self.num_timesteps < total_timesteps:
+            if not self.collect_rollouts(self.env, callback, self.rollout_buffer, n_rollout_steps=self.n_steps):
+                break
+            iteration += 1
+            self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
+            if log_interval is not None and iteration % log_interval == 0:
+                self.dump_logs(iteration)
+            self.train()
+        callback.on_training_end()
+        return self

@@ -1,0 +1,350 @@
+"""Proximal Policy Optimization (Schulman et al. 2017, https://arxiv.org/abs/1707.06347), clip version.
+
+Same constructor, defaults and behaviour as ``stable_baselines3.PPO``; the math lives in pure functions
+(:mod:`sbx_fast.agents.ppo_core`) that any driver can call. Their API, for a driver other than the host
+driver below (``fns = model._fns``, a :class:`PPOFunctions`; all arguments are arrays or pytrees):
+
+- ``state = fns.init(key, sample_obs)``: a :class:`PPOState` (``policy``: params + optimizer state; ``key``).
+- ``fns.act(state.policy.params, obs, key, deterministic) -> actions`` (Box: unclipped Gaussian sample or mean).
+- ``fns.act_value_log_prob(params, obs, key) -> (actions, values, log_probs)``: one collection step (SB3's
+  ``policy.forward``).
+- ``fns.value(params, obs) -> values``; ``fns.evaluate_actions(params, obs, actions) -> (values, log_prob, entropy)``.
+- ``compute_gae(rewards, values, episode_starts, last_values, last_dones, gamma, gae_lambda) -> (advantages, returns)``
+  over (T, n_envs) arrays; ``bootstrap_timeouts(rewards, timeouts, timeout_values, gamma)`` adds SB3's
+  gamma * V(terminal obs) to truncated steps first.
+- ``batch = fns.make_batch(obs, actions, rewards, episode_starts, values, log_probs, last_values, last_dones)``:
+  GAE, then the flat :class:`PPOBatch`.
+- ``state, metrics = fns.train_epochs(state, batch, hp)``: all n_epochs x minibatches (``lax.scan``, permutations
+  from ``state.key``, SB3's truncated last minibatch and target_kl early stop); ``hp`` is a :class:`PPOHyperparams`
+  of traced scalars (learning rate, clip ranges, coefficients, target_kl = inf for none).
+- ``state, metrics = fns.train_on_rollout(state, rollout, last_obs, last_dones, hp)``: the host driver's update
+  from a :class:`~sbx_fast.common.rollout_buffer.RolloutData` (values and log-probabilities recomputed with the
+  collecting parameters, time-outs bootstrapped, GAE, epochs, explained variance) in one call.
+- ``fns.update(policy, minibatch, mask, hp) -> (policy, metrics, stopped)``: one minibatch step;
+  ``fns.loss(params, minibatch, mask, hp)``: its loss.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, ClassVar
+
+import jax
+import numpy as np
+from gymnasium import spaces
+
+from sbx_fast.agents.on_policy import OnPolicyAlgorithm
+from sbx_fast.agents.ppo_core import (
+    PPOBatch,
+    PPOConfig,
+    PPOFunctions,
+    PPOHyperparams,
+    PPOState,
+    bootstrap_timeouts,
+    compute_gae,
+    make_ppo_optimizer,
+)
+from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.preprocessing import batch_observation
+from sbx_fast.common.rollout_buffer import RolloutBuffer
+from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from sbx_fast.common.utils import get_schedule_fn
+from sbx_fast.nets.actor_critic import ActorCritic, make_action_distribution, parse_on_policy_kwargs
+
+__all__ = ["PPO", "PPOBatch", "PPOFunctions", "PPOHyperparams", "PPOState", "bootstrap_timeouts", "compute_gae"]
+
+_METRIC_KEYS = (
+    "entropy_loss",
+    "policy_gradient_loss",
+    "value_loss",
+    "approx_kl",
+    "clip_fraction",
+    "loss",
+    "explained_variance",
+)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+class PPO(OnPolicyAlgorithm):
+    """Proximal Policy Optimization (PPO), clip version.
+
+    Paper: https://arxiv.org/abs/1707.06347. Code borrowed from Stable-Baselines3's PPO (the contract)
+    with the update compiled by JAX: all epochs and minibatches of one update run in a single call.
+
+    :param policy: "MlpPolicy" (Box, Discrete, MultiDiscrete, MultiBinary observations) or
+        "MultiInputPolicy" (Dict observations).
+    :param env: the environment: a gymnasium.Env, an env id (str), or a VecEnv (ours or SB3's).
+    :param learning_rate: learning rate, a float or a schedule of progress_remaining (1 at the start, 0 at the end).
+    :param n_steps: steps to run in each environment per update (the rollout buffer holds n_steps * n_envs).
+    :param batch_size: minibatch size.
+    :param n_epochs: passes over the rollout buffer per update.
+    :param gamma: discount factor.
+    :param gae_lambda: bias-variance trade-off of Generalized Advantage Estimation.
+    :param clip_range: clipping parameter of the policy ratio, a float or a schedule of progress_remaining.
+    :param clip_range_vf: clipping parameter of the value function (a float or a schedule), or None for no
+        clipping. It depends on the reward scaling, unlike clip_range.
+    :param normalize_advantage: normalize the advantages within each minibatch.
+    :param ent_coef: entropy coefficient of the loss.
+    :param vf_coef: value function coefficient of the loss.
+    :param max_grad_norm: maximum global norm of the gradient (clipping).
+    :param use_sde: generalized State-Dependent Exploration instead of action noise.
+    :param sde_sample_freq: sample a new gSDE noise matrix every n steps (-1: only at the start of each rollout).
+    :param rollout_buffer_class: rollout buffer class (sbx_fast's RolloutBuffer or a subclass); chosen from the
+        observation space if None.
+    :param rollout_buffer_kwargs: keyword arguments for the rollout buffer.
+    :param target_kl: limit of the KL divergence between updates: an epoch loop stops (SB3's early stop) once a
+        minibatch's approx_kl exceeds 1.5 * target_kl; None for no limit.
+    :param stats_window_size: number of episodes averaged for the rollout/* statistics.
+    :param tensorboard_log: folder for tensorboard logs (needs tensorboardX), or None.
+    :param policy_kwargs: network options: net_arch (list, or dict(pi=..., vf=...)), activation_fn (default tanh),
+        ortho_init, log_std_init, optimizer_class, optimizer_kwargs (default Adam with eps=1e-5),
+        normalize_images, dtype, and gSDE's full_std, use_expln.
+    :param verbose: 0 no output, 1 info (training logs), 2 debug.
+    :param seed: seed of the PRNG keys and the environment.
+    :param device: accepted for compatibility; JAX runs on its default device (set JAX_PLATFORMS to choose).
+    :param _init_setup_model: build the networks at construction (False when loading).
+    """
+
+    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
+    algo_name: ClassVar[str] = "PPO"
+    state: PPOState
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 3e-4,
+        n_steps: int = 2048,
+        batch_size: int = 64,
+        n_epochs: int = 10,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        clip_range: float | Schedule = 0.2,
+        clip_range_vf: float | Schedule | None = None,
+        normalize_advantage: bool = True,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        target_kl: float | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            rollout_buffer_class=rollout_buffer_class,
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
+        )
+        self.batch_size = batch_size
+        self.n_epochs = n_epochs
+        self.clip_range = clip_range
+        self.clip_range_vf = clip_range_vf
+        self.normalize_advantage = normalize_advantage
+        self.target_kl = target_kl
+        if env is not None:  # loading checks nothing: the saved model passed these checks
+            self._check_hyperparameters()
+        if _init_setup_model:
+            self._setup_model()
+
+    def _check_hyperparameters(self) -> None:
+        check(_is_int(self.n_steps) and self.n_steps >= 1, f"n_steps must be an int >= 1, got {self.n_steps!r}")
+        check(_is_int(self.batch_size) and self.batch_size >= 1, f"batch_size must be an int >= 1, got {self.batch_size!r}")
+        check(_is_int(self.n_epochs) and self.n_epochs >= 1, f"n_epochs must be an int >= 1, got {self.n_epochs!r}")
+        check(0.0 <= float(self.gamma) <= 1.0, f"gamma must be in [0, 1], got {self.gamma!r}")
+        check(0.0 <= float(self.gae_lambda) <= 1.0, f"gae_lambda must be in [0, 1], got {self.gae_lambda!r}")
+        check(float(self.max_grad_norm) > 0, f"max_grad_norm must be > 0, got {self.max_grad_norm!r}")
+        if self.target_kl is not None:
+            check(float(self.target_kl) > 0, f"target_kl must be > 0 or None, got {self.target_kl!r}")
+        # Sanity check, otherwise advantage normalization gives noisy gradients and NaN (SB3 issue #440).
+        if self.normalize_advantage:
+            check(
+                self.batch_size > 1,
+                "`batch_size` must be greater than 1 with normalize_advantage=True. "
+                "See https://github.com/DLR-RM/stable-baselines3/issues/440",
+            )
+        buffer_size = self.n_envs * self.n_steps
+        check(
+            buffer_size > 1 or not self.normalize_advantage,
+            f"`n_steps * n_envs` must be greater than 1. Currently n_steps={self.n_steps} and n_envs={self.n_envs}",
+        )
+        untruncated_batches = buffer_size // self.batch_size
+        if buffer_size % self.batch_size > 0:
+            warnings.warn(
+                f"You have specified a mini-batch size of {self.batch_size},"
+                f" but because the `RolloutBuffer` is of size `n_steps * n_envs = {buffer_size}`,"
+                f" after every {untruncated_batches} untruncated mini-batches,"
+                f" there will be a truncated mini-batch of size {buffer_size % self.batch_size}\n"
+                f"We recommend using a `batch_size` that is a factor of `n_steps * n_envs`.\n"
+                f"Info: (n_steps={self.n_steps} and n_envs={self.n_envs})",
+                stacklevel=3,
+            )
+        if self.clip_range_vf is not None and isinstance(self.clip_range_vf, (float, int)):
+            check(self.clip_range_vf > 0, "`clip_range_vf` must be positive, pass `None` to deactivate vf clipping")
+
+    # -- setup -----------------------------------------------------------------------------------
+    def _setup_model(self) -> None:
+        self.clip_range = get_schedule_fn(self.clip_range, "clip_range")
+        if self.clip_range_vf is not None:
+            self.clip_range_vf = get_schedule_fn(self.clip_range_vf, "clip_range_vf")
+        super()._setup_model()
+
+    def _build_functions(self) -> PPOFunctions:
+        spec = parse_on_policy_kwargs(self.policy_kwargs)
+        dist = make_action_distribution(self.action_space)
+        log_std_shape = (dist.n_outputs,) if dist.kind == "gaussian" else ()
+        network = ActorCritic(
+            pi_arch=spec.pi_arch,
+            vf_arch=spec.vf_arch,
+            n_outputs=dist.n_outputs,
+            activation_fn=spec.activation_fn,
+            ortho_init=spec.ortho_init,
+            log_std_shape=log_std_shape,
+            log_std_init=spec.log_std_init,
+            dtype=spec.dtype,
+        )
+        tx = make_ppo_optimizer(spec.optimizer_class, spec.optimizer_kwargs, self.lr_schedule(1.0), float(self.max_grad_norm))
+        config = PPOConfig(
+            n_epochs=int(self.n_epochs),
+            batch_size=int(self.batch_size),
+            gamma=float(self.gamma),
+            gae_lambda=float(self.gae_lambda),
+            normalize_advantage=bool(self.normalize_advantage),
+            clip_vf=self.clip_range_vf is not None,
+        )
+        return PPOFunctions(self.observation_space, spec.normalize_images, network, dist, tx, config)
+
+    def _compile(self) -> None:
+        fns = self._fns
+
+        def act_deterministic(params: Any, obs: Any) -> jax.Array:
+            return fns.act(params, obs, None, True)
+
+        def act_stochastic(params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+            key, sub = jax.random.split(key)
+            return fns.act(params, obs, sub, False), key
+
+        def collect(params: Any, obs: Any, rollout_key: jax.Array, step: jax.Array) -> jax.Array:
+            return fns.act(params, obs, jax.random.fold_in(rollout_key, step), False)
+
+        self._jit_act_deterministic = jax.jit(act_deterministic)
+        self._jit_act_stochastic = jax.jit(act_stochastic)
+        self._jit_collect = jax.jit(collect)
+        self._jit_train = jax.jit(fns.train_on_rollout, donate_argnums=(0,))
+        self._rollout_key: jax.Array | None = None
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_rollout_key"]
+
+    # -- acting ----------------------------------------------------------------------------------
+    def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
+        params = self.state.policy.params
+        if deterministic:
+            return np.asarray(self._jit_act_deterministic(params, obs))
+        actions, key = self._jit_act_stochastic(params, obs, self.state.key)
+        self.state = self.state.replace(key=key)
+        return np.asarray(actions)
+
+    def _on_rollout_start(self) -> None:
+        key, self._rollout_key = jax.random.split(self.state.key)
+        self.state = self.state.replace(key=key)
+
+    def _collect_actions(self, obs: Any, step: int) -> np.ndarray:
+        return np.asarray(self._jit_collect(self.state.policy.params, obs, self._rollout_key, np.int32(step)))
+
+    # -- training --------------------------------------------------------------------------------
+    def _hyperparams(self) -> PPOHyperparams:
+        progress = self._current_progress_remaining
+        clip_vf = self.clip_range_vf(progress) if self.clip_range_vf is not None else 0.0
+        target_kl = np.inf if self.target_kl is None else float(self.target_kl)
+        return PPOHyperparams(
+            *(
+                np.float32(v)
+                for v in (
+                    self.lr_schedule(progress),
+                    self.clip_range(progress),
+                    clip_vf,
+                    self.ent_coef,
+                    self.vf_coef,
+                    target_kl,
+                )
+            )
+        )
+
+    def train(self) -> None:
+        """Update the policy on the collected rollout: GAE and all epochs x minibatches in one compiled call."""
+        hp = self._hyperparams()
+        self.logger.record("train/learning_rate", float(hp.learning_rate))
+        last_obs, _ = batch_observation(self._last_obs, self.observation_space)
+        last_dones = np.asarray(self._last_episode_starts, np.float32)
+        self.state, metrics = self._jit_train(self.state, self.rollout_buffer.data(), last_obs, last_dones, hp)
+        if self.target_kl is None:
+            epochs_run = self.n_epochs  # known on the host: no device sync
+        else:
+            epochs_run = int(metrics["n_epochs_run"])
+            if epochs_run < self.n_epochs and self.verbose >= 1:
+                print(f"Early stopping at step {epochs_run - 1} due to reaching max kl: {float(metrics['approx_kl']):.2f}")
+        self._n_updates += epochs_run
+        for name in _METRIC_KEYS:
+            self.logger.record(f"train/{name}", metrics[name])
+        if "std" in metrics:
+            self.logger.record("train/std", metrics["std"])
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", float(hp.clip_range))
+        if self.clip_range_vf is not None:
+            self.logger.record("train/clip_range_vf", float(hp.clip_range_vf))
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "PPO",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> PPO:
+        """Train the model (see :meth:`OnPolicyAlgorithm.learn`).
+
+        :param total_timesteps: number of env steps to train for (rounded up to whole rollouts).
+        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
+        :param log_interval: dump the logs every this many iterations.
+        :param tb_log_name: name of the tensorboard run.
+        :param reset_num_timesteps: restart the timestep count (False continues it).
+        :param progress_bar: show a progress bar (tqdm and rich).
+        :return: the trained model.
+        """
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+    def _check_n_envs(self, n_envs: int) -> None:
+        super()._check_n_envs(n_envs)
+        if n_envs * self.n_steps <= 1 and self.normalize_advantage:
+            raise SbxFastInputError(
+                f"`n_steps * n_envs` must be greater than 1. Currently n_steps={self.n_steps} and n_envs={n_envs}"
+            )
