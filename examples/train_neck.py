@@ -16,29 +16,7 @@ import numpy as np
 
 import sbx_fast.envs  # noqa: F401  (registers sbx_fast/TendonNeck-v0)
 from sbx_fast import SAC
-
-
-def success_rate(env: gym.Env, policy, n_episodes: int = 50, seed: int = 100) -> tuple[float, float, float]:
-    """
-    :return: fraction of episodes that reached the target, mean seconds to reach it (successes only),
-        mean continuity cost ``100 * mean(((a_t+1 - a_t) / 2)^2)``
-    """
-    successes, times, continuity = 0, [], []
-    for episode in range(n_episodes):
-        obs, _ = env.reset(seed=seed + episode)
-        done, steps, previous, costs = False, 0, None, []
-        while not done:
-            action = policy(obs)
-            if previous is not None:
-                costs.append(np.mean(((action - previous) / 2.0) ** 2))
-            previous = action
-            obs, _, terminated, truncated, info = env.step(action)
-            steps, done = steps + 1, terminated or truncated
-        if info["is_success"]:
-            successes += 1
-            times.append(steps / env.unwrapped.task.config.control_frequency)
-        continuity.append(100 * np.mean(costs) if costs else 0.0)
-    return successes / n_episodes, float(np.mean(times)) if times else float("nan"), float(np.mean(continuity))
+from sbx_fast.envs.metrics import evaluate_neck
 
 
 def main() -> None:
@@ -55,10 +33,15 @@ def main() -> None:
 
     eval_env = gym.make("sbx_fast/TendonNeck-v0")
     rng = np.random.default_rng(0)
-    rate, seconds, cost = success_rate(eval_env, lambda obs: rng.uniform(-1, 1, 4))
-    print(f"random policy: success {rate:.0%}, {seconds:.2f} s to the target, continuity cost {cost:.1f}")
-    rate, seconds, cost = success_rate(eval_env, lambda obs: model.predict(obs, deterministic=True)[0])
-    print(f"SAC ({args.timesteps} steps): success {rate:.0%}, {seconds:.2f} s to the target, continuity cost {cost:.1f}")
+    for name, policy in [
+        ("random policy", lambda obs: rng.uniform(-1, 1, 4)),
+        (f"SAC ({args.timesteps} steps)", lambda obs: model.predict(obs, deterministic=True)[0]),
+    ]:
+        result = evaluate_neck(eval_env, policy, n_episodes=50)
+        print(
+            f"{name}: success {result.success_rate:.0%}, {result.mean_time_to_target:.2f} s to the target, "
+            f"continuity cost {result.continuity_cost:.1f}"
+        )
 
 
 if __name__ == "__main__":

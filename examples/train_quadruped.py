@@ -18,27 +18,9 @@ import numpy as np
 
 import sbx_fast.envs  # noqa: F401  (registers sbx_fast/ElasticQuadruped-v0)
 from sbx_fast import SAC
+from sbx_fast.envs.metrics import evaluate_quadruped
 
 ENV_IDS = {"trot": "sbx_fast/ElasticQuadruped-v0", "pronk": "sbx_fast/ElasticQuadrupedPronk-v0"}
-
-
-def mean_speed(env: gym.Env, policy, n_episodes: int = 5, seed: int = 100) -> tuple[float, float, float]:
-    """
-    Run ``n_episodes`` and measure the trunk's mean forward speed over each (distance / duration).
-
-    :return: mean speed (m/s), mean return, fraction of episodes that ended in a fall
-    """
-    speeds, returns, falls = [], [], 0
-    for episode in range(n_episodes):
-        obs, _ = env.reset(seed=seed + episode)
-        x0, steps, total, done = env.unwrapped.data.qpos[0], 0, 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(policy(obs))
-            steps, total, done = steps + 1, total + reward, terminated or truncated
-        falls += int(terminated)
-        speeds.append((info["x_position"] - x0) / (steps / env.unwrapped.task.config.control_frequency))
-        returns.append(total)
-    return float(np.mean(speeds)), float(np.mean(returns)), falls / n_episodes
 
 
 def main() -> None:
@@ -67,10 +49,15 @@ def main() -> None:
 
     eval_env = gym.make(ENV_IDS[args.task])
     rng = np.random.default_rng(0)
-    random_speed, random_return, random_falls = mean_speed(eval_env, lambda obs: rng.uniform(-1, 1, 8))
-    speed, ret, falls = mean_speed(eval_env, lambda obs: model.predict(obs, deterministic=True)[0])
-    print(f"random policy: mean forward speed {random_speed:+.3f} m/s, return {random_return:.1f}, falls {random_falls:.0%}")
-    print(f"SAC ({args.timesteps} steps): mean forward speed {speed:+.3f} m/s, return {ret:.1f}, falls {falls:.0%}")
+    for name, policy in [
+        ("random policy", lambda obs: rng.uniform(-1, 1, 8)),
+        (f"SAC ({args.timesteps} steps)", lambda obs: model.predict(obs, deterministic=True)[0]),
+    ]:
+        result = evaluate_quadruped(eval_env, policy, n_episodes=5)
+        print(
+            f"{name}: mean forward speed {result.mean_speed:+.3f} m/s, return {result.mean_return:.1f}, "
+            f"falls {result.fall_fraction:.0%}"
+        )
 
 
 if __name__ == "__main__":

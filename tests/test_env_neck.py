@@ -212,3 +212,27 @@ def test_sim_to_real_options() -> None:
     clean, _ = prompt.reset(seed=0)
     assert 0.01 < np.std((noisy - clean)[:19]) < 0.1
     np.testing.assert_array_equal(noisy[19:], clean[19:])  # the target is known exactly
+
+
+def test_workspace_spans_the_tolerance_in_all_four_controllable_directions() -> None:
+    # height and twist must vary by more than the 10 mm / 5 degree tolerance, or reaching is a 2-D problem
+    euler = np.array([platform_pose_euler(p) for p in TendonNeckEnv().poses.pose])
+    assert np.std(euler[:, 2]) > 0.010 and np.std(euler[:, 5]) > np.deg2rad(8.0)
+    assert np.std(euler[:, 3]) > np.deg2rad(12.0) and np.std(euler[:, 4]) > np.deg2rad(12.0)
+
+
+def test_neck_metrics_success_rate_time_and_continuity() -> None:
+    from sbx_fast.envs.metrics import continuity_cost, evaluate_neck
+
+    assert continuity_cost(np.array([[1.0, -1.0], [-1.0, -1.0]])) == pytest.approx(100 * 0.5)
+    assert continuity_cost(np.zeros((1, 4))) == 0.0
+    # a tolerance that every pose meets: each episode succeeds at its first step
+    easy = evaluate_neck(TendonNeckEnv(success_distance=1.0, success_angle=np.pi), lambda obs: HOLD, n_episodes=3)
+    assert easy.success_rate == 1.0 and easy.mean_time_to_target == pytest.approx(1 / 30)
+    assert easy.continuity_cost == 0.0 and easy.n_episodes == 3
+    # the real task: a random policy rarely reaches the target (about 5% with the default neck)
+    rng = np.random.default_rng(0)
+    random = evaluate_neck(TendonNeckEnv(), lambda obs: rng.uniform(-1, 1, 4), n_episodes=40)
+    assert random.success_rate <= 0.15
+    assert random.continuity_cost == pytest.approx(100 * 2 / 3 / 4, rel=0.1)  # E[(u - v)^2] / 4 for u, v ~ U(-1, 1)
+    assert np.isnan(random.mean_time_to_target) or 0 < random.mean_time_to_target <= 5.0

@@ -237,3 +237,26 @@ def test_sim_to_real_options() -> None:
         assert 0.3 <= env.model.geom_friction[0, 0] <= 0.4
         seen.add(round(float(k[0]), 6))
     assert len(seen) == 3
+
+
+def test_quadruped_metrics_speed_falls_and_return() -> None:
+    from sbx_fast.envs.metrics import evaluate_quadruped
+
+    env = ElasticQuadrupedEnv(episode_seconds=0.5)
+    standing = evaluate_quadruped(env, lambda obs: np.zeros(8), n_episodes=2)
+    assert standing.fall_fraction == 0.0 and standing.mean_seconds == pytest.approx(0.5)
+    assert abs(standing.mean_speed) < 0.05 and standing.n_episodes == 2
+    # the trot reward is each step's forward speed, so the return is the mean speed times the number of steps
+    assert standing.mean_return == pytest.approx(standing.mean_speed * 30, abs=1e-6)
+    # a robot put upside down at every reset falls at its first step: the fall counts, the episode is one step
+
+    class UpsideDown(gym.Wrapper):
+        def reset(self, **kwargs):
+            super().reset(**kwargs)
+            state = self.env.unwrapped.get_sim_state()
+            state["qpos"][3:7] = [0.0, 1.0, 0.0, 0.0]
+            self.env.unwrapped.set_sim_state(state)
+            return self.env.unwrapped._observation(), {}
+
+    fallen = evaluate_quadruped(UpsideDown(ElasticQuadrupedEnv()), lambda obs: np.zeros(8), n_episodes=2)
+    assert fallen.fall_fraction == 1.0 and fallen.mean_seconds == pytest.approx(1 / 60)

@@ -12,6 +12,15 @@ and 3 the other way, so that pulling one diagonal pair harder than the other twi
 four tensions then reach four independent directions of the six-dimensional pose (bend about x, bend
 about y, height, twist; the platform's x and y offsets follow the bending).
 
+The defaults make all four of those directions span several times the success tolerance (10 mm and 5
+degrees) over the 10..40 N range: tilt about +-50 degrees (standard deviation about 19 degrees over
+uniformly drawn tensions), twist about +-30 degrees (13), height about +-4 cm (14 mm), lateral travel about
++-6 cm. An earlier, stiffer version moved the height by only 6 mm and the twist by only 4 degrees (standard
+deviations), inside the tolerance whatever the tensions: reaching a pose was then a two-dimensional
+problem that a random walk of the tensions solved in half of the episodes. The axial slides are preloaded
+(``axial_preload``: their springs are at rest length under that total tension) so that a softer axial
+spring does not collapse the neck under the mid-range tensions.
+
 Four more passive spatial tendons, straight and farther out, are length sensors (as the real robot's
 string encoders).
 
@@ -48,10 +57,13 @@ class NeckConfig:
     :param platform_mass: mass of the platform and what it carries (kg)
     :param tendon_radius: distance of the actuated tendons from the axis (m)
     :param tendon_twist: angle each actuated tendon winds around the axis per segment (rad), with
-        alternating sense for neighbouring tendons
+        alternating sense for neighbouring tendons; the winding is centred on the tendon's nominal angle
     :param sensor_radius: distance of the sensing tendons from the axis (m)
     :param tendon_frictionloss: dry friction of each actuated tendon in its guides (N); 0 adds no
         constraint rows
+    :param axial_preload: total tendon tension (N) under which the axial slides are at their rest length
+        (the slides' spring reference is ``axial_preload / axial_stiffness``); at mid-range tensions (4 x
+        25 N) the segments then keep their nominal length
     :param min_force: lowest tension of each tendon (N); a tendon that goes slack is useless
     :param max_force: highest tension of each tendon (N)
     :param control_frequency: policy steps per second (Hz)
@@ -59,19 +71,20 @@ class NeckConfig:
     """
 
     n_segments: int = 4
-    segment_length: float = 0.04
-    bend_stiffness: float = 5.0
-    axial_stiffness: float = 10000.0
+    segment_length: float = 0.03
+    bend_stiffness: float = 4.0
+    axial_stiffness: float = 3000.0
     bend_damping: float = 0.3
-    axial_damping: float = 400.0
+    axial_damping: float = 150.0
     rotational_armature: float = 1e-3
     axial_armature: float = 2.0
     segment_mass: float = 0.03
     platform_mass: float = 0.3
     tendon_radius: float = 0.035
-    tendon_twist: float = 0.15
+    tendon_twist: float = 0.6
     sensor_radius: float = 0.045
     tendon_frictionloss: float = 0.0
+    axial_preload: float = 100.0
     min_force: float = 10.0
     max_force: float = 40.0
     control_frequency: float = 30.0
@@ -122,7 +135,8 @@ def make_xml(config: NeckConfig) -> str:
         out = []
         for i, angle in enumerate(TENDON_ANGLES):
             sense = 1.0 if i % 2 == 0 else -1.0
-            out.append(_site(f"t{i}_{level}", c.tendon_radius, angle + sense * c.tendon_twist * level))
+            # the winding is centred on the tendon's nominal angle, so that it pulls toward that side on average
+            out.append(_site(f"t{i}_{level}", c.tendon_radius, angle + sense * c.tendon_twist * (level - n / 2)))
         for i, angle in enumerate(SENSOR_ANGLES):
             out.append(_site(f"s{i}_{level}", c.sensor_radius, angle))
         return "\n".join(out)
@@ -145,6 +159,7 @@ def make_xml(config: NeckConfig) -> str:
   {HELPER_INERTIAL}
   <body name="{name}">
     <joint name="axial{level}" type="slide" axis="0 0 1" stiffness="{c.axial_stiffness}" damping="{c.axial_damping}"
+           springref="{c.axial_preload / c.axial_stiffness:.9g}"
            armature="{c.axial_armature}"/>
     <geom type="cylinder" size="{radius} 0.003" mass="{mass}" rgba="{"0.8 0.5 0.2 1" if platform else "0.5 0.55 0.6 1"}"/>
     {extra}

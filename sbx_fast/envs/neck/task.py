@@ -2,8 +2,10 @@
 
 Pose of the platform: position ``p`` (m) and orientation quaternion ``q`` (w, x, y, z). The targets are
 poses the neck actually reaches: each is the equilibrium under four tensions drawn uniformly in
-[min_force, max_force], computed once (per physical config) on CPU MuJoCo by ``reachable_poses``. The
-start of an episode is another such equilibrium, so an episode starts at rest.
+[min_force, max_force], computed once (per physical config) on CPU MuJoCo by ``reachable_poses``, so every
+target is reachable by construction. The start of an episode is another such equilibrium, drawn
+independently of the target (only never the same entry), so an episode starts at rest. With the default
+neck a random policy reaches the target in about 5% of the episodes (``examples/train_neck.py`` prints it).
 
 Observation (26 numbers; the goal-conditioned form splits it into ``observation`` (19),
 ``achieved_goal`` (7) and ``desired_goal`` (7)):
@@ -92,7 +94,7 @@ class NeckTask:
     continuity_weight: float = 0.05
     success_distance: float = 0.010
     success_angle: float = float(np.deg2rad(5.0))
-    n_targets: int = 256
+    n_targets: int = 512
     obs_noise_std: float = 0.0
     action_latency: int = 0
     randomization: Randomization = Randomization()
@@ -203,7 +205,7 @@ def platform_pose_euler(pose: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
-def reachable_poses(config: NeckConfig, n: int = 256, seed: int = 0, settle_seconds: float = 0.5) -> ReachablePoses:
+def reachable_poses(config: NeckConfig, n: int = 512, seed: int = 0, settle_seconds: float = 1.0) -> ReachablePoses:
     """
     Equilibria of the neck under ``n`` random tension vectors (uniform in [min_force, max_force]^4).
 
