@@ -1,4 +1,5 @@
-"""The command line: ``sbx-fast train`` trains an agent and saves it, ``sbx-fast enjoy`` evaluates a saved one.
+"""The command line: ``sbx-fast train`` trains an agent and saves it, ``sbx-fast enjoy`` evaluates a saved one,
+``sbx-fast bench`` runs the benchmark suite against SB3 and SBX (bench/suite.py of a source checkout).
 
 ``sbx-fast train`` with no options is the main job: SAC on Pendulum-v1 for 20 000 steps with the
 RL Zoo's hyperparameters, a progress bar, an evaluation every 2 000 steps (best model kept), the
@@ -469,6 +470,45 @@ def _read_config(folder: str) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------
+# bench
+# ---------------------------------------------------------------------------------------------
+
+# What the suite's SB3 / SBX columns import (the bench extra); sbx_fast itself never imports them.
+BENCH_EXTRA = ("torch", "stable_baselines3", "sb3_contrib", "sbx")
+
+
+def _suite_path() -> str | None:
+    """bench/suite.py of the source checkout sbx_fast runs from (editable install), else of the current directory."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    for root in (here, os.getcwd()):
+        path = os.path.join(root, "bench", "suite.py")
+        if os.path.isfile(path):
+            return path
+    return None
+
+
+def bench(suite_args: list[str]) -> int:
+    """``sbx-fast bench ARGS``: ``python bench/suite.py ARGS`` (the benchmark suite against SB3 and SBX)."""
+    import importlib.util
+
+    only_ours = any(a == "--libs=sbx_fast" or (a == "--libs" and suite_args[i + 1 : i + 2] == ["sbx_fast"])
+                    for i, a in enumerate(suite_args))  # fmt: skip
+    missing = [m for m in BENCH_EXTRA if importlib.util.find_spec(m) is None]
+    if missing and not only_ours and not {"-h", "--help"} & set(suite_args):
+        raise CliError(
+            f"the benchmark needs the bench extra (missing: {', '.join(missing)}): pip install 'sbx_fast[bench]' "
+            "(or run sbx_fast alone: sbx-fast bench --libs sbx_fast)"
+        )
+    path = _suite_path()
+    if path is None:
+        raise CliError("bench/suite.py not found: the suite runs from a source checkout (pip install -e '.[bench]' there)")
+    spec = importlib.util.spec_from_file_location("sbx_fast_bench_suite", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main(suite_args)
+
+
+# ---------------------------------------------------------------------------------------------
 # argument parsing
 # ---------------------------------------------------------------------------------------------
 
@@ -544,6 +584,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of taking the mode")
     p.add_argument("--render", action="store_true", help="show the episodes (needs a display)")
     p.set_defaults(func=enjoy)
+
+    commands.add_parser(
+        "bench",
+        add_help=False,
+        help="the benchmark suite against SB3 and SBX (bench/suite.py; needs the bench extra): sbx-fast bench --help",
+    )
     return parser
 
 
@@ -553,6 +599,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     :param argv: the arguments (default: ``sys.argv[1:]``).
     :return: the exit status: 0 on success, 2 for a user mistake.
     """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["bench"]:  # everything after it belongs to bench/suite.py's own parser
+        try:
+            return bench(argv[1:])
+        except CliError as e:
+            print(f"sbx-fast bench: error: {e}", file=sys.stderr)
+            return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -1,0 +1,158 @@
+"""bench/suite.py (issue 7): the argument-name table, the statistics, the report and plots on synthetic runs, and
+one sbx_fast-only run of a few hundred steps. Needs neither torch nor SB3 / SBX."""
+
+import contextlib
+import importlib.util
+import io
+import json
+import os
+
+import pytest
+
+from sbx_fast.cli import main as cli_main
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _load_suite():
+    spec = importlib.util.spec_from_file_location("bench_suite", os.path.join(ROOT, "bench", "suite.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+suite = _load_suite()
+
+
+def test_table_covers_every_algorithm_and_library():
+    for algo in suite.ALGOS:
+        assert set(suite.ARG_TABLE[algo]) == set(suite.LIBS)
+        for lib, entry in suite.ARG_TABLE[algo].items():
+            if entry is None:
+                assert (algo, lib) in suite.NO_ALGO_REASON
+            else:
+                module, cls, names = entry
+                assert module in ("sbx_fast", "stable_baselines3", "sb3_contrib", "sbx") and cls[0].isupper()
+
+
+def test_translate_droq_to_sbx_sac():
+    hp = suite.canonical_hp("droq", "Pendulum-v1", suite.parse_args(["--preset", "cpu"]))
+    module, cls, kwargs = suite.translate("droq", "sbx", hp)
+    assert (module, cls) == ("sbx", "SAC")
+    assert kwargs["policy_kwargs"] == dict(net_arch=[256, 256], dropout_rate=0.01, layer_norm=True)
+    assert kwargs["gradient_steps"] == 20 and kwargs["policy_delay"] == 20 and kwargs["learning_rate"] == 1e-3
+    assert "actor_q_reduction" not in kwargs  # SBX always takes the min
+    module, cls, ours = suite.translate("droq", "sbx_fast", hp)
+    assert (module, cls) == ("sbx_fast", "DroQ") and ours["actor_q_reduction"] == "min"
+    assert ours["policy_kwargs"] == kwargs["policy_kwargs"]
+    with pytest.raises(suite.Unsupported, match="no DroQ"):
+        suite.translate("droq", "sb3", hp)
+    with pytest.raises(suite.Unsupported, match="always uses 'min'"):
+        suite.translate("droq", "sbx", dict(hp, actor_q_reduction="mean"))
+
+
+def test_translate_same_arguments_everywhere():
+    args = suite.parse_args(["--preset", "gpu"])
+    for algo in ("sac", "tqc", "crossq", "ppo"):
+        hp = suite.canonical_hp(algo, "HalfCheetah-v5", args)
+        translated = [suite.translate(algo, lib, hp)[2] for lib in suite.LIBS]
+        assert all(t == translated[0] for t in translated), algo
+        assert "net_arch" in translated[0]["policy_kwargs"] and "net_arch" not in translated[0]
+    assert suite.translate("tqc", "sb3", suite.canonical_hp("tqc", "Pendulum-v1", args))[:2] == ("sb3_contrib", "TQC")
+    table = suite.mapping_table_md({"droq": suite.canonical_hp("droq", "Pendulum-v1", args)})
+    assert "`sbx.SAC(" in table and "no DroQ" in table
+
+
+def test_plan_alternates_and_leaves_out_what_a_library_lacks():
+    args = suite.parse_args(["--preset", "cpu", "--algos", "sac,droq", "--seeds", "0,1,2"])
+    specs = suite.plan(args)
+    sac = [s["runner"] for s in specs if s["algo"] == "sac"]
+    assert sac[:3] == ["sbx_fast", "sbx", "sb3-cpu"] and sac[3:6] == ["sbx", "sb3-cpu", "sbx_fast"]
+    assert {s["runner"] for s in specs if s["algo"] == "droq"} == {"sbx_fast", "sbx"}
+    gpu = suite.parse_args(["--preset", "gpu", "--algos", "sac"])
+    names = [s["runner"] for s in suite.plan(gpu) if s["env"] == "Pendulum-v1"]
+    assert set(names) == {"sbx_fast", "sbx", "sb3-cpu", "sb3-cuda", "sb3c-cpu", "sb3c-cuda"}
+    assert {s["pool"] for s in suite.plan(gpu) if s["runner"] == "sb3-cpu"} == {"cpu"}
+
+
+def test_core_slots_are_disjoint(monkeypatch):
+    monkeypatch.setattr(suite.sp, "usable_cores", lambda: list(range(16)))
+    args = suite.parse_args(["--preset", "gpu"])
+    slots = suite.core_slots(args, {"gpu", "cpu"})
+    used = [c for pool in slots.values() for s in pool for c in s]
+    assert len(used) == len(set(used)) and len(slots["gpu"]) == 1 and len(slots["cpu"]) == 6
+    monkeypatch.setattr(suite.sp, "usable_cores", lambda: [0, 1])
+    slots = suite.core_slots(suite.parse_args(["--preset", "gpu"]), {"gpu", "cpu"})
+    assert len(slots["cpu"]) == 1
+
+
+def test_mean_ci():
+    m, s, lo, hi = suite.mean_ci([1.0, 3.0])
+    assert m == 2.0 and s == pytest.approx(2**0.5) and hi - m == pytest.approx(12.706)
+    assert suite.mean_ci([5.0]) == (5.0, 0.0, 5.0, 5.0)
+
+
+def _record(runner, algo, seed, rate, ret):
+    metrics = dict(
+        steady_env_steps_per_s=rate,
+        steady_grad_steps_per_s=rate,
+        time_to_first_update_s=3.0,
+        first_update_step_s=2.0,
+        learn_wall_s=10.0,
+        peak_rss_mb=500.0,
+        predict_p50_us=50.0,
+        predict_p99_us=90.0,
+        final_return=ret,
+    )
+    curve = [dict(steps=500, ret=ret - 100, train_s=1.0), dict(steps=1000, ret=ret, train_s=2.0 + seed)]
+    lib = "sb3" if runner.startswith("sb3") else runner
+    return dict(runner=runner, lib=lib, device="cpu", algo=algo, env="Pendulum-v1", seed=seed, status="ok",
+                metrics=metrics, curve=curve, versions={"x": "1"}, backend={})  # fmt: skip
+
+
+def test_report_and_plots_on_synthetic_runs(tmp_path):
+    results = [_record(r, "sac", s, rate, -200.0 - s) for s in range(3) for r, rate in
+               (("sbx_fast", 1000.0), ("sbx", 500.0), ("sb3-cpu", 100.0), ("sb3-cuda", 50.0))]  # fmt: skip
+    results.append(dict(runner="sb3-cpu", lib="sb3", device="cpu", algo="tqc", env="Pendulum-v1", seed=0,
+                        status="failed", reason="boom"))  # fmt: skip
+    args = suite.parse_args(["--preset", "cpu", "--out-dir", str(tmp_path), "--name", "synthetic", "--algos", "sac,tqc"])
+    written = suite.write_outputs(args, suite.sp.machine_info(), "python bench/suite.py --test", results, plots=True)
+    text = (tmp_path / "suite_synthetic.md").read_text()
+    assert "| sbx_fast / SB3 (cpu) | sbx_fast / SB3 (cuda) | sbx_fast / SB3 best | sbx_fast / SBX |" in text
+    assert "| 10.00x | 20.00x | 10.00x | 2.00x | higher |" in text  # env steps/s ratios
+    assert "CIs overlap" in text and "boom" in text and "command: `python bench/suite.py --test`" in text
+    assert "matmul precision" in text and "XLA_PYTHON_CLIENT_PREALLOCATE=false" in text
+    lines = (tmp_path / "suite_synthetic.jsonl").read_text().splitlines()
+    assert len(lines) == len(results) and json.loads(lines[0])["runner"] == "sbx_fast"
+    if importlib.util.find_spec("matplotlib") is not None:
+        pngs = [p for p in written if p.endswith(".png")]
+        assert len(pngs) == 2 and all(os.path.getsize(p) > 1000 for p in pngs)
+
+
+def test_smoke_run_sbx_fast_only(tmp_path):
+    """The parent and one worker process for real: SAC on Pendulum, 250 steps, tiny nets (well under 30 s)."""
+    argv = ["--preset", "smoke", "--libs", "sbx_fast", "--algos", "sac", "--steps", "250", "--learning-starts", "100",
+            "--eval-freq", "0", "--eval-episodes", "1", "--predict-calls", "20", "--predict-warmup", "5", "--skip", "10",
+            "--out-dir", str(tmp_path), "--name", "t"]  # fmt: skip
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert suite.main(argv) == 0
+    record = json.loads((tmp_path / "suite_t.jsonl").read_text().splitlines()[0])
+    assert record["status"] == "ok", record
+    m = record["metrics"]
+    assert m["steady_env_steps_per_s"] > 0 and m["time_to_first_update_s"] > 0 and m["peak_rss_mb"] > 0
+    assert m["predict_p99_us"] >= m["predict_p50_us"] > 0 and "final_return" in m
+    assert "### sac on Pendulum-v1" in (tmp_path / "suite_t.md").read_text()
+
+
+def test_cli_bench_without_the_extra(monkeypatch, capsys):
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "torch" else real(name, *a))
+    assert cli_main(["bench", "--preset", "smoke"]) == 2
+    err = capsys.readouterr().err
+    assert "bench extra" in err and "torch" in err and "sbx_fast[bench]" in err
+
+
+def test_cli_help_lists_bench(capsys):
+    with pytest.raises(SystemExit):
+        cli_main(["--help"])
+    assert "bench" in capsys.readouterr().out
