@@ -201,3 +201,90 @@ def test_jax_key_advances_between_predicts(make_env):
     assert not np.allclose(a1, a2)
     if key is not None:
         assert not np.array_equal(np.asarray(jax.random.key_data(model.state.key)), key)
+
+
+# -- gSDE ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("sde_sample_freq", [-1, 4])
+def test_gsde_resamples_at_rollout_start_and_every_n_steps(make_env, sde_sample_freq):
+    model = PPO(
+        "MlpPolicy",
+        _vec_env(make_env, 2, action_space=ACTION_SPACES["box"]),
+        use_sde=True,
+        sde_sample_freq=sde_sample_freq,
+        seed=0,
+        **TINY,
+    )
+    calls: list[tuple[int, int]] = []
+    collect = model._jit_collect
+
+    def recording(params, obs, rollout_key, step, noise_index):
+        calls.append((int(step), int(noise_index), tuple(np.asarray(jax.random.key_data(rollout_key)).ravel())))
+        return collect(params, obs, rollout_key, step, noise_index)
+
+    model._jit_collect = recording
+    model.learn(total_timesteps=64)  # two rollouts of 16 steps
+    steps = np.arange(16)
+    expected = steps // 4 if sde_sample_freq == 4 else np.zeros(16, int)
+    assert [c[1] for c in calls] == list(expected) * 2
+    assert calls[0][2] != calls[16][2], "each rollout draws new matrices"
+    assert model.state.policy.params["params"]["log_std"].shape == (16, 2)  # (latent_dim, action_dim): full_std
+
+    # Between resample points the matrices are the same: the noise is the same function of the features.
+    params, key = model.state.policy.params, model._rollout_key
+    obs = np.random.default_rng(0).uniform(-1, 1, (2, 3)).astype(np.float32)
+    a0 = np.asarray(collect(params, obs, key, np.int32(0), np.int32(0)))
+    a1 = np.asarray(collect(params, obs, key, np.int32(3), np.int32(0)))
+    a2 = np.asarray(collect(params, obs, key, np.int32(4), np.int32(1)))
+    np.testing.assert_array_equal(a0, a1)
+    assert not np.allclose(a0, a2)
+
+
+def test_gsde_log_prob_is_gaussian_with_sigma_hat(make_env):
+    model = PPO("MlpPolicy", _vec_env(make_env, 1, action_space=ACTION_SPACES["box"]), use_sde=True, seed=0, **TINY)
+    fns, params = model._fns, model.state.policy.params
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, (6, 3)).astype(np.float32)
+    actions = rng.normal(size=(6, 2)).astype(np.float32)
+    _, log_prob, entropy = fns.evaluate_actions(params, obs, actions)
+    mean, latent = (np.asarray(x) for x in fns.network.apply(params, obs, method=type(fns.network).policy))
+    std = np.exp(np.asarray(params["params"]["log_std"]))
+    sigma_hat = np.sqrt((latent**2) @ (std**2) + 1e-6)
+    ref = np.sum(-0.5 * ((actions - mean) / sigma_hat) ** 2 - np.log(sigma_hat) - 0.5 * np.log(2 * np.pi), axis=-1)
+    np.testing.assert_allclose(np.asarray(log_prob), ref, rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(entropy), np.sum(0.5 + 0.5 * np.log(2 * np.pi) + np.log(sigma_hat), -1), rtol=1e-5)
+
+
+def test_gsde_save_load_and_errors(make_env, tmp_path):
+    env = _vec_env(make_env, 1, action_space=ACTION_SPACES["box"])
+    model = PPO("MlpPolicy", env, use_sde=True, seed=0, **dict(TINY, policy_kwargs=dict(net_arch=[16], full_std=False)))
+    model.learn(total_timesteps=32)
+    assert model.state.policy.params["params"]["log_std"].shape == (16, 1)
+    obs = env.reset()
+    model.save(tmp_path / "ppo_sde")
+    loaded = PPO.load(tmp_path / "ppo_sde")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    with pytest.raises((AssertionError, ValueError), match="Box action space"):
+        PPO("MlpPolicy", _vec_env(make_env, 1, action_space=spaces.Discrete(3)), use_sde=True, **TINY)
+    with pytest.raises((AssertionError, ValueError), match="squash_output"):
+        PPO("MlpPolicy", env, n_steps=16, batch_size=16, policy_kwargs=dict(squash_output=True))
+
+
+@pytest.mark.expensive
+def test_gsde_learns_pendulum():
+    # RL Zoo's gSDE hyperparameters for Pendulum-v1.
+    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=1024,
+        gamma=0.9,
+        n_epochs=10,
+        learning_rate=1e-3,
+        use_sde=True,
+        sde_sample_freq=4,
+        seed=0,
+    ).learn(total_timesteps=100_000)
+    mean_return, _ = evaluate_policy(model, make_vec_env("Pendulum-v1", n_envs=1, seed=100), n_eval_episodes=10)
+    assert mean_return > -400, mean_return

@@ -79,10 +79,10 @@ class OnPolicyAlgorithm(BaseAlgorithm):
             support_multi_env=True,
             monitor_wrapper=monitor_wrapper,
             seed=seed,
-            use_sde=use_sde,
             sde_sample_freq=sde_sample_freq,
             supported_action_spaces=supported_action_spaces,
         )
+        self.use_sde = use_sde  # gSDE is wired here, in the on-policy functions, not in the shell
         self.n_steps = n_steps
         self.gamma = gamma
         self.gae_lambda = gae_lambda

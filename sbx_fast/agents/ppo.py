@@ -45,11 +45,12 @@ from sbx_fast.agents.ppo_core import (
     make_ppo_optimizer,
 )
 from sbx_fast.common.errors import SbxFastInputError, check
-from sbx_fast.common.preprocessing import batch_observation
+from sbx_fast.common.preprocessing import batch_observation, flat_obs_dim
 from sbx_fast.common.rollout_buffer import RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import get_schedule_fn
 from sbx_fast.nets.actor_critic import ActorCritic, make_action_distribution, parse_on_policy_kwargs
+from sbx_fast.nets.gsde import GSDEConfig
 
 __all__ = ["PPO", "PPOBatch", "PPOFunctions", "PPOHyperparams", "PPOState", "bootstrap_timeouts", "compute_gae"]
 
@@ -220,6 +221,18 @@ class PPO(OnPolicyAlgorithm):
         spec = parse_on_policy_kwargs(self.policy_kwargs)
         dist = make_action_distribution(self.action_space)
         log_std_shape = (dist.n_outputs,) if dist.kind == "gaussian" else ()
+        gsde_config = None
+        if self.use_sde:
+            if dist.kind != "gaussian":
+                raise SbxFastInputError(f"gSDE (use_sde=True) needs a Box action space, got {self.action_space}")
+            if spec.gsde.get("squash_output", False):
+                raise SbxFastInputError("PPO's gSDE does not squash its actions: remove squash_output from policy_kwargs")
+            full_std = bool(spec.gsde.get("full_std", True))
+            gsde_config = GSDEConfig(full_std=full_std, use_expln=bool(spec.gsde.get("use_expln", False)))
+            latent_dim = spec.pi_arch[-1] if spec.pi_arch else flat_obs_dim(self.observation_space)
+            log_std_shape = (latent_dim, dist.n_outputs if full_std else 1)
+        elif spec.gsde.get("squash_output", False):
+            raise SbxFastInputError("squash_output=True is only available when using gSDE (use_sde=True)")
         network = ActorCritic(
             pi_arch=spec.pi_arch,
             vf_arch=spec.vf_arch,
@@ -239,7 +252,7 @@ class PPO(OnPolicyAlgorithm):
             normalize_advantage=bool(self.normalize_advantage),
             clip_vf=self.clip_range_vf is not None,
         )
-        return PPOFunctions(self.observation_space, spec.normalize_images, network, dist, tx, config)
+        return PPOFunctions(self.observation_space, spec.normalize_images, network, dist, tx, config, gsde_config)
 
     def _compile(self) -> None:
         fns = self._fns
@@ -251,8 +264,14 @@ class PPO(OnPolicyAlgorithm):
             key, sub = jax.random.split(key)
             return fns.act(params, obs, sub, False), key
 
-        def collect(params: Any, obs: Any, rollout_key: jax.Array, step: jax.Array) -> jax.Array:
-            return fns.act(params, obs, jax.random.fold_in(rollout_key, step), False)
+        def collect(params: Any, obs: Any, rollout_key: jax.Array, step: jax.Array, noise_index: jax.Array) -> jax.Array:
+            step_key, sde_key = jax.random.split(rollout_key)
+            mats = None
+            if fns.gsde is not None:
+                # The same matrices until noise_index changes: SB3's reset_noise at rollout start / every sde_sample_freq.
+                n_envs = jax.tree_util.tree_leaves(obs)[0].shape[0]
+                mats = fns.exploration_matrices(params, jax.random.fold_in(sde_key, noise_index), n_envs)
+            return fns.act(params, obs, jax.random.fold_in(step_key, step), False, mats)
 
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)
@@ -277,7 +296,10 @@ class PPO(OnPolicyAlgorithm):
         self.state = self.state.replace(key=key)
 
     def _collect_actions(self, obs: Any, step: int) -> np.ndarray:
-        return np.asarray(self._jit_collect(self.state.policy.params, obs, self._rollout_key, np.int32(step)))
+        noise_index = step // self.sde_sample_freq if self.use_sde and self.sde_sample_freq > 0 else 0
+        return np.asarray(
+            self._jit_collect(self.state.policy.params, obs, self._rollout_key, np.int32(step), np.int32(noise_index))
+        )
 
     # -- training --------------------------------------------------------------------------------
     def _hyperparams(self) -> PPOHyperparams:

@@ -20,6 +20,7 @@ from flax import struct
 from sbx_fast.agents.state import Trainable, create_trainable
 from sbx_fast.common.preprocessing import preprocess_obs
 from sbx_fast.common.rollout_buffer import RolloutData
+from sbx_fast.nets import gsde
 from sbx_fast.nets.actor_critic import ActionDistribution, ActorCritic
 from sbx_fast.nets.policies import set_learning_rate
 
@@ -272,6 +273,9 @@ class PPOFunctions:
     :param dist: the action distribution.
     :param tx: the optimizer (from :func:`make_ppo_optimizer`).
     :param config: static hyperparameters.
+    :param gsde: gSDE's options for Box actions (None: the state-independent Gaussian). With gSDE the network's
+        ``log_std`` is the (latent_dim, action_dim) (or (latent_dim, 1)) parameter of the exploration matrix, the
+        action is mean + latent_pi @ theta_eps (not squashed), and log-probability and entropy use sigma_hat.
     """
 
     observation_space: gym.Space
@@ -280,6 +284,7 @@ class PPOFunctions:
     dist: ActionDistribution
     tx: optax.GradientTransformation
     config: PPOConfig
+    gsde: gsde.GSDEConfig | None = None
 
     def features(self, obs: Any) -> jax.Array:
         """Preprocessed float32 features (one-hot for discrete spaces, Dict entries concatenated)."""
@@ -300,32 +305,82 @@ class PPOFunctions:
         """The Gaussian's log std parameter (None for discrete actions)."""
         return params["params"].get("log_std") if self.network.log_std_shape else None
 
-    def act(self, params: Any, obs: Any, key: jax.Array | None, deterministic: bool) -> jax.Array:
+    def exploration_matrices(self, params: Any, key: jax.Array, n_envs: int) -> jax.Array:
+        """gSDE: one exploration matrix per env (SB3's ``reset_noise(n_envs)``), shape (n_envs, latent_dim, action_dim).
+
+        :param params: ``state.policy.params``.
+        :param key: PRNG key (the same key gives the same matrices: resample by changing it).
+        :param n_envs: number of envs.
+        """
+        cfg = self.gsde
+        return gsde.sample_exploration_matrices(
+            key, self.log_std(params), self.dist.n_outputs, n_envs, cfg.full_std, cfg.use_expln, cfg.epsilon
+        )
+
+    def _sample(
+        self, params: Any, out: jax.Array, latent: jax.Array, key: jax.Array, exploration_mat: jax.Array | None
+    ) -> jax.Array:
+        if self.gsde is None:
+            return self.dist.sample(key, out, self.log_std(params))
+        if exploration_mat is None:
+            cfg = self.gsde
+            log_std = self.log_std(params)
+            exploration_mat = gsde.sample_exploration_matrix(
+                key, log_std, self.dist.n_outputs, (), cfg.full_std, cfg.use_expln, cfg.epsilon
+            )
+        actions = out + gsde.get_noise(latent, exploration_mat, self.gsde.learn_features)
+        return actions.reshape((out.shape[0], *self.dist.action_shape))
+
+    def _log_prob_entropy(
+        self, params: Any, out: jax.Array, latent: jax.Array, actions: jax.Array
+    ) -> tuple[jax.Array, jax.Array]:
+        log_std = self.log_std(params)
+        if self.gsde is None:
+            return self.dist.log_prob(out, log_std, actions), self.dist.entropy(out, log_std)
+        cfg = self.gsde
+        sigma_hat = gsde.action_std(
+            latent, log_std, self.dist.n_outputs, cfg.full_std, cfg.use_expln, cfg.learn_features, cfg.epsilon
+        )
+        flat = actions.reshape((out.shape[0], -1))
+        return gsde.log_prob(flat, out, sigma_hat, False, cfg.epsilon), gsde.entropy(sigma_hat)
+
+    def act(
+        self,
+        params: Any,
+        obs: Any,
+        key: jax.Array | None,
+        deterministic: bool,
+        exploration_mat: jax.Array | None = None,
+    ) -> jax.Array:
         """Actions for a batch of observations (Box: unclipped Gaussian samples, or the mean).
 
         :param params: ``state.policy.params``.
         :param obs: observations (storage dtype).
-        :param key: PRNG key (unused if deterministic).
+        :param key: PRNG key (unused if deterministic, or with gSDE and ``exploration_mat``).
         :param deterministic: return the mode.
+        :param exploration_mat: gSDE only: the matrices to use (one per row, from :meth:`exploration_matrices`);
+            None draws one matrix from ``key`` for the whole batch.
         :return: actions, shape (batch, *action_shape).
         """
-        out, _ = self.network.apply(params, self.features(obs), method=ActorCritic.policy)
+        out, latent = self.network.apply(params, self.features(obs), method=ActorCritic.policy)
         if deterministic:
             return self.dist.mode(out)
-        return self.dist.sample(key, out, self.log_std(params))
+        return self._sample(params, out, latent, key, exploration_mat)
 
-    def act_value_log_prob(self, params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    def act_value_log_prob(
+        self, params: Any, obs: Any, key: jax.Array, exploration_mat: jax.Array | None = None
+    ) -> tuple[jax.Array, jax.Array, jax.Array]:
         """What SB3's ``policy.forward`` returns for collection: (actions, values, log-probabilities).
 
         :param params: ``state.policy.params``.
         :param obs: observations.
         :param key: PRNG key.
+        :param exploration_mat: gSDE only: per-row matrices (see :meth:`act`).
         :return: (actions, values (batch,), log_prob (batch,)).
         """
-        out, values, _ = self.network.apply(params, self.features(obs))
-        log_std = self.log_std(params)
-        actions = self.dist.sample(key, out, log_std)
-        return actions, values, self.dist.log_prob(out, log_std, actions)
+        out, values, latent = self.network.apply(params, self.features(obs))
+        actions = self._sample(params, out, latent, key, exploration_mat)
+        return actions, values, self._log_prob_entropy(params, out, latent, actions)[0]
 
     def value(self, params: Any, obs: Any) -> jax.Array:
         """V(s), shape (batch,)."""
@@ -338,9 +393,9 @@ class PPOFunctions:
         :param obs: observations.
         :param actions: actions taken.
         """
-        out, values, _ = self.network.apply(params, self.features(obs))
-        log_std = self.log_std(params)
-        return values, self.dist.log_prob(out, log_std, actions), self.dist.entropy(out, log_std)
+        out, values, latent = self.network.apply(params, self.features(obs))
+        log_prob, entropy = self._log_prob_entropy(params, out, latent, actions)
+        return values, log_prob, entropy
 
     def loss(
         self, params: Any, batch: PPOBatch, mask: jax.Array, hp: PPOHyperparams
