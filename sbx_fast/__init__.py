@@ -24,7 +24,10 @@ _ALGORITHMS = {
     "PPO": "sbx_fast.agents.ppo",
 }
 
-__all__ = [*_ALGORITHMS, "__version__"]
+# Public functions -> their module (imported on first access too).
+_FUNCTIONS = {"train_seeds": "sbx_fast.agents.device"}
+
+__all__ = [*_ALGORITHMS, *_FUNCTIONS, "__version__"]
 
 if TYPE_CHECKING:
     from sbx_fast.agents.crossq import CrossQ  # noqa: F401 (re-exported lazily by __getattr__)
@@ -37,6 +40,8 @@ if TYPE_CHECKING:
 def __getattr__(name: str) -> Any:
     if name in _ALGORITHMS:
         return getattr(importlib.import_module(_ALGORITHMS[name]), name)
+    if name in _FUNCTIONS:
+        return getattr(importlib.import_module(_FUNCTIONS[name]), name)
     raise AttributeError(f"module 'sbx_fast' has no attribute {name!r}")
 
 

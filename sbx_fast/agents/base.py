@@ -27,6 +27,7 @@ from sbx_fast.common.preprocessing import batch_observation, check_observation_s
 from sbx_fast.common.save_util import load_from_zip_file, save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import check_learning_rate, get_schedule_fn, set_random_seed
+from sbx_fast.envs.batched import BatchedJaxEnv, batch_jax_env, is_jax_env
 
 SelfBaseAlgorithm = TypeVar("SelfBaseAlgorithm", bound="BaseAlgorithm")
 
@@ -133,6 +134,7 @@ class BaseAlgorithm(ABC):
     :param use_sde: generalized State-Dependent Exploration.
     :param sde_sample_freq: gSDE resampling frequency.
     :param supported_action_spaces: the action space types the algorithm handles.
+    :param n_envs: number of worlds of a JAX env (see :func:`sbx_fast.envs.batched.batch_jax_env`); only valid with one.
     """
 
     policy_aliases: ClassVar[dict[str, str]] = {}
@@ -155,6 +157,7 @@ class BaseAlgorithm(ABC):
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         supported_action_spaces: tuple[type[spaces.Space], ...] | None = None,
+        n_envs: int | None = None,
     ) -> None:
         self.policy_alias = self._check_policy(policy)
         self.policy: Policy | None = None  # built by _setup_model
@@ -194,7 +197,7 @@ class BaseAlgorithm(ABC):
                 "Use use_sde=False."
             )
         if env is not None:
-            env = self._wrap_env(self._maybe_make_env(env, verbose), verbose, monitor_wrapper)
+            env = self._wrap_env(self._maybe_make_env(env, verbose), verbose, monitor_wrapper, n_envs)
             self.observation_space = env.observation_space
             self.action_space = env.action_space
             self.n_envs = env.num_envs
@@ -228,10 +231,12 @@ class BaseAlgorithm(ABC):
         return env
 
     @staticmethod
-    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> Any:
+    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True, n_envs: int | None = None) -> Any:
         from sbx_fast.common.monitor import Monitor
         from sbx_fast.common.vec_env import DummyVecEnv
 
+        if is_jax_env(env) or isinstance(env, BatchedJaxEnv) or n_envs is not None:
+            return batch_jax_env(env, n_envs)  # trained by the device driver
         if is_vec_env(env):
             return env
         if not isinstance(env, gym.Env):
@@ -309,7 +314,8 @@ class BaseAlgorithm(ABC):
         :param env: the new env (wrapped in Monitor and DummyVecEnv if needed).
         :param force_reset: reset it at the next ``learn()`` (SB3's default); False continues from the last obs.
         """
-        env = self._wrap_env(self._maybe_make_env(env, self.verbose), self.verbose)
+        n_envs = self.n_envs if is_jax_env(env) else None
+        env = self._wrap_env(self._maybe_make_env(env, self.verbose), self.verbose, n_envs=n_envs)
         check_for_correct_spaces(env, self.observation_space, self.action_space)
         self._check_n_envs(env.num_envs)
         self.n_envs = env.num_envs
@@ -544,7 +550,8 @@ class BaseAlgorithm(ABC):
         model.__dict__.update(data)
         model.__dict__.update(kwargs)
         if env is not None:
-            env = model._wrap_env(model._maybe_make_env(env, data.get("verbose", 0)), data.get("verbose", 0))
+            n_envs = model.n_envs if is_jax_env(env) else None
+            env = model._wrap_env(model._maybe_make_env(env, data.get("verbose", 0)), data.get("verbose", 0), n_envs=n_envs)
             check_for_correct_spaces(env, data["observation_space"], data["action_space"])
             model._check_n_envs(env.num_envs)
             model.n_envs = env.num_envs

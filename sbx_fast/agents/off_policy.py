@@ -38,6 +38,7 @@ from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_sto
 from sbx_fast.common.save_util import load_pickle, save_pickle
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, safe_mean, should_collect_more_steps
+from sbx_fast.envs.batched import BatchedJaxEnv
 
 
 def train_phase(
@@ -170,6 +171,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         sde_sample_freq: int = -1,
         use_sde_at_warmup: bool = False,
         supported_action_spaces: tuple[type[spaces.Space], ...] = (spaces.Box,),
+        n_envs: int | None = None,
     ) -> None:
         super().__init__(
             policy=policy,
@@ -186,6 +188,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             use_sde=use_sde,
             sde_sample_freq=sde_sample_freq,
             supported_action_spaces=supported_action_spaces,
+            n_envs=n_envs,
         )
         self.buffer_size = buffer_size
         self.batch_size = batch_size
@@ -542,6 +545,12 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         :param progress_bar: show a progress bar.
         :return: self.
         """
+        if isinstance(self.env, BatchedJaxEnv):
+            from sbx_fast.agents.device import learn_off_policy  # a JAX env: the whole loop runs compiled
+
+            return learn_off_policy(
+                self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
+            )
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )

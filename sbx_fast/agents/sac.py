@@ -473,6 +473,8 @@ class SAC(OffPolicyAlgorithm):
     :param verbose: 0 no output, 1 info (training logs), 2 debug.
     :param seed: seed of the PRNG keys, the warm-up actions and the environment.
     :param device: accepted for compatibility; JAX runs on its default device (set JAX_PLATFORMS to choose).
+    :param n_envs: number of worlds stepped together when ``env`` is a JAX env (a ``sbx_fast.envs.jax_env.JaxEnv``,
+        trained by the device driver, :mod:`sbx_fast.agents.device`); None means 1. Only valid with a JAX env.
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
@@ -516,6 +518,7 @@ class SAC(OffPolicyAlgorithm):
         verbose: int = 0,
         seed: int | None = None,
         device: str = "auto",
+        n_envs: int | None = None,
         _init_setup_model: bool = True,
     ) -> None:
         super().__init__(
@@ -540,6 +543,7 @@ class SAC(OffPolicyAlgorithm):
             verbose=verbose,
             device=device,
             seed=seed,
+            n_envs=n_envs,
             use_sde=use_sde,
             sde_sample_freq=sde_sample_freq,
             use_sde_at_warmup=use_sde_at_warmup,

@@ -198,6 +198,8 @@ class TQC(SAC):
     :param verbose: 0 no output, 1 info, 2 debug.
     :param seed: seed of the PRNG keys, the warm-up actions and the environment.
     :param device: accepted for compatibility; JAX runs on its default device.
+    :param n_envs: number of worlds stepped together when ``env`` is a JAX env (a ``sbx_fast.envs.jax_env.JaxEnv``,
+        trained by the device driver, :mod:`sbx_fast.agents.device`); None means 1. Only valid with a JAX env.
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
@@ -234,6 +236,7 @@ class TQC(SAC):
         verbose: int = 0,
         seed: int | None = None,
         device: str = "auto",
+        n_envs: int | None = None,
         _init_setup_model: bool = True,
     ) -> None:
         super().__init__(
@@ -265,6 +268,7 @@ class TQC(SAC):
             verbose=verbose,
             seed=seed,
             device=device,
+            n_envs=n_envs,
             _init_setup_model=False,
         )
         self.top_quantiles_to_drop_per_net = top_quantiles_to_drop_per_net

@@ -15,7 +15,7 @@ import numpy as np
 
 from sbx_fast.envs.jax_env import AutoResetWrapper, JaxEnv, State
 
-__all__ = ["BatchedJaxEnv", "is_jax_env"]
+__all__ = ["BatchedJaxEnv", "batch_jax_env", "is_jax_env"]
 
 
 def is_jax_env(env: Any) -> bool:
@@ -27,6 +27,30 @@ def is_jax_env(env: Any) -> bool:
     :return: True for a ``JaxEnv`` (wrapped or not).
     """
     return isinstance(env, JaxEnv)
+
+
+def batch_jax_env(env: Any, n_envs: int | None = None) -> BatchedJaxEnv:
+    """The env an algorithm holds for a JAX env: ``BatchedJaxEnv(env, n_envs)`` (``n_envs`` None: 1).
+
+    :param env: a :class:`~sbx_fast.envs.jax_env.JaxEnv`, or a :class:`BatchedJaxEnv` (kept as is).
+    :param n_envs: number of worlds; only valid with a JAX env.
+    :return: the batched env.
+    """
+    from sbx_fast.common.errors import SbxFastInputError
+
+    if isinstance(env, BatchedJaxEnv):
+        if n_envs is not None and n_envs != env.num_envs:
+            raise SbxFastInputError(f"n_envs={n_envs!r} differs from the BatchedJaxEnv's {env.num_envs} worlds")
+        return env
+    if not is_jax_env(env):
+        raise SbxFastInputError(
+            f"n_envs={n_envs!r} is only valid with a JAX env (a sbx_fast.envs.jax_env.JaxEnv such as "
+            f"sbx_fast.envs.pendulum.Pendulum, trained by the device driver), got {type(env).__name__}; "
+            "for several gymnasium envs pass a VecEnv, e.g. make_vec_env(env_id, n_envs=...)"
+        )
+    if n_envs is not None and (not isinstance(n_envs, (int, np.integer)) or isinstance(n_envs, bool) or n_envs < 1):
+        raise SbxFastInputError(f"n_envs must be an int >= 1, got {n_envs!r}")
+    return BatchedJaxEnv(env, 1 if n_envs is None else int(n_envs))
 
 
 class BatchedJaxEnv:
@@ -49,6 +73,7 @@ class BatchedJaxEnv:
         self.action_space = env.action_space
         self.states: State | None = None  # the worlds' current states, kept between learn() calls
         self._seed: int | None = None
+        self._jit_reset = jax.jit(self.reset_fn)
 
     @property
     def unwrapped(self) -> JaxEnv:
@@ -95,7 +120,7 @@ class BatchedJaxEnv:
 
         :return: observations, shape (n_envs, observation_size).
         """
-        self.states = jax.jit(self.reset_fn)(self.reset_key())
+        self.states = self._jit_reset(self.reset_key())
         return np.asarray(self.states.obs)
 
     def close(self) -> None:

@@ -1,0 +1,675 @@
+"""Device driver: whole training runs compiled on the accelerator, for one seed or many at once.
+
+When an algorithm is given a JAX env (``SAC("MlpPolicy", Pendulum(), n_envs=16)``; see
+:func:`sbx_fast.envs.batched.is_jax_env`), ``learn()`` comes here instead of the host loop. It compiles
+one *chunk* of K vec-env steps as a ``lax.scan``: each step picks the action (uniform before
+``learning_starts``, else the policy's), steps the N worlds, writes the transition into the device replay
+buffer and, every ``train_freq`` steps, runs ``gradient_steps`` updates through the very function the host
+driver compiles (:func:`sbx_fast.agents.off_policy.train_phase`), so both drivers apply the same updates to
+the same transitions. Between chunks the host replays the chunk's per-step records to the callbacks (one
+``on_step`` per vec-env step, as SB3 counts them), the episode statistics and the logger.
+
+What differs from the host loop, on purpose:
+
+- callbacks and the logger see the model as it is at the end of its chunk (``model.device_chunk_steps``,
+  default ``min(1000, steps / 4)`` vec-env steps, bounds that lag); a callback that stops training stops it
+  at the end of the chunk;
+- the learning-rate schedule is evaluated on the host for every step of the chunk and passed in, so any
+  Python schedule works and a changing rate never recompiles;
+- ``train_freq`` must count steps (an episode count differs between worlds and seeds), and ``action_noise``
+  is not supported.
+
+Many seeds (:func:`train_seeds`) vmap the same chunk over a leading seed axis. Everything that decides
+control flow stays *outside* that axis: the step clock, the ring position, the "was there a training
+phase" flag and the algorithm's update counter ``n_updates`` (which times ``policy_delay``) are shared, so
+every ``lax.cond`` (warm-up, train every ``train_freq``, policy delay) stays a branch instead of becoming a
+select that runs both sides. Keys are threefry (JAX's default), whose streams under vmap are those of each
+key alone; with several devices the seed axis is sharded across them.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from sbx_fast.agents.off_policy import POLICY_METRICS, train_phase
+from sbx_fast.common.buffers import ReplayData, insert_chunk
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
+from sbx_fast.envs.batched import BatchedJaxEnv
+from sbx_fast.envs.jax_env import State
+
+__all__ = [
+    "ChunkRecord",
+    "Clock",
+    "OffPolicyCarry",
+    "OffPolicySpec",
+    "SeedsResult",
+    "learn_off_policy",
+    "off_policy_chunk",
+    "train_seeds",
+]
+
+
+class OffPolicyCarry(struct.PyTreeNode):
+    """What one seed carries from step to step (vmapped over seeds by :func:`train_seeds`)."""
+
+    algo: Any  # the algorithm's state; its n_updates is shared between seeds (see shared_axes)
+    data: ReplayData  # replay storage, leading axes (buffer_size // n_envs, n_envs)
+    env: State  # the worlds' states, leading axis n_envs
+    action: jax.Array  # (n_envs, action_dim): the policy's action for env.obs, drawn by the last training phase
+    ep_return: jax.Array  # (n_envs,) float32: return of the running episodes
+    ep_length: jax.Array  # (n_envs,) int32
+    key: jax.Array  # warm-up actions (apart from algo.key, as the host draws them from NumPy)
+
+
+class Clock(struct.PyTreeNode):
+    """Counters shared by every seed: they decide the control flow, so they are never vmapped."""
+
+    num_timesteps: jax.Array  # int32: env steps over all worlds, as model.num_timesteps
+    rollout_steps: jax.Array  # int32: vec-env steps since learn() started (train_freq counts them)
+    pos: jax.Array  # int32: ring write position of the replay buffer
+    full: jax.Array  # bool: whether the ring has wrapped
+    prefetched: jax.Array  # bool: the last step ended with a training phase, so carry.action is fresh
+
+
+class ChunkRecord(struct.PyTreeNode):
+    """Per-step records of one seed, leading axes (K, n_envs): what the host replays to callbacks and logs."""
+
+    rewards: jax.Array
+    dones: jax.Array
+    ep_returns: jax.Array  # return of the episode that ended at this step (0 where none did)
+    ep_lengths: jax.Array
+    metrics: dict[str, jax.Array]  # leading axis K: the training phase's means (0 on steps without one)
+
+
+@dataclass(frozen=True)
+class OffPolicySpec:
+    """Static description of a device-driver run of a replay-buffer algorithm (closed over by the chunk).
+
+    :param fns: the algorithm's functions (``init`` / ``act`` / ``update`` / ``actor_variables``).
+    :param env: the batched env.
+    :param batch_size: minibatch size.
+    :param gamma: discount.
+    :param n_steps: n-step return length.
+    :param learning_starts: env steps with uniform random actions, before any update.
+    :param train_freq: vec-env steps between training phases.
+    :param gradient_steps: updates per training phase (already resolved from -1).
+    :param handle_timeouts: store time-outs apart from terminations (bootstrap truncated episodes).
+    :param low: lower action bounds (float32).
+    :param high: upper action bounds (float32).
+    """
+
+    fns: Any
+    env: BatchedJaxEnv
+    batch_size: int
+    gamma: float
+    n_steps: int
+    learning_starts: int
+    train_freq: int
+    gradient_steps: int
+    handle_timeouts: bool
+    low: np.ndarray = field(repr=False)
+    high: np.ndarray = field(repr=False)
+
+
+def off_policy_chunk(
+    spec: OffPolicySpec, carry: OffPolicyCarry, clock: Clock, learning_rates: jax.Array, n_active: jax.Array
+) -> tuple[OffPolicyCarry, Clock, ChunkRecord, jax.Array]:
+    """Run ``len(learning_rates)`` vec-env steps of collection and training as one ``lax.scan`` (pure).
+
+    Steps past ``n_active`` do nothing, so the last, shorter chunk of a run reuses the same program.
+
+    :param spec: the static description.
+    :param carry: per-seed state.
+    :param clock: shared counters.
+    :param learning_rates: the learning rate of a training phase at each step, shape (K,).
+    :param n_active: how many of the K steps to run (traced).
+    :return: (carry, clock, per-step records, per-step "a training phase ran" flags, shape (K,)).
+    """
+    fns, n_envs = spec.fns, spec.env.num_envs
+    low, high = jnp.asarray(spec.low), jnp.asarray(spec.high)
+    n_actions = low.shape[-1]
+    buffer_size = carry.data.actions.shape[0]
+
+    def train(algo: Any, data: ReplayData, row: ReplayData, pos: jax.Array, clock_after: Clock, lr: jax.Array, obs: Any):
+        return train_phase(  # (state, data, metric means, next actions[, gSDE matrices])
+            fns,
+            spec.batch_size,
+            spec.gamma,
+            spec.n_steps,
+            algo,
+            data,
+            row,
+            jnp.int32(1),
+            pos,
+            clock_after.pos,
+            clock_after.full,
+            jnp.int32(spec.gradient_steps),
+            lr,
+            None,
+            obs,
+        )[:4]
+
+    def phase_metrics(c: OffPolicyCarry) -> dict:
+        return train(c.algo, c.data, _row(c, c.env.obs, c.action, c.env), clock.pos, clock, learning_rates[0], c.env.obs)[2]
+
+    metric_shapes = jax.eval_shape(phase_metrics, carry)
+    zero_metrics = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
+
+    def env_step(carry: OffPolicyCarry, clock: Clock, lr: jax.Array) -> tuple[OffPolicyCarry, Clock, ChunkRecord, jax.Array]:
+        key, warm_key = jax.random.split(carry.key)
+
+        # The action, chosen as the host driver chooses it (the branch index is shared: a real branch).
+        def uniform(algo: Any) -> tuple[Any, jax.Array]:
+            return algo, jax.random.uniform(warm_key, (n_envs, n_actions), jnp.float32, -1.0, 1.0)
+
+        def prefetched(algo: Any) -> tuple[Any, jax.Array]:
+            return algo, carry.action
+
+        def sample(algo: Any) -> tuple[Any, jax.Array]:
+            algo_key, sub = jax.random.split(algo.key)
+            return algo.replace(key=algo_key), fns.act(fns.actor_variables(algo), carry.env.obs, sub, False)
+
+        branch = jnp.where(clock.num_timesteps < spec.learning_starts, 0, jnp.where(clock.prefetched, 1, 2))
+        algo, policy_action = jax.lax.switch(branch, (uniform, prefetched, sample), carry.algo)
+        # The host's round trip: predict() unscales to the env's bounds, the buffer keeps it rescaled to [-1, 1].
+        unscaled = low + 0.5 * (policy_action + 1.0) * (high - low)
+        buffer_action = 2.0 * ((unscaled - low) / (high - low)) - 1.0
+        env_action = low + 0.5 * (buffer_action + 1.0) * (high - low)
+
+        env_state = spec.env.step_fn(carry.env, env_action)
+        row = _row(carry, env_state.info["final_obs"], buffer_action, env_state, spec.handle_timeouts)
+        clock_after = clock.replace(
+            num_timesteps=clock.num_timesteps + n_envs,
+            rollout_steps=clock.rollout_steps + 1,
+            pos=(clock.pos + 1) % buffer_size,
+            full=jnp.logical_or(clock.full, clock.pos + 1 == buffer_size),
+        )
+        do_train = (clock_after.rollout_steps % spec.train_freq == 0) & (clock_after.num_timesteps > spec.learning_starts)
+        do_train = do_train & (spec.gradient_steps > 0)
+
+        def with_training(algo: Any, data: ReplayData) -> tuple[Any, ReplayData, dict, jax.Array]:
+            return train(algo, data, row, clock.pos, clock_after, lr, env_state.obs)
+
+        def without(algo: Any, data: ReplayData) -> tuple[Any, ReplayData, dict, jax.Array]:
+            return algo, insert_chunk(data, row, jnp.int32(1), clock.pos), zero_metrics, carry.action
+
+        algo, data, metrics, next_action = jax.lax.cond(do_train, with_training, without, algo, carry.data)
+
+        ep_return = carry.ep_return + env_state.reward
+        ep_length = carry.ep_length + 1
+        done = env_state.done.astype(bool)
+        record = ChunkRecord(
+            rewards=env_state.reward,
+            dones=env_state.done,
+            ep_returns=jnp.where(done, ep_return, 0.0),
+            ep_lengths=jnp.where(done, ep_length, 0),
+            metrics=metrics,
+        )
+        carry = carry.replace(
+            algo=algo,
+            data=data,
+            env=env_state,
+            action=next_action,
+            ep_return=jnp.where(done, 0.0, ep_return),
+            ep_length=jnp.where(done, 0, ep_length),
+            key=key,
+        )
+        return carry, clock_after.replace(prefetched=do_train), record, do_train
+
+    def skip(carry: OffPolicyCarry, clock: Clock, lr: jax.Array) -> tuple[OffPolicyCarry, Clock, ChunkRecord, jax.Array]:
+        zeros = jnp.zeros((n_envs,), jnp.float32)
+        record = ChunkRecord(zeros, zeros, zeros, jnp.zeros((n_envs,), jnp.int32), zero_metrics)
+        return carry, clock, record, jnp.zeros((), bool)
+
+    def body(pair: tuple[OffPolicyCarry, Clock], xs: tuple[jax.Array, jax.Array]):
+        carry, clock = pair
+        lr, index = xs
+        carry, clock, record, trained = jax.lax.cond(index < n_active, env_step, skip, carry, clock, lr)
+        return (carry, clock), (record, trained)
+
+    steps = jnp.arange(learning_rates.shape[0])
+    (carry, clock), (records, trained) = jax.lax.scan(body, (carry, clock), (learning_rates, steps))
+    return carry, clock, records, trained
+
+
+def _row(carry: OffPolicyCarry, next_obs: Any, action: jax.Array, env_state: State, handle_timeouts: bool = True) -> Any:
+    """One vec-env step as a one-row chunk for :func:`insert_chunk` (leading axes (1, n_envs))."""
+    timeouts = env_state.info["truncation"] if handle_timeouts else jnp.zeros_like(env_state.done)
+    return jax.tree_util.tree_map(
+        lambda x: jnp.asarray(x)[None],
+        ReplayData(
+            observations=carry.env.obs,
+            next_observations=next_obs,
+            actions=action,
+            rewards=env_state.reward.astype(jnp.float32),
+            dones=env_state.done.astype(jnp.float32),
+            timeouts=timeouts.astype(jnp.float32),
+        ),
+    )
+
+
+def shared_axes(carry: OffPolicyCarry) -> OffPolicyCarry:
+    """vmap axes of a carry over seeds: 0 everywhere but the algorithm's update counter, which is shared.
+
+    :param carry: a carry (of one seed, or stacked).
+    :return: the same structure with 0 / None leaves, for ``in_axes`` / ``out_axes``.
+    """
+    axes = jax.tree_util.tree_map(lambda _: 0, carry)
+    if hasattr(carry.algo, "n_updates"):
+        axes = axes.replace(algo=axes.algo.replace(n_updates=None))
+    return axes
+
+
+# ---------------------------------------------------------------------------------------------
+# The host side: learn() of one model
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class DeviceRun:
+    """What a model keeps between device-driver learn() calls (attribute ``_jit_device``: the ``_jit``
+    prefix keeps it out of saved files, as compiled functions are)."""
+
+    spec: OffPolicySpec
+    chunk: Any  # the jitted chunk
+    carry: OffPolicyCarry | None = None
+    clock: Clock | None = None
+
+
+def make_spec(model: Any) -> OffPolicySpec:
+    """The static description of ``model``'s device-driver run (checks what the device driver supports).
+
+    :param model: an off-policy algorithm whose env is a :class:`BatchedJaxEnv`.
+    :return: the spec.
+    """
+    if model.train_freq.unit != TrainFrequencyUnit.STEP:
+        raise SbxFastInputError(
+            f"The device driver needs train_freq in steps, got {model.train_freq}: episodes end at different "
+            "steps in different worlds; use train_freq=(n, 'step')"
+        )
+    if getattr(model, "use_sde", False):
+        raise SbxFastInputError("gSDE (use_sde=True) is not supported with a JAX env (device driver) yet: use use_sde=False")
+    if model.action_noise is not None:
+        raise SbxFastInputError("action_noise is not supported with a JAX env (device driver): use action_noise=None")
+    env: BatchedJaxEnv = model.env
+    gradient_steps = model.gradient_steps if model.gradient_steps >= 0 else model.train_freq.frequency * env.num_envs
+    space = model.action_space
+    return OffPolicySpec(
+        fns=model._fns,
+        env=env,
+        batch_size=int(model.batch_size),
+        gamma=float(model.gamma),
+        n_steps=int(getattr(model.replay_buffer, "n_steps", 1)),
+        learning_starts=int(model.learning_starts),
+        train_freq=int(model.train_freq.frequency),
+        gradient_steps=int(gradient_steps),
+        handle_timeouts=bool(model.replay_buffer.handle_timeout_termination),
+        low=np.asarray(space.low, np.float32).reshape(-1),
+        high=np.asarray(space.high, np.float32).reshape(-1),
+    )
+
+
+def _same_spec(a: OffPolicySpec, b: OffPolicySpec) -> bool:
+    fields = ("fns", "env", "batch_size", "gamma", "n_steps", "learning_starts", "train_freq", "gradient_steps")
+    return all(getattr(a, f) is getattr(b, f) or getattr(a, f) == getattr(b, f) for f in fields) and (
+        a.handle_timeouts == b.handle_timeouts and np.array_equal(a.low, b.low) and np.array_equal(a.high, b.high)
+    )
+
+
+def _run_for(model: Any) -> DeviceRun:
+    spec = make_spec(model)
+    run = getattr(model, "_jit_device", None)
+    if run is None or not _same_spec(run.spec, spec):
+        # A changed hyperparameter compiles a new chunk; the run goes on from where it was.
+        chunk = jax.jit(partial(off_policy_chunk, spec), donate_argnums=(0,))
+        run = DeviceRun(spec=spec, chunk=chunk, carry=None if run is None else run.carry)
+        model._jit_device = run
+    return run
+
+
+def _fresh_carry(model: Any, env_states: State, key: jax.Array) -> OffPolicyCarry:
+    n_envs = model.env.num_envs
+    buffer = model.replay_buffer
+    buffer.flush()
+    return OffPolicyCarry(
+        algo=model.state,
+        data=buffer.data,
+        env=env_states,
+        action=jnp.zeros((n_envs, model.action_space.shape[0]), jnp.float32),
+        ep_return=jnp.zeros((n_envs,), jnp.float32),
+        ep_length=jnp.zeros((n_envs,), jnp.int32),
+        key=key,
+    )
+
+
+def _chunk_steps(model: Any, remaining_vec_steps: int) -> int:
+    chosen = getattr(model, "device_chunk_steps", None)
+    if chosen is not None:
+        if not isinstance(chosen, (int, np.integer)) or chosen < 1:
+            raise SbxFastInputError(f"device_chunk_steps must be an int >= 1, got {chosen!r}")
+        return int(chosen)
+    return int(min(1000, max(1, -(-remaining_vec_steps // 4))))
+
+
+def _learning_rates(model: Any, start: int, n_envs: int, count: int) -> np.ndarray:
+    """The host driver's rate at each step's training phase: the schedule at 1 - num_timesteps / total."""
+    total = max(model._total_timesteps, 1)
+    return np.array([model.lr_schedule(1.0 - (start + (i + 1) * n_envs) / total) for i in range(count)], np.float32)
+
+
+def learn_off_policy(
+    model: Any,
+    total_timesteps: int,
+    callback: MaybeCallback = None,
+    log_interval: int = 4,
+    tb_log_name: str = "run",
+    reset_num_timesteps: bool = True,
+    progress_bar: bool = False,
+) -> Any:
+    """``learn()`` of a replay-buffer algorithm on a JAX env (arguments as ``OffPolicyAlgorithm.learn``).
+
+    :return: the model.
+    """
+    run = _run_for(model)
+    fresh_env = reset_num_timesteps or model._last_obs is None
+    total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+    env: BatchedJaxEnv = model.env
+    n_envs = env.num_envs
+    if fresh_env or run.carry is None:
+        warm_key = jax.random.fold_in(model._key_from_seed(), 2)
+        run.carry = _fresh_carry(model, env.states, warm_key)
+    else:
+        run.carry = run.carry.replace(algo=model.state, data=model.replay_buffer.data)
+    buffer = model.replay_buffer
+    run.clock = Clock(
+        num_timesteps=jnp.int32(model.num_timesteps),
+        rollout_steps=jnp.int32(0),
+        pos=jnp.int32(buffer.pos),
+        full=jnp.bool_(buffer.full),
+        prefetched=jnp.bool_(False),
+    )
+    callback.on_training_start(locals(), globals())
+    remaining = -(-(total_timesteps - model.num_timesteps) // n_envs)
+    k = _chunk_steps(model, remaining)
+    delay = int(getattr(model._fns.config, "policy_delay", 1))
+    spec = run.spec
+    while model.num_timesteps < total_timesteps:
+        n_active = min(k, -(-(total_timesteps - model.num_timesteps) // n_envs))
+        start = model.num_timesteps
+        lrs = _learning_rates(model, start, n_envs, k)
+        callback.on_rollout_start()
+        carry, clock, records, trained = run.chunk(run.carry, run.clock, lrs, np.int32(n_active))
+        run.carry, run.clock = carry, clock
+        model.state = carry.algo
+        buffer.data = carry.data
+        buffer.pos, buffer.full = int(clock.pos), bool(clock.full)
+        trained = np.asarray(trained)
+        if trained.any():
+            _record_train(model, records.metrics, trained, lrs, spec.gradient_steps, delay)
+        continue_training = _replay(model, callback, records, start, n_active, n_envs, log_interval)
+        model.num_timesteps = start + n_active * n_envs
+        model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
+        callback.on_rollout_end()
+        if not continue_training:
+            break
+    env.states = run.carry.env
+    model._last_obs = np.asarray(run.carry.env.obs)
+    callback.on_training_end()
+    return model
+
+
+def _record_train(model: Any, metrics: dict, trained: np.ndarray, lrs: np.ndarray, gradient_steps: int, delay: int) -> None:
+    """Log the chunk's training as the host driver logs a phase, averaged over the chunk's phases (the actor's
+    and alpha's losses over the phases that had a policy step)."""
+    phases = np.nonzero(trained)[0]
+    before = model._n_updates + gradient_steps * np.arange(len(phases))
+    had_policy = (before + gradient_steps) // delay > before // delay
+    model._n_updates += gradient_steps * len(phases)
+    model.logger.record("train/learning_rate", float(lrs[phases[-1]]))
+    model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
+    for name, value in metrics.items():
+        key = model._metric_keys.get(name)
+        if key is None or (name == "ent_coef_loss" and not model._fns.config.learn_ent_coef):
+            continue
+        value = np.asarray(value)[phases]
+        if name in POLICY_METRICS:
+            if not had_policy.any():
+                continue
+            value = value[had_policy]
+        model.logger.record(key, float(np.mean(value)))
+
+
+def _replay(
+    model: Any, callback: Any, records: ChunkRecord, start: int, n_active: int, n_envs: int, log_interval: int | None
+) -> bool:
+    """Hand the chunk's steps to the callbacks and the episode statistics, one vec-env step at a time."""
+    rewards = np.asarray(records.rewards)
+    dones = np.asarray(records.dones) > 0
+    ep_returns, ep_lengths = np.asarray(records.ep_returns), np.asarray(records.ep_lengths)
+    no_infos: list[dict] = [{} for _ in range(n_envs)]
+    elapsed = round(time.time() - model.start_time / 1e9, 6)
+    continue_training = True
+    for i in range(n_active):
+        model.num_timesteps = start + (i + 1) * n_envs
+        infos = no_infos
+        ended = np.nonzero(dones[i])[0]
+        if len(ended):
+            infos = [{} for _ in range(n_envs)]
+            for j in ended:
+                episode = {"r": float(ep_returns[i, j]), "l": int(ep_lengths[i, j]), "t": elapsed}
+                infos[j] = {"episode": episode}
+                model.ep_info_buffer.append(episode)
+        if continue_training:
+            callback.update_locals({"rewards": rewards[i], "dones": dones[i], "infos": infos})
+            continue_training = bool(callback.on_step())
+        model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
+        for _ in ended:
+            model._episode_num += 1
+            if log_interval is not None and model._episode_num % log_interval == 0:
+                model._dump_logs()
+        if not continue_training:
+            break
+    return continue_training
+
+
+# ---------------------------------------------------------------------------------------------
+# Many seeds in one program
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class SeedsResult:
+    """What :func:`train_seeds` returns.
+
+    :param models: one trained model per seed, each as if trained alone (it can ``predict``, ``save`` and
+        continue with ``learn(..., reset_num_timesteps=False)``).
+    :param seeds: the seeds, in the order of ``models``.
+    :param curves: per seed, the finished episodes: ``timesteps`` (env steps at the episode's end),
+        ``ep_returns`` and ``ep_lengths``, numpy arrays in the order the episodes ended.
+    :param wall_time: seconds the training took (compilation included).
+    """
+
+    models: list[Any]
+    seeds: list[int]
+    curves: list[dict[str, np.ndarray]]
+    wall_time: float
+
+
+def _leaves_with_axes(axes: Any, tree: Any) -> tuple[list, list, Any]:
+    axis_leaves = jax.tree_util.tree_leaves(axes, is_leaf=lambda x: x is None)
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    return axis_leaves, leaves, treedef
+
+
+def stack_seeds(axes: Any, trees: list[Any]) -> Any:
+    """Stack per-seed pytrees along a new leading axis, except the leaves whose axis is None (taken from the first).
+
+    :param axes: the axes (as :func:`shared_axes` returns them).
+    :param trees: one pytree per seed.
+    :return: the stacked pytree.
+    """
+    axis_leaves, _, treedef = _leaves_with_axes(axes, trees[0])
+    per_seed = [jax.tree_util.tree_leaves(t) for t in trees]
+    stacked = [jnp.stack([p[i] for p in per_seed]) if ax == 0 else per_seed[0][i] for i, ax in enumerate(axis_leaves)]
+    return jax.tree_util.tree_unflatten(treedef, stacked)
+
+
+def unstack_seed(axes: Any, stacked: Any, index: int) -> Any:
+    """One seed's pytree out of a stacked one (the inverse of :func:`stack_seeds`).
+
+    :param axes: the axes.
+    :param stacked: the stacked pytree.
+    :param index: the seed's position.
+    :return: that seed's pytree.
+    """
+    axis_leaves, leaves, treedef = _leaves_with_axes(axes, stacked)
+    return jax.tree_util.tree_unflatten(
+        treedef, [x[index] if ax == 0 else x for x, ax in zip(leaves, axis_leaves, strict=True)]
+    )
+
+
+def _seed_sharding(axes: Any, tree: Any, n_seeds: int) -> Any:
+    """Shardings placing the seed axis across the devices (the largest count that divides the seeds), or None."""
+    n_devices = max(d for d in range(1, jax.device_count() + 1) if n_seeds % d == 0)
+    if n_devices == 1:
+        return None
+    mesh = jax.sharding.Mesh(np.array(jax.devices()[:n_devices]), ("seeds",))
+    split = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("seeds"))
+    replicated = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
+    axis_leaves, _, treedef = _leaves_with_axes(axes, tree)
+    return jax.tree_util.tree_unflatten(treedef, [split if ax == 0 else replicated for ax in axis_leaves]), replicated
+
+
+def train_seeds(
+    algorithm: type,
+    env: Any,
+    seeds: Any,
+    total_timesteps: int,
+    policy: str = "MlpPolicy",
+    n_envs: int = 1,
+    chunk_steps: int | None = None,
+    shard: bool = True,
+    **kwargs: Any,
+) -> SeedsResult:
+    """Train one model per seed in a single compiled program: the device driver's chunk, vmapped over seeds.
+
+    Each seed gets what ``algorithm(policy, env, n_envs=n_envs, seed=seed, **kwargs).learn(total_timesteps)``
+    gives it alone (same keys, same warm-up, same updates; the floating-point results may differ in the last
+    bits where XLA batches a matrix product differently). The step clock and the update counter are shared by
+    the seeds, so warm-up, train_freq and policy_delay stay real branches. With several devices (and shard=True)
+    the seed axis is split across as many of them as divide the number of seeds. Callbacks and the logger are
+    not run; the learning curves come back instead.
+
+    :param algorithm: SAC, TQC, DroQ or CrossQ.
+    :param env: a JAX env (:class:`sbx_fast.envs.jax_env.JaxEnv`).
+    :param seeds: the seeds (an iterable of ints).
+    :param total_timesteps: env steps per seed (over its n_envs worlds).
+    :param policy: the policy name.
+    :param n_envs: worlds per seed.
+    :param chunk_steps: vec-env steps per compiled chunk (default: as ``learn()`` chooses).
+    :param shard: split the seeds across the devices when there are several.
+    :param kwargs: the algorithm's other constructor arguments (learning_rate, buffer_size, ...).
+    :return: the models and their learning curves.
+    """
+    start_time = time.time()
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise SbxFastInputError("train_seeds needs at least one seed")
+    if "seed" in kwargs:
+        raise SbxFastInputError("pass the seeds as seeds=..., not seed=")
+    if jax.config.jax_default_prng_impl not in ("threefry2x32", "threefry"):
+        raise SbxFastInputError(
+            f"train_seeds needs the threefry PRNG (jax_default_prng_impl={jax.config.jax_default_prng_impl!r}): "
+            "other implementations do not give each seed its own stream under vmap"
+        )
+    models = [algorithm(policy, env, n_envs=n_envs, seed=seed, **kwargs) for seed in seeds]
+    first = models[0]
+    spec = make_spec(first)
+    batched: BatchedJaxEnv = first.env
+    env_keys = jnp.stack([jax.random.fold_in(jax.random.PRNGKey(seed), 1) for seed in seeds])
+    env_states = jax.jit(jax.vmap(batched.reset_fn))(env_keys)
+    carries = []
+    for i, (model, seed) in enumerate(zip(models, seeds, strict=True)):
+        model.device_chunk_steps = chunk_steps
+        model._total_timesteps = int(total_timesteps)
+        model.start_time = time.time_ns()
+        carries.append(
+            _fresh_carry(
+                model, jax.tree_util.tree_map(lambda x, i=i: x[i], env_states), jax.random.fold_in(jax.random.PRNGKey(seed), 2)
+            )
+        )
+        model.replay_buffer.data = None  # the stacked copy is the only one during training
+    axes = shared_axes(carries[0])
+    carry = stack_seeds(axes, carries)
+    del carries
+    clock = Clock(
+        num_timesteps=jnp.int32(0),
+        rollout_steps=jnp.int32(0),
+        pos=jnp.int32(0),
+        full=jnp.bool_(False),
+        prefetched=jnp.bool_(False),
+    )
+    shardings = _seed_sharding(axes, carry, len(seeds)) if shard else None
+    if shardings is not None:
+        carry = jax.device_put(carry, shardings[0])
+        clock = jax.device_put(clock, shardings[1])
+    chunk = jax.jit(
+        jax.vmap(partial(off_policy_chunk, spec), in_axes=(axes, None, None, None), out_axes=(axes, None, 0, None)),
+        donate_argnums=(0,),
+    )
+    n_envs = batched.num_envs
+    k = _chunk_steps(first, -(-int(total_timesteps) // n_envs))
+    done_steps = 0
+    episodes: list[list[np.ndarray]] = [[] for _ in seeds]
+    n_phases = 0
+    while done_steps * n_envs < total_timesteps:
+        n_active = min(k, -(-(int(total_timesteps) - done_steps * n_envs) // n_envs))
+        lrs = _learning_rates(first, done_steps * n_envs, n_envs, k)
+        carry, clock, records, trained = chunk(carry, clock, lrs, np.int32(n_active))
+        n_phases += int(np.asarray(trained).sum())
+        dones = np.asarray(records.dones) > 0  # (seeds, K, n_envs)
+        returns, lengths = np.asarray(records.ep_returns), np.asarray(records.ep_lengths)
+        for s in range(len(seeds)):
+            step, world = np.nonzero(dones[s])
+            timesteps = (done_steps + step + 1) * n_envs
+            episodes[s].append(np.stack([timesteps, returns[s, step, world], lengths[s, step, world]], axis=1))
+        done_steps += n_active
+    curves = []
+    for i, model in enumerate(models):
+        own = unstack_seed(axes, carry, i)
+        model.state = own.algo
+        model.replay_buffer.data = own.data
+        model.replay_buffer.pos, model.replay_buffer.full = int(clock.pos), bool(clock.full)
+        model.num_timesteps = done_steps * n_envs
+        model._n_updates = n_phases * spec.gradient_steps
+        model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
+        model.env = BatchedJaxEnv(env, n_envs)
+        model.env.states = own.env
+        model._last_obs = np.asarray(own.env.obs)
+        table = np.concatenate(episodes[i]) if episodes[i] else np.zeros((0, 3))
+        curve = {
+            "timesteps": table[:, 0].astype(np.int64),
+            "ep_returns": table[:, 1],
+            "ep_lengths": table[:, 2].astype(np.int64),
+        }
+        curves.append(curve)
+        model.ep_info_buffer = deque(maxlen=model._stats_window_size)
+        model.ep_success_buffer = deque(maxlen=model._stats_window_size)
+        model.ep_info_buffer.extend(
+            {"r": float(r), "l": int(n), "t": 0.0} for r, n in zip(curve["ep_returns"], curve["ep_lengths"], strict=True)
+        )
+        model._episode_num = len(curve["ep_returns"])
+        model._jit_device = None
+        run = _run_for(model)
+        run.carry, run.clock = own, clock
+    return SeedsResult(models=models, seeds=seeds, curves=curves, wall_time=time.time() - start_time)

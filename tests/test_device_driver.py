@@ -1,0 +1,274 @@
+"""The device driver (sbx_fast/agents/device.py): whole training runs compiled, one seed or many at once.
+
+The toy env below exists twice, as a JAX env and as a gymnasium env, with float32 arithmetic that is exact
+(a multiplication by 0.25, one addition, a clip), so that both drivers see bitwise the same transitions.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from sbx_fast import SAC
+from sbx_fast.common.callbacks import BaseCallback, StopTrainingOnMaxEpisodes
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.evaluation import evaluate_policy
+from sbx_fast.common.logger import configure
+from sbx_fast.common.monitor import Monitor
+from sbx_fast.envs.batched import BatchedJaxEnv
+from sbx_fast.envs.jax_env import JaxEnv, State
+from sbx_fast.envs.pendulum import Pendulum
+
+EP_LENGTH = 10
+SMALL = dict(policy_kwargs=dict(net_arch=[16, 16]), batch_size=8, buffer_size=200)
+
+
+class ToyJax(JaxEnv):
+    """x' = clip(x + a / 4, -1, 1), reward -x'^2, x0 = 0.5, episodes of EP_LENGTH steps (truncated)."""
+
+    traces = 0
+
+    def reset(self, rng: jax.Array) -> State:
+        zero = jnp.zeros((), jnp.float32)
+        info = {"steps": jnp.zeros((), jnp.int32), "truncation": zero, "rng": rng}
+        obs = jnp.full((1,), 0.5, jnp.float32)
+        return State(pipeline_state=obs, obs=obs, reward=zero, done=zero, info=info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        type(self).traces += 1
+        x = jnp.clip(state.obs + 0.25 * action, -1.0, 1.0)
+        steps = state.info["steps"] + 1
+        truncation = (steps >= EP_LENGTH).astype(jnp.float32)
+        info = {**state.info, "steps": steps, "truncation": truncation}
+        return state.replace(pipeline_state=x, obs=x, reward=-(x[0] * x[0]), done=truncation, info=info)
+
+    @property
+    def observation_size(self) -> int:
+        return 1
+
+    @property
+    def action_size(self) -> int:
+        return 1
+
+    @property
+    def observation_space(self) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+
+class ToyGym(gym.Env):
+    """The same env for the host driver."""
+
+    observation_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+    action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x, self.t = np.full((1,), 0.5, np.float32), 0
+        return self.x.copy(), {}
+
+    def step(self, action):
+        self.x = np.clip(self.x + np.float32(0.25) * np.asarray(action, np.float32), -1.0, 1.0).astype(np.float32)
+        self.t += 1
+        return self.x.copy(), float(-(self.x[0] * self.x[0])), False, self.t >= EP_LENGTH, {}
+
+
+def leaves(model):
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(model.state)]
+
+
+def test_device_and_host_drivers_apply_the_same_updates():
+    kwargs = dict(learning_starts=0, seed=3, **SMALL)
+    host = SAC("MlpPolicy", ToyGym(), **kwargs).learn(60)
+    device = SAC("MlpPolicy", ToyJax(), **kwargs)
+    device.device_chunk_steps = 25  # three chunks, the last one partly idle
+    device.learn(60)
+    assert host.num_timesteps == device.num_timesteps == 60
+    buffer_h, buffer_d = host.replay_buffer, device.replay_buffer
+    assert buffer_h.pos == buffer_d.pos == 60
+    for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+        np.testing.assert_allclose(getattr(buffer_d, name), getattr(buffer_h, name), rtol=1e-6, atol=1e-7, err_msg=name)
+    for a, b in zip(leaves(host), leaves(device), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    assert host._n_updates == device._n_updates == 60
+    assert [e["r"] for e in host.ep_info_buffer] == pytest.approx([e["r"] for e in device.ep_info_buffer], rel=1e-5)
+
+
+# One configuration for most tests, so that they share one compiled chunk (JAX's cache, set up in conftest.py).
+CFG = dict(n_envs=2, learning_starts=10, **SMALL)
+CHUNK = 8
+
+
+def short_pendulum() -> Pendulum:
+    return Pendulum(max_episode_steps=10)
+
+
+def make_model(seed: int = 0) -> SAC:
+    model = SAC("MlpPolicy", short_pendulum(), seed=seed, **CFG)
+    model.device_chunk_steps = CHUNK
+    return model
+
+
+def test_callbacks_logger_and_compile_once_per_learn(tmp_path):
+    seen = []
+
+    class Record(BaseCallback):
+        def _on_step(self) -> bool:
+            seen.append((self.num_timesteps, int(np.sum(self.locals["dones"]))))
+            return True
+
+    model = make_model()
+    traces = {"n": 0}
+    step = model.env.env.env.step
+
+    def counting_step(state, action):
+        traces["n"] += 1
+        return step(state, action)
+
+    model.env.env.env.step = counting_step
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(40, callback=Record(), log_interval=1)
+    assert traces["n"] == 1
+    assert model._jit_device.chunk._cache_size() == 1
+    assert [t for t, _ in seen] == list(range(2, 42, 2))  # one on_step per vec-env step, as SB3 counts
+    assert sum(d for _, d in seen) == 2 * 2  # two worlds, episodes of 10 steps
+    assert len(model.ep_info_buffer) == 4 and all(e["l"] == 10 for e in model.ep_info_buffer)
+    assert model._episode_num == 4 and model._n_updates == 15  # updates after steps 6..20 (num_timesteps > 10)
+    model.logger.close()
+    with open(tmp_path / "progress.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4  # log_interval=1: a dump per episode
+    # As in SB3, the second of two episodes ending at one step dumps without the train/ keys the first took.
+    for key in ("rollout/ep_rew_mean", "time/fps", "train/critic_loss", "train/actor_loss", "train/ent_coef"):
+        assert rows[2].get(key, "") != "", key
+    assert rows[2]["train/n_updates"] == "15" and rows[2]["time/total_timesteps"] == "40"
+    model.set_logger(configure(None, []))
+
+    model.learn(48, reset_num_timesteps=False)  # three more chunks: no new trace, no new compile
+    assert traces["n"] == 1 and model._jit_device.chunk._cache_size() == 1
+    assert model.num_timesteps == 88
+
+    # A stop callback stops at the end of its chunk: the first episodes end at vec-env step 10, in the second.
+    model.learn(400, callback=StopTrainingOnMaxEpisodes(max_episodes=1))
+    assert model.num_timesteps == 32
+    assert traces["n"] == 1 and model._jit_device.chunk._cache_size() == 1
+
+
+def test_errors():
+    with pytest.raises(SbxFastInputError, match="only valid with a JAX env"):
+        SAC("MlpPolicy", "Pendulum-v1", n_envs=4)
+    model = SAC("MlpPolicy", ToyJax(), train_freq=(1, "episode"), **SMALL)
+    with pytest.raises(SbxFastInputError, match="train_freq in steps"):
+        model.learn(10)
+
+
+def test_save_load_round_trip_onto_gymnasium(tmp_path):
+    model = make_model(seed=1).learn(48)
+    model.save(tmp_path / "sac.zip")
+    obs = np.stack([gym.make("Pendulum-v1").reset(seed=s)[0] for s in range(5)])
+    expected, _ = model.predict(obs, deterministic=True)
+    loaded = SAC.load(tmp_path / "sac.zip", env=gym.make("Pendulum-v1"))
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], expected)
+    for a, b in zip(leaves(model), leaves(loaded), strict=True):
+        np.testing.assert_array_equal(a, b)
+    # Back onto the JAX env, with the saved number of worlds, and training goes on.
+    again = SAC.load(tmp_path / "sac.zip", env=short_pendulum())
+    assert isinstance(again.env, BatchedJaxEnv) and again.env.num_envs == 2
+    again.device_chunk_steps = CHUNK
+    again.learn(16)
+    assert again.num_timesteps == 16
+
+
+def test_device_sac_learns_pendulum():
+    # SB3 zoo's Pendulum learning rate; on this seed the deterministic return is about -170 after 5000 steps.
+    model = SAC(
+        "MlpPolicy",
+        Pendulum(),
+        n_envs=1,
+        learning_rate=1e-3,
+        learning_starts=1000,
+        seed=0,
+        policy_kwargs=dict(net_arch=[64, 64]),
+    )
+    model.learn(5000)
+    mean_reward, _ = evaluate_policy(model, Monitor(gym.make("Pendulum-v1")), n_eval_episodes=10, deterministic=True)
+    assert mean_reward > -400, f"device-driver SAC did not learn Pendulum: mean return {mean_reward:.1f}"
+
+
+SEEDS = [5, 7]
+SEEDS_STEPS = 64
+
+
+@pytest.fixture(scope="module")
+def seeds_result():
+    from sbx_fast import train_seeds
+
+    result = train_seeds(SAC, short_pendulum(), seeds=SEEDS, total_timesteps=SEEDS_STEPS, chunk_steps=CHUNK, **CFG)
+    result.snapshot = flat_params(result.models)  # before a test trains a model further
+    return result
+
+
+def flat_params(models) -> np.ndarray:
+    return np.stack([np.concatenate([x.ravel() for x in leaves(m)]) for m in models])
+
+
+def test_many_seeds_match_each_seed_alone(seeds_result):
+    result = seeds_result
+    assert [m.seed for m in result.models] == SEEDS
+    alone = make_model(seed=7).learn(SEEDS_STEPS)
+    together = result.models[1]
+    # vmap batches the matrix products; XLA may round them differently, so this is not bitwise in general.
+    for a, b in zip(leaves(alone), leaves(together), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(alone.replay_buffer.actions, together.replay_buffer.actions, rtol=1e-4, atol=1e-5)
+    curve = result.curves[1]
+    assert list(curve["timesteps"]) == [20, 20, 40, 40, 60, 60]
+    np.testing.assert_allclose(curve["ep_returns"], [e["r"] for e in alone.ep_info_buffer], rtol=1e-4)
+    assert not np.allclose(result.curves[0]["ep_returns"], curve["ep_returns"])  # the seeds differ
+    together.learn(16, reset_num_timesteps=False)  # each model goes on alone
+    assert together.num_timesteps == SEEDS_STEPS + 16
+
+
+def write_seed_params(out: str) -> None:
+    """Train SEEDS as the seeds_result fixture does and save their parameters (run in a subprocess)."""
+    from sbx_fast import train_seeds
+
+    result = train_seeds(SAC, short_pendulum(), seeds=SEEDS, total_timesteps=SEEDS_STEPS, chunk_steps=CHUNK, **CFG)
+    np.save(out, flat_params(result.models))
+
+
+def test_sharded_seeds_run_on_two_devices(seeds_result):
+    script = "import jax, sys; assert jax.device_count() == 2; import tests.test_device_driver as t; "
+    script += "t.write_seed_params(sys.argv[1])"
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "params.npy")
+        env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        command = [sys.executable, "-c", script, out]
+        proc = subprocess.run(command, env=env, cwd=root, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        sharded = np.load(out)
+    np.testing.assert_allclose(sharded, seeds_result.snapshot, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("name", ["TQC", "DroQ", "CrossQ"])
+def test_family_runs_on_the_device_driver(name):
+    import sbx_fast
+
+    algo = getattr(sbx_fast, name)
+    kwargs = dict(SMALL)
+    if name == "CrossQ":
+        kwargs["policy_kwargs"] = dict(net_arch=[16, 16], renorm_warmup_steps=10)
+    model = algo("MlpPolicy", ToyJax(), n_envs=2, learning_starts=10, seed=0, **kwargs).learn(60)
+    assert model.num_timesteps == 60 and model._n_updates > 0
+    assert all(np.all(np.isfinite(x)) for x in leaves(model))
