@@ -155,9 +155,11 @@ def test_optimize_memory_usage_with_timeout_handling(make_env):
         SAC("MlpPolicy", make_env("box"), optimize_memory_usage=True)
 
 
-def test_use_sde_not_implemented(make_env):
-    with pytest.raises(NotImplementedError, match="gSDE|use_sde"):
-        SAC("MlpPolicy", make_env("box"), use_sde=True)
+def test_gsde_bad_options(make_env):
+    with raises_user_error("sde_sample_freq"):
+        SAC("MlpPolicy", make_env("box"), use_sde=True, sde_sample_freq=2.5)
+    with raises_user_error("sde_net_arch"):
+        SAC("MlpPolicy", make_env("box"), use_sde=True, policy_kwargs=dict(sde_net_arch=[8]))
 
 
 # -- predict / learn ------------------------------------------------------------------------------

@@ -131,8 +131,8 @@ class BaseAlgorithm(ABC):
     :param support_multi_env: whether more than one env is allowed.
     :param monitor_wrapper: wrap a plain env in Monitor.
     :param seed: random seed.
-    :param use_sde: generalized State-Dependent Exploration.
-    :param sde_sample_freq: gSDE resampling frequency.
+    :param use_sde: generalized State-Dependent Exploration (gSDE) instead of unstructured Gaussian noise.
+    :param sde_sample_freq: resample gSDE's exploration matrix every n steps (-1: only at the start of a rollout).
     :param supported_action_spaces: the action space types the algorithm handles.
     :param n_envs: number of worlds of a JAX env (see :func:`sbx_fast.envs.batched.batch_jax_env`); only valid with one.
     """
@@ -191,10 +191,9 @@ class BaseAlgorithm(ABC):
         self.observation_space: gym.Space | None = None
         self.action_space: gym.Space | None = None
         self.n_envs = 1
-        if use_sde:
-            raise NotImplementedError(
-                "gSDE (use_sde=True) is not implemented in sbx_fast yet; it arrives with its own issue (#4). "
-                "Use use_sde=False."
+        if not isinstance(sde_sample_freq, (int, np.integer)) or isinstance(sde_sample_freq, bool):
+            raise SbxFastInputError(
+                f"sde_sample_freq must be an int (-1: resample only at rollout start), got {sde_sample_freq!r}"
             )
         if env is not None:
             env = self._wrap_env(self._maybe_make_env(env, verbose), verbose, monitor_wrapper, n_envs)
@@ -492,6 +491,7 @@ class BaseAlgorithm(ABC):
             "critic",
             "lr_schedule",
             "_prefetched_action",
+            "_sde_noise",
         ]
 
     def save(

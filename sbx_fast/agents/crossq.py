@@ -52,7 +52,6 @@ from sbx_fast.common.noise import ActionNoise
 from sbx_fast.common.preprocessing import action_dim
 from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.nets.batch_renorm import BRNQEnsemble, BRNSquashedGaussianActor
-from sbx_fast.nets.distributions import squashed_gaussian_sample
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
 
 
@@ -130,6 +129,8 @@ class CrossQFunctions(SACFunctions):
         del step
         cfg = self.config
         key_next, key_pi = jax.random.split(key)
+        if self.sde is not None:
+            key_next = key_pi  # gSDE: one exploration matrix per gradient step (sb3-contrib's reset_noise())
         obs = self.features(batch.observations)
         next_obs = self.features(batch.next_observations)
         batch_size = obs.shape[0]
@@ -137,8 +138,7 @@ class CrossQFunctions(SACFunctions):
         ent_coef = jnp.exp(jax.lax.stop_gradient(state.log_ent_coef.params))
 
         # 1. Next actions from the actor in evaluation mode.
-        next_mean, next_log_std = self.actor.apply(self.actor_variables(state), next_obs)
-        next_actions, next_log_prob = squashed_gaussian_sample(key_next, next_mean, next_log_std)
+        next_actions, next_log_prob = self.policy_sample(self.actor.apply(self.actor_variables(state), next_obs), key_next)
 
         # 2. Critics, training mode, one joint pass over current and next pairs; the target is its second half.
         all_obs = jnp.concatenate([obs, next_obs], axis=0)
@@ -163,13 +163,13 @@ class CrossQFunctions(SACFunctions):
         def policy_step(operand: tuple[Trainable, Any, Trainable]) -> tuple[tuple[Trainable, Any, Trainable], tuple]:
             actor, actor_batch_stats, log_ent_coef = operand
 
-            def apply_actor(actor_params: Any) -> tuple[tuple[jax.Array, jax.Array], Any]:
+            def apply_actor(actor_params: Any) -> tuple[tuple[jax.Array, ...], Any]:
                 variables = {**actor_params, "batch_stats": actor_batch_stats}
                 out, updates = self.actor.apply(variables, obs, train=True, mutable=["batch_stats"])
                 return out, _batch_stats(updates)
 
             actions_pi, log_prob, actor_vjp, actor_batch_stats = sample_actions(
-                apply_actor, actor.params, key_pi, has_aux=True
+                apply_actor, actor.params, key_pi, has_aux=True, sample_fn=self.policy_sample
             )
             ent_loss = jnp.zeros(())
             if cfg.learn_ent_coef:
@@ -247,8 +247,8 @@ class CrossQ(SAC):
     :param ent_coef: entropy coefficient: "auto", "auto_<init>" or a fixed float.
     :param target_entropy: target entropy when learning alpha; "auto" means -prod(action_space.shape).
     :param policy_delay: update the actor and the entropy coefficient every this many critic updates (default 3).
-    :param use_sde: gSDE (not implemented yet: raises NotImplementedError).
-    :param sde_sample_freq: resample the gSDE noise matrix every n steps.
+    :param use_sde: generalized State-Dependent Exploration (gSDE) instead of unstructured noise (see :class:`SAC`).
+    :param sde_sample_freq: resample the gSDE exploration matrix every n steps (-1: only at the start of each rollout).
     :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up.
     :param stats_window_size: number of episodes averaged for the rollout/* statistics.
     :param tensorboard_log: folder for tensorboard logs, or None.
@@ -337,7 +337,7 @@ class CrossQ(SAC):
         kwargs = dict(self.policy_kwargs)
         if kwargs.get("net_arch") is None:
             kwargs["net_arch"] = {"pi": [256, 256], "qf": [1024, 1024]}
-        spec = parse_off_policy_kwargs(kwargs, extra_keys=_BN_KEYS)
+        spec = parse_off_policy_kwargs(kwargs, extra_keys=_BN_KEYS, use_sde=self.use_sde)
         if kwargs.get("optimizer_kwargs") is None and _is_adam(spec.optimizer_class):
             # sb3-contrib: beta1 = 0.5 as in the original CrossQ, unless the user passes optimizer_kwargs.
             torch_style = isinstance(spec.optimizer_class, type)
@@ -371,7 +371,13 @@ class CrossQ(SAC):
         kwargs = self._function_kwargs(spec)
         n_actions = action_dim(self.action_space)
         kwargs["actor"] = BRNSquashedGaussianActor(
-            spec.pi_arch, n_actions, spec.activation_fn, batch_norm=actor_batch_norm, dtype=spec.dtype, **brn
+            spec.pi_arch,
+            n_actions,
+            spec.activation_fn,
+            batch_norm=actor_batch_norm,
+            dtype=spec.dtype,
+            **brn,
+            **spec.actor_sde_kwargs(),
         )
         kwargs["critic"] = BRNQEnsemble(
             spec.qf_arch, spec.n_critics, spec.activation_fn, batch_norm=batch_norm, dtype=spec.dtype, **brn

@@ -94,8 +94,8 @@ class DroQ(SAC):
     :param policy_delay: update the actor and the entropy coefficient every this many critic updates (default 20).
     :param actor_q_reduction: how the actor loss combines the critics: "mean" (default, the paper) or
         "min" (SAC's and SBX's DroQ configuration).
-    :param use_sde: gSDE (not implemented yet: raises NotImplementedError).
-    :param sde_sample_freq: resample the gSDE noise matrix every n steps.
+    :param use_sde: generalized State-Dependent Exploration (gSDE) instead of unstructured noise (see :class:`SAC`).
+    :param sde_sample_freq: resample the gSDE exploration matrix every n steps (-1: only at the start of each rollout).
     :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up.
     :param stats_window_size: number of episodes averaged for the rollout/* statistics.
     :param tensorboard_log: folder for tensorboard logs, or None.
@@ -184,7 +184,9 @@ class DroQ(SAC):
             self._setup_model()
 
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
-        return parse_off_policy_kwargs(self.policy_kwargs, extra_keys=("dropout_rate", "layer_norm", "dropout_rng"))
+        return parse_off_policy_kwargs(
+            self.policy_kwargs, extra_keys=("dropout_rate", "layer_norm", "dropout_rng"), use_sde=self.use_sde
+        )
 
     def _build_functions(self, spec: OffPolicyNetSpec) -> DroQFunctions:
         dropout_rate = spec.extra.get("dropout_rate", 0.01)

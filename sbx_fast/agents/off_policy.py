@@ -57,12 +57,15 @@ def train_phase(
     learning_rate: jax.Array,
     stats: NormStats | None,
     next_obs: Any,
-) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array]:
+    sde_noise: jax.Array | None = None,
+) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
     """Insert the staged transitions, run ``gradient_steps`` updates, then draw the exploration action for
     the envs' current observations with the new actor (pure; compiled by the driver).
 
     Drawing that action here saves the rollout's next ``predict()`` call, a separate device dispatch
-    that would otherwise wait for these updates anyway.
+    that would otherwise wait for these updates anyway. With gSDE that action is the first of the next rollout,
+    which starts with fresh exploration matrices (SB3's ``reset_noise`` at the start of ``collect_rollouts``): they
+    are drawn here, from the updated log_std, and returned for the driver to hold.
 
     :param fns: the algorithm's functions (``update(state, batch, key, learning_rate, step)``).
     :param batch_size: minibatch size (static).
@@ -79,7 +82,10 @@ def train_phase(
     :param learning_rate: learning rate (traced).
     :param stats: VecNormalize statistics or None.
     :param next_obs: the envs' current observations (as ``predict`` sees them).
-    :return: (state, storage, metrics averaged over the updates, actions in [-1, 1] for ``next_obs``).
+    :param sde_noise: gSDE only: the matrices held now, shape (n_envs, latent_dim, action_dim) (only their shape
+        is used); None without gSDE.
+    :return: (state, storage, metrics averaged over the updates, actions in [-1, 1] for ``next_obs``, the fresh
+        gSDE matrices or None).
     """
     data = insert_chunk(data, chunk, chunk_count, chunk_pos)
 
@@ -103,8 +109,26 @@ def train_phase(
     n_policy = jnp.maximum(sums.pop("policy_update", n_steps_done), 1.0)
     means = {name: value / (n_policy if name in POLICY_METRICS else n_steps_done) for name, value in sums.items()}
     key, act_key = jax.random.split(state.key)
-    actions = fns.act(fns.actor_variables(state), next_obs, act_key, False)
-    return state.replace(key=key), data, means, actions
+    actor_variables = fns.actor_variables(state)
+    if sde_noise is None:
+        actions = fns.act(actor_variables, next_obs, act_key, False)
+    else:
+        key, noise_key = jax.random.split(key)
+        sde_noise = fns.sample_exploration_noise(actor_variables, noise_key, sde_noise.shape[0])
+        actions = fns.act(actor_variables, next_obs, act_key, False, matrices_for_batch(sde_noise, next_obs))
+    return state.replace(key=key), data, means, actions, sde_noise
+
+
+def matrices_for_batch(sde_noise: jax.Array, obs: Any) -> jax.Array:
+    """One gSDE matrix per observation when the batch has one row per env; otherwise the first env's matrix for
+    all rows (SB3 uses its single ``exploration_mat`` when the batch size differs from the number of matrices).
+
+    :param sde_noise: matrices, shape (n_envs, latent_dim, action_dim).
+    :param obs: a batch of observations (array or dict of arrays).
+    :return: (batch, latent_dim, action_dim) or (latent_dim, action_dim).
+    """
+    batch = jax.tree_util.tree_leaves(obs)[0].shape[0]
+    return sde_noise if batch == sde_noise.shape[0] else sde_noise[0]
 
 
 # Metrics that only policy steps produce (averaged over those when policy_delay > 1).
@@ -205,6 +229,12 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.use_sde_at_warmup = use_sde_at_warmup
         self.replay_buffer: ReplayBuffer | None = None
         self._prefetched_action: tuple[Any, jax.Array] | None = None
+        # gSDE's exploration matrices (n_envs, latent_dim, action_dim), drawn from state.key at resample points:
+        # _sde_resample marks them stale (drawn before their next use, in the same compiled call as the action);
+        # _sde_noise_fresh says that the last training call drew them for the coming rollout's start.
+        self._sde_noise: jax.Array | None = None
+        self._sde_resample = True
+        self._sde_noise_fresh = False
         self._check_hyperparameters()
         self._check_n_envs(self.n_envs)
 
@@ -317,6 +347,15 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.critic = BoundNetwork(self._fns.critic, self._critic_params)
         self.policy.actor, self.policy.critic = self.actor, self.critic
         self._compile()
+        self._reset_sde_noise()
+
+    def _reset_sde_noise(self) -> None:
+        """Placeholder gSDE matrices for ``n_envs`` envs, stale: the first stochastic action draws real ones."""
+        self._sde_noise, self._sde_resample, self._sde_noise_fresh = None, True, False
+        if self.use_sde:
+            sample = partial(self._fns.sample_exploration_noise, n_envs=self.n_envs)
+            shape = jax.eval_shape(sample, self._actor_params(), self.state.key)
+            self._sde_noise = jnp.zeros(shape.shape, shape.dtype)
 
     def _compile(self) -> None:
         fns = self._fns
@@ -328,8 +367,17 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             key, sub = jax.random.split(key)
             return fns.act(actor_params, obs, sub, False), key
 
+        def act_sde(
+            actor_params: Any, obs: Any, key: jax.Array, sde_noise: jax.Array, resample: jax.Array
+        ) -> tuple[jax.Array, jax.Array, jax.Array]:
+            key, noise_key, act_key = jax.random.split(key, 3)
+            fresh = fns.sample_exploration_noise(actor_params, noise_key, sde_noise.shape[0])
+            sde_noise = jnp.where(resample, fresh, sde_noise)
+            return fns.act(actor_params, obs, act_key, False, matrices_for_batch(sde_noise, obs)), sde_noise, key
+
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)
+        self._jit_act_sde = jax.jit(act_sde)
         buffer = self.replay_buffer
         self._jit_train = jax.jit(
             partial(train_phase, fns, int(self.batch_size), float(self.gamma), int(getattr(buffer, "n_steps", 1))),
@@ -340,6 +388,13 @@ class OffPolicyAlgorithm(BaseAlgorithm):
     def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
         if deterministic:
             return np.asarray(self._jit_act_deterministic(self._actor_params(), obs))
+        if self.use_sde:
+            actions, self._sde_noise, key = self._jit_act_sde(
+                self._actor_params(), obs, self.state.key, self._sde_noise, np.bool_(self._sde_resample)
+            )
+            self._sde_resample = False
+            self.state = self.state.replace(key=key)
+            return np.asarray(actions)
         actions, key = self._jit_act_stochastic(self._actor_params(), obs, self.state.key)
         self.state = self.state.replace(key=key)
         return np.asarray(actions)
@@ -381,7 +436,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         buffer = self.replay_buffer
         chunk, count, chunk_pos = buffer.take_chunk()
         next_obs, _ = batch_observation(self._last_obs, self.observation_space)
-        self.state, buffer.data, metrics, actions = self._jit_train(
+        self.state, buffer.data, metrics, actions, sde_noise = self._jit_train(
             self.state,
             buffer.data,
             chunk,
@@ -393,7 +448,10 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             np.float32(learning_rate),
             norm_stats_from_env(self._vec_normalize_env),
             next_obs,
+            self._sde_noise,
         )
+        if self.use_sde:
+            self._sde_noise, self._sde_resample, self._sde_noise_fresh = sde_noise, False, True
         # Valid only while the envs still show this observation (checked by identity in _sample_action).
         self._prefetched_action = (self._last_obs, actions)
         # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
@@ -474,9 +532,17 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         num_collected_steps, num_collected_episodes = 0, 0
         if env.num_envs > 1 and train_freq.unit != TrainFrequencyUnit.STEP:
             raise SbxFastInputError("You must use only one env when doing episodic training.")
+        if self.use_sde:
+            # SB3 resamples gSDE's matrices at the start of every rollout (not when an episode ends); the training
+            # call before it may have drawn them already, for the action it prefetched.
+            self._sde_resample = self._sde_resample or not self._sde_noise_fresh
+            self._sde_noise_fresh = False
         callback.on_rollout_start()
         continue_training = True
         while should_collect_more_steps(train_freq, num_collected_steps, num_collected_episodes):
+            if self.use_sde and self.sde_sample_freq > 0 and num_collected_steps % self.sde_sample_freq == 0:
+                # Also every sde_sample_freq steps within the rollout (step 0 is its start, handled above).
+                self._sde_resample = self._sde_resample or num_collected_steps > 0
             actions, buffer_actions = self._sample_action(learning_starts, action_noise, env.num_envs)
             new_obs, rewards, dones, infos = env.step(actions)
             self.num_timesteps += env.num_envs
@@ -524,6 +590,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         if self.action_noise is not None and self.n_envs > 1 and not isinstance(self.action_noise, VectorizedActionNoise):
             self.action_noise = VectorizedActionNoise(self.action_noise, self.n_envs)
         self._prefetched_action = None
+        if self.use_sde and (self._sde_noise is None or self._sde_noise.shape[0] != self.n_envs):
+            self._reset_sde_noise()  # set_env changed the number of envs
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     def learn(

@@ -32,9 +32,17 @@ from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.noise import ActionNoise
 from sbx_fast.common.preprocessing import action_dim, preprocess_obs
 from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.nets import gsde
 from sbx_fast.nets.distributions import squashed_gaussian_sample
+from sbx_fast.nets.gsde import GSDEConfig
 from sbx_fast.nets.mlp import QEnsemble
-from sbx_fast.nets.policies import OffPolicyNetSpec, SquashedGaussianActor, make_optimizer, parse_off_policy_kwargs
+from sbx_fast.nets.policies import (
+    OffPolicyNetSpec,
+    SquashedGaussianActor,
+    gsde_log_std,
+    make_optimizer,
+    parse_off_policy_kwargs,
+)
 
 
 class SACState(struct.PyTreeNode):
@@ -117,25 +125,37 @@ def actor_loss_fn(log_prob: jax.Array, q_values: jax.Array, ent_coef: jax.Array,
 # ---------------------------------------------------------------------------------------------
 
 
-def sample_actions(apply_actor: Callable[[Any], Any], actor_params: Any, key: jax.Array, has_aux: bool = False) -> tuple:
+def _squashed_gaussian(actor_out: tuple[jax.Array, jax.Array], key: jax.Array) -> tuple[jax.Array, jax.Array]:
+    mean, log_std = actor_out
+    return squashed_gaussian_sample(key, mean, log_std)
+
+
+def sample_actions(
+    apply_actor: Callable[[Any], Any],
+    actor_params: Any,
+    key: jax.Array,
+    has_aux: bool = False,
+    sample_fn: Callable[[Any, jax.Array], tuple[jax.Array, jax.Array]] = _squashed_gaussian,
+) -> tuple:
     """Reparameterised actions and log-probabilities, with the VJP back to the actor parameters kept for
     a later policy-gradient step (the critics in between never need the actor's graph).
 
-    :param apply_actor: ``apply_actor(actor_params) -> (mean, log_std)`` on the batch of observations
-        (``-> ((mean, log_std), aux)`` with ``has_aux``: CrossQ's updated normalization statistics).
+    :param apply_actor: ``apply_actor(actor_params) -> actor output`` on the batch of observations
+        (``-> (output, aux)`` with ``has_aux``: CrossQ's updated normalization statistics).
     :param actor_params: actor parameters.
-    :param key: PRNG key of the Gaussian noise.
+    :param key: PRNG key of the noise.
     :param has_aux: whether ``apply_actor`` also returns an auxiliary output (passed through, no gradient).
+    :param sample_fn: ``sample_fn(actor output, key) -> (actions, log_prob)``; default: the squashed Gaussian of
+        an actor returning (mean, log_std) (:meth:`SACFunctions.policy_sample` also handles gSDE).
     :return: (actions, log-probabilities, vjp function of (d actions, d log_prob) -> (d actor_params,)),
         then ``aux`` with ``has_aux``.
     """
 
     def sample(params: Any) -> Any:
         if has_aux:
-            (mean, log_std), aux = apply_actor(params)
-            return squashed_gaussian_sample(key, mean, log_std), aux
-        mean, log_std = apply_actor(params)
-        return squashed_gaussian_sample(key, mean, log_std)
+            out, aux = apply_actor(params)
+            return sample_fn(out, key), aux
+        return sample_fn(apply_actor(params), key)
 
     if has_aux:
         (actions, log_prob), vjp, aux = jax.vjp(sample, actor_params, has_aux=True)
@@ -231,7 +251,13 @@ class SACConfig:
 
 @dataclass(frozen=True)
 class SACFunctions:
-    """SAC's init / act / update, built from networks, optimizers and a config (all static)."""
+    """SAC's init / act / update, built from networks, optimizers and a config (all static).
+
+    With ``sde`` (gSDE, :mod:`sbx_fast.nets.gsde`), the actor returns (mean, log_std, latent_sde) and actions are
+    tanh(mean + latent_sde @ theta_eps): in training one matrix theta_eps is drawn per gradient step from the
+    step's key, shared by the batch and by the next actions of the TD target (SB3 calls ``reset_noise()`` once per
+    gradient step), and differentiable in log_std; when acting, the driver passes the matrices it holds.
+    """
 
     observation_space: gym.Space
     normalize_images: bool
@@ -242,6 +268,7 @@ class SACFunctions:
     ent_tx: optax.GradientTransformation
     config: SACConfig
     init_log_ent_coef: float
+    sde: GSDEConfig | None = None
 
     def features(self, obs: Any) -> jax.Array:
         return preprocess_obs(obs, self.observation_space, self.normalize_images)
@@ -268,19 +295,56 @@ class SACFunctions:
             n_updates=jnp.zeros((), jnp.int32),
         )
 
-    def act(self, actor_params: Any, obs: Any, key: jax.Array, deterministic: bool) -> jax.Array:
-        """Actions in [-1, 1]: tanh(mean) if deterministic, else a squashed Gaussian sample.
+    def act(
+        self, actor_params: Any, obs: Any, key: jax.Array, deterministic: bool, exploration_mat: jax.Array | None = None
+    ) -> jax.Array:
+        """Actions in [-1, 1]: tanh(mean) if deterministic, else a squashed Gaussian (or gSDE) sample.
 
         :param actor_params: actor variables (as :meth:`actor_variables` returns them).
         :param obs: a batch of observations.
-        :param key: PRNG key (unused if deterministic).
+        :param key: PRNG key (unused if deterministic, and by gSDE given ``exploration_mat``).
         :param deterministic: whether to return the mode.
+        :param exploration_mat: gSDE only: the exploration matrix to use, one (latent_dim, action_dim) or one per
+            observation (batch, latent_dim, action_dim); None draws a fresh one from ``key``.
         :return: actions, shape (batch, action_dim).
         """
-        mean, log_std = self.actor.apply(actor_params, self.features(obs))
+        out = self.actor.apply(actor_params, self.features(obs))
         if deterministic:
-            return jnp.tanh(mean)
-        return squashed_gaussian_sample(key, mean, log_std)[0]
+            return jnp.tanh(out[0])
+        return self.policy_sample(out, key, exploration_mat)[0]
+
+    def policy_sample(
+        self, actor_out: tuple[jax.Array, ...], key: jax.Array, exploration_mat: jax.Array | None = None
+    ) -> tuple[jax.Array, jax.Array]:
+        """Squashed actions and their log-probabilities from the actor's output (reparameterised).
+
+        :param actor_out: (mean, log_std), or with gSDE (mean, log_std parameter, latent_sde).
+        :param key: PRNG key of the Gaussian noise (gSDE: of the exploration matrix, shared by the batch).
+        :param exploration_mat: gSDE only: a matrix drawn before instead of one from ``key``.
+        :return: (actions in (-1, 1), log-probabilities of shape (batch,)).
+        """
+        if self.sde is None:
+            return _squashed_gaussian(actor_out, key)
+        mean, log_std, latent = actor_out
+        cfg = self.sde
+        return gsde.sample(
+            key, mean, latent, log_std, exploration_mat, cfg.full_std, cfg.use_expln, cfg.learn_features, True, cfg.epsilon
+        )
+
+    def sample_exploration_noise(self, actor_params: Any, key: jax.Array, n_envs: int) -> jax.Array:
+        """gSDE's exploration matrices, one per env, from the actor's current log_std (SB3's ``reset_noise``).
+
+        :param actor_params: actor variables.
+        :param key: PRNG key.
+        :param n_envs: number of matrices.
+        :return: shape (n_envs, latent_dim, action_dim).
+        """
+        cfg = self.sde
+        if cfg is None:
+            raise ValueError("sample_exploration_noise needs gSDE (use_sde=True)")
+        log_std = gsde_log_std(actor_params)
+        action_dim = self.actor.action_dim
+        return gsde.sample_exploration_matrices(key, log_std, action_dim, n_envs, cfg.full_std, cfg.use_expln, cfg.epsilon)
 
     def actor_variables(self, state: SACState) -> Any:
         """What :meth:`act` needs from the state (CrossQ adds the actor's normalization statistics).
@@ -336,8 +400,11 @@ class SACFunctions:
         next_obs = self.features(batch.next_observations)
         is_policy_step = (state.n_updates + 1) % cfg.policy_delay == 0
 
+        if self.sde is not None:
+            key_next = key_pi  # gSDE: one exploration matrix per gradient step, for these actions and the next ones
+
         def sample_pi(actor_params: Any) -> tuple[jax.Array, jax.Array, Callable]:
-            return sample_actions(lambda p: self.actor.apply(p, obs), actor_params, key_pi)
+            return sample_actions(lambda p: self.actor.apply(p, obs), actor_params, key_pi, sample_fn=self.policy_sample)
 
         # Without a delay, SB3's order: actions for the current states first (their VJP is kept for the actor step).
         pi_sample = sample_pi(state.actor.params) if cfg.policy_delay == 1 else None
@@ -345,8 +412,7 @@ class SACFunctions:
         ent_coef = jnp.exp(jax.lax.stop_gradient(state.log_ent_coef.params))
 
         # 1. Critics: regress onto the target computed with the target networks.
-        next_mean, next_log_std = self.actor.apply(state.actor.params, next_obs)
-        next_actions, next_log_prob = squashed_gaussian_sample(key_next, next_mean, next_log_std)
+        next_actions, next_log_prob = self.policy_sample(self.actor.apply(state.actor.params, next_obs), key_next)
         next_q = self.critic_values(state.critic_target, next_obs, next_actions, key_target)
         target = jax.lax.stop_gradient(self.td_target(batch, next_q, next_log_prob, ent_coef))
 
@@ -430,6 +496,18 @@ def parse_ent_coef(ent_coef: str | float) -> tuple[bool, float]:
     return False, value
 
 
+def sde_config(spec: OffPolicyNetSpec) -> GSDEConfig | None:
+    """gSDE's options for the SAC family (None without ``use_sde``): squashed, and ``learn_features=True`` as SB3's
+    SAC actor sets it (the features the noise is linear in are trained through the noise and sigma_hat).
+
+    :param spec: the parsed policy_kwargs.
+    :return: the config.
+    """
+    if not spec.use_sde:
+        return None
+    return GSDEConfig(full_std=spec.full_std, use_expln=spec.use_expln, learn_features=True, squash_output=True)
+
+
 class SAC(OffPolicyAlgorithm):
     """Soft Actor-Critic (SAC): off-policy maximum-entropy actor-critic.
 
@@ -462,14 +540,18 @@ class SAC(OffPolicyAlgorithm):
     :param target_entropy: target entropy when learning alpha; "auto" means -prod(action_space.shape).
     :param policy_delay: update the actor and the entropy coefficient every this many critic updates
         (not in SB3's SAC; SBX's, default 1: every step).
-    :param use_sde: generalized State-Dependent Exploration (not implemented yet: raises NotImplementedError).
-    :param sde_sample_freq: resample the gSDE noise matrix every n steps (-1: only at rollout start).
-    :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up.
+    :param use_sde: generalized State-Dependent Exploration (gSDE, https://arxiv.org/abs/2005.05719) instead of
+        unstructured Gaussian noise: the noise is linear in the actor's last hidden layer, through an exploration
+        matrix held between resamples (smooth actions); in training, one matrix per gradient step.
+    :param sde_sample_freq: resample the gSDE exploration matrix every n steps; -1: only at the start of each rollout
+        (every ``train_freq``; never because an episode ended).
+    :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up (``learning_starts``).
     :param stats_window_size: number of episodes averaged for the rollout/* statistics.
     :param tensorboard_log: folder for tensorboard logs (needs tensorboardX), or None.
     :param policy_kwargs: network options: net_arch (list, or dict(pi=..., qf=...)), activation_fn,
-        n_critics, optimizer_class, optimizer_kwargs, normalize_images, log_std_init, dtype ("bfloat16"
-        for bf16 matmuls).
+        n_critics, optimizer_class, optimizer_kwargs, normalize_images, dtype ("bfloat16" for bf16 matmuls);
+        for gSDE: log_std_init (-3), full_std (True), use_expln (False), clip_mean (2.0: the mean is clipped to
+        [-2, 2] before tanh, as SB3's hard tanh).
     :param verbose: 0 no output, 1 info (training logs), 2 debug.
     :param seed: seed of the PRNG keys, the warm-up actions and the environment.
     :param device: accepted for compatibility; JAX runs on its default device (set JAX_PLATFORMS to choose).
@@ -562,7 +644,7 @@ class SAC(OffPolicyAlgorithm):
 
     # -- hooks of OffPolicyAlgorithm --------------------------------------------------------------
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
-        return parse_off_policy_kwargs(self.policy_kwargs)
+        return parse_off_policy_kwargs(self.policy_kwargs, use_sde=self.use_sde)
 
     def _resolved_target_entropy(self) -> float:
         if self.target_entropy == "auto":
@@ -580,7 +662,7 @@ class SAC(OffPolicyAlgorithm):
         return dict(
             observation_space=self.observation_space,
             normalize_images=spec.normalize_images,
-            actor=SquashedGaussianActor(spec.pi_arch, n_actions, spec.activation_fn, spec.dtype),
+            actor=SquashedGaussianActor(spec.pi_arch, n_actions, spec.activation_fn, spec.dtype, **spec.actor_sde_kwargs()),
             critic=QEnsemble(spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype),
             actor_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
             critic_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
@@ -593,6 +675,7 @@ class SAC(OffPolicyAlgorithm):
                 policy_delay=int(getattr(self, "policy_delay", 1)),  # models saved before policy_delay existed
             ),
             init_log_ent_coef=float(np.log(init_ent)),
+            sde=sde_config(spec),
         )
 
     def _build_functions(self, spec: OffPolicyNetSpec) -> SACFunctions:

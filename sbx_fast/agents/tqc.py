@@ -188,8 +188,8 @@ class TQC(SAC):
     :param top_quantiles_to_drop_per_net: how many of the largest target quantiles to drop per critic
         (``top_quantiles_to_drop_per_net * n_critics`` of the pooled ``n_quantiles * n_critics``).
     :param policy_delay: update the actor and the entropy coefficient every this many critic updates (default 1).
-    :param use_sde: gSDE (not implemented yet: raises NotImplementedError).
-    :param sde_sample_freq: resample the gSDE noise matrix every n steps.
+    :param use_sde: generalized State-Dependent Exploration (gSDE) instead of unstructured noise (see :class:`SAC`).
+    :param sde_sample_freq: resample the gSDE exploration matrix every n steps (-1: only at the start of each rollout).
     :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up.
     :param stats_window_size: number of episodes averaged for the rollout/* statistics.
     :param tensorboard_log: folder for tensorboard logs, or None.
@@ -276,7 +276,7 @@ class TQC(SAC):
             self._setup_model()
 
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
-        return parse_off_policy_kwargs(self.policy_kwargs, extra_keys=("n_quantiles",))
+        return parse_off_policy_kwargs(self.policy_kwargs, extra_keys=("n_quantiles",), use_sde=self.use_sde)
 
     def _build_functions(self, spec: OffPolicyNetSpec) -> TQCFunctions:
         n_quantiles = spec.extra.get("n_quantiles", 25)

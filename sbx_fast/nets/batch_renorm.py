@@ -29,6 +29,7 @@ import jax.numpy as jnp
 
 from sbx_fast.nets.distributions import LOG_STD_MAX, LOG_STD_MIN
 from sbx_fast.nets.mlp import Activation, Linear
+from sbx_fast.nets.policies import GSDEHead
 
 # The smallest variance whose square root is differentiated: a feature constant over the batch (a dead
 # ReLU unit) has variance 0, where d sqrt / d var is infinite.
@@ -239,6 +240,10 @@ class BRNSquashedGaussianActor(nn.Module):
     :param epsilon: BatchRenorm's epsilon.
     :param warmup_steps: BatchRenorm's warm-up.
     :param dtype: computation dtype of the matmuls.
+    :param use_sde: return (mean, log_std, latent_sde) of gSDE instead of (mean, log_std) (see ``GSDEHead``).
+    :param log_std_init: gSDE's initial log_std.
+    :param full_std: gSDE's std per (feature, action) pair (True) or per feature.
+    :param clip_mean: gSDE's bound of the mean (0: none).
     """
 
     net_arch: Sequence[int]
@@ -249,14 +254,18 @@ class BRNSquashedGaussianActor(nn.Module):
     epsilon: float = 0.001
     warmup_steps: int = 100_000
     dtype: jnp.dtype | None = None
+    use_sde: bool = False
+    log_std_init: float = -3.0
+    full_std: bool = True
+    clip_mean: float = 2.0
 
     @nn.compact
-    def __call__(self, features: jax.Array, train: bool = False) -> tuple[jax.Array, jax.Array]:
+    def __call__(self, features: jax.Array, train: bool = False) -> tuple[jax.Array, ...]:
         """The Gaussian's parameters.
 
         :param features: observations' features, shape (batch, n_features).
         :param train: training mode of the BatchRenorm layers.
-        :return: (mean, log_std), each (batch, action_dim).
+        :return: (mean, log_std), each (batch, action_dim); with ``use_sde``, (mean, log_std, latent_sde).
         """
         norm = (self.batch_norm, self.momentum, self.epsilon, self.warmup_steps)
         x = features
@@ -265,6 +274,8 @@ class BRNSquashedGaussianActor(nn.Module):
             x = self.activation_fn(Linear(size, dtype=self.dtype)(x))
         if self.net_arch:
             x = _maybe_brn(*norm, x, train)
+        if self.use_sde:
+            return GSDEHead(self.action_dim, self.log_std_init, self.full_std, self.clip_mean, self.dtype, name="gsde")(x)
         mean = Linear(self.action_dim, dtype=self.dtype)(x)
         log_std = Linear(self.action_dim, dtype=self.dtype)(x)
         return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)

@@ -20,6 +20,7 @@ import optax
 
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.nets.distributions import LOG_STD_MAX, LOG_STD_MIN
+from sbx_fast.nets.gsde import init_log_std
 from sbx_fast.nets.mlp import MLP, Linear
 
 _ACTIVATIONS: dict[str, Callable] = {
@@ -127,24 +128,71 @@ def set_learning_rate(opt_state: Any, learning_rate: jax.Array) -> Any:
     return opt_state._replace(hyperparams=hyperparams)
 
 
+class GSDEHead(nn.Module):
+    """The gSDE output of the SAC family's actors (SB3's ``Actor`` with ``use_sde=True``): the Gaussian's mean,
+    clipped to [-clip_mean, clip_mean] (SB3's hard tanh), the state-independent ``log_std`` parameter of the
+    exploration matrix, and the features ``latent_sde`` the noise is linear in (the last hidden layer).
+
+    :param action_dim: number of action dimensions.
+    :param log_std_init: initial value of log_std.
+    :param full_std: log_std of shape (latent_dim, action_dim) if True, else (latent_dim, 1).
+    :param clip_mean: bound of the mean (0: no clipping).
+    :param dtype: computation dtype of the mean's matmul.
+    """
+
+    action_dim: int
+    log_std_init: float = -3.0
+    full_std: bool = True
+    clip_mean: float = 2.0
+    dtype: Any = None
+
+    @nn.compact
+    def __call__(self, latent: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+        mean = Linear(self.action_dim, dtype=self.dtype)(latent).astype(jnp.float32)
+        if self.clip_mean > 0.0:
+            mean = jnp.clip(mean, -self.clip_mean, self.clip_mean)
+        latent_dim = latent.shape[-1]
+        log_std = self.param("log_std", lambda _: init_log_std(latent_dim, self.action_dim, self.log_std_init, self.full_std))
+        return mean, log_std, latent.astype(jnp.float32)
+
+
+def gsde_log_std(actor_variables: Any) -> jax.Array:
+    """The log_std parameter of a gSDE actor (its :class:`GSDEHead` is named "gsde").
+
+    :param actor_variables: the actor's flax variables.
+    :return: log_std, shape (latent_dim, action_dim) or (latent_dim, 1).
+    """
+    return actor_variables["params"]["gsde"]["log_std"]
+
+
 class SquashedGaussianActor(nn.Module):
     """The SAC family's actor: an MLP, then the mean and the (clipped) log standard deviation of a
-    Gaussian that is squashed by tanh.
+    Gaussian that is squashed by tanh; with ``use_sde``, a :class:`GSDEHead` instead.
 
     :param net_arch: hidden layer sizes.
     :param action_dim: number of action dimensions.
     :param activation_fn: activation after each hidden layer.
     :param dtype: computation dtype of the matmuls.
+    :param use_sde: return (mean, log_std, latent_sde) of gSDE instead of (mean, log_std).
+    :param log_std_init: gSDE's initial log_std.
+    :param full_std: gSDE's std per (feature, action) pair (True) or per feature.
+    :param clip_mean: gSDE's bound of the mean (0: none).
     """
 
     net_arch: Sequence[int]
     action_dim: int
     activation_fn: Callable = nn.relu
     dtype: Any = None
+    use_sde: bool = False
+    log_std_init: float = -3.0
+    full_std: bool = True
+    clip_mean: float = 2.0
 
     @nn.compact
-    def __call__(self, features: jax.Array) -> tuple[jax.Array, jax.Array]:
+    def __call__(self, features: jax.Array) -> tuple[jax.Array, ...]:
         latent = MLP(self.net_arch, self.activation_fn, dtype=self.dtype)(features)
+        if self.use_sde:
+            return GSDEHead(self.action_dim, self.log_std_init, self.full_std, self.clip_mean, self.dtype, name="gsde")(latent)
         mean = Linear(self.action_dim, dtype=self.dtype)(latent)
         log_std = Linear(self.action_dim, dtype=self.dtype)(latent)
         return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
@@ -164,8 +212,13 @@ class OffPolicyNetSpec:
     :param normalize_images: divide image observations by 255.
     :param optimizer_class: optax optimizer factory or PyTorch optimizer class.
     :param optimizer_kwargs: its keyword arguments.
-    :param log_std_init: initial log std (used by gSDE).
+    :param log_std_init: initial log std of gSDE's exploration matrix (SB3's SAC default -3).
     :param dtype: matmul dtype (None = float32; "bfloat16" for bf16 matmuls).
+    :param extra: algorithm-specific keys passed through.
+    :param use_sde: build gSDE actors (the algorithm's ``use_sde``).
+    :param use_expln: gSDE's expln instead of exp for the std.
+    :param full_std: gSDE's std per (feature, action) pair (True) or per feature.
+    :param clip_mean: gSDE's bound of the actor's mean (SB3's hard tanh; 0: none).
     """
 
     pi_arch: tuple[int, ...]
@@ -178,17 +231,30 @@ class OffPolicyNetSpec:
     log_std_init: float = -3.0
     dtype: Any = None
     extra: dict[str, Any] = field(default_factory=dict)
+    use_sde: bool = False
+    use_expln: bool = False
+    full_std: bool = True
+    clip_mean: float = 2.0
+
+    def actor_sde_kwargs(self) -> dict[str, Any]:
+        """The gSDE fields of the actor modules."""
+        return dict(use_sde=self.use_sde, log_std_init=self.log_std_init, full_std=self.full_std, clip_mean=self.clip_mean)
 
 
-_GSDE_KEYS = ("use_sde", "use_expln", "clip_mean", "full_std", "sde_net_arch")
 _IGNORED_SB3_KEYS = {"share_features_extractor", "features_extractor_kwargs"}
 
 
-def parse_off_policy_kwargs(policy_kwargs: dict[str, Any] | None, extra_keys: Sequence[str] = ()) -> OffPolicyNetSpec:
+def parse_off_policy_kwargs(
+    policy_kwargs: dict[str, Any] | None, extra_keys: Sequence[str] = (), use_sde: bool = False
+) -> OffPolicyNetSpec:
     """Parse SB3-style ``policy_kwargs`` for SAC-family algorithms.
+
+    gSDE's options (``log_std_init``, ``use_expln``, ``full_std``, ``clip_mean``) are accepted with or without
+    ``use_sde``, as SB3 does; a ``use_sde`` key is overridden by the algorithm's argument, as in SB3.
 
     :param policy_kwargs: the user's dict.
     :param extra_keys: algorithm-specific keys that are passed through in ``spec.extra``.
+    :param use_sde: the algorithm's ``use_sde``.
     :return: the parsed specification.
     """
     kwargs = dict(policy_kwargs or {})
@@ -214,10 +280,9 @@ def parse_off_policy_kwargs(policy_kwargs: dict[str, Any] | None, extra_keys: Se
         )
     for key in _IGNORED_SB3_KEYS:
         kwargs.pop(key, None)
-    if kwargs.get("use_sde"):
-        raise NotImplementedError("gSDE (use_sde=True) is not implemented yet; it arrives with the gSDE issue (#4)")
-    for key in _GSDE_KEYS:
-        kwargs.pop(key, None)
+    kwargs.pop("use_sde", None)
+    if "sde_net_arch" in kwargs:
+        raise SbxFastInputError("policy_kwargs sde_net_arch is not supported (SB3 removed it): gSDE uses the actor's features")
     dtype_name = kwargs.pop("dtype", None)
     if dtype_name not in _DTYPES:
         raise SbxFastInputError(f"policy_kwargs dtype must be one of {[k for k in _DTYPES if k]}, got {dtype_name!r}")
@@ -233,6 +298,10 @@ def parse_off_policy_kwargs(policy_kwargs: dict[str, Any] | None, extra_keys: Se
         log_std_init=float(kwargs.pop("log_std_init", -3.0)),
         dtype=_DTYPES[dtype_name],
         extra=extra,
+        use_sde=bool(use_sde),
+        use_expln=bool(kwargs.pop("use_expln", False)),
+        full_std=bool(kwargs.pop("full_std", True)),
+        clip_mean=float(kwargs.pop("clip_mean", 2.0)),
     )
     if kwargs:
         raise SbxFastInputError(f"Unsupported policy_kwargs: {sorted(kwargs)}")
