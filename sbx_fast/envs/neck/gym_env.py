@@ -4,18 +4,18 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
 
 from sbx_fast.envs.neck.model import NeckConfig
 from sbx_fast.envs.neck.task import ACTION_SIZE, GOAL_SIZE, OBS_SIZE, NeckTask, platform_pose_euler
+from sbx_fast.envs.robot_gym import RobotGymEnv
 
 __all__ = ["TendonNeckEnv", "TendonNeckGoalEnv", "make_tendon_neck"]
 
 
-class TendonNeckEnv(gym.Env):
+class TendonNeckEnv(RobotGymEnv):
     """
     David's tendon-driven elastic neck, reaching target poses of its platform, on CPU MuJoCo.
 
@@ -39,6 +39,8 @@ class TendonNeckEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    CAMERA = "side"
+    ACTION_SIZE = ACTION_SIZE
     _goal_conditioned = False
 
     def __init__(
@@ -54,20 +56,9 @@ class TendonNeckEnv(gym.Env):
                 f"{type(self).__name__} does not take goal_conditioned; use TendonNeckGoalEnv, or "
                 "gym.make('sbx_fast/TendonNeck-v0', goal_conditioned=True)"
             )
-        self.task = NeckTask.from_kwargs(config, goal_conditioned=self._goal_conditioned, **kwargs)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": int(round(self.task.config.control_frequency))}
-        self.model = mujoco.MjModel.from_xml_string(self.task.xml)
-        self.data = mujoco.MjData(self.model)
+        task = NeckTask.from_kwargs(config, goal_conditioned=self._goal_conditioned, **kwargs)
+        self._setup(task, render_mode, width, height, ("jnt_stiffness", "body_mass", "body_inertia", "tendon_frictionloss"))
         self._platform = self.model.body("platform").id
-        self._nominal = {
-            "jnt_stiffness": self.model.jnt_stiffness.copy(),
-            "body_mass": self.model.body_mass.copy(),
-            "body_inertia": self.model.body_inertia.copy(),
-            "tendon_frictionloss": self.model.tendon_frictionloss.copy(),
-        }
         self.poses = self.task.poses
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_SIZE,), dtype=np.float32)
         if self.task.goal_conditioned:
@@ -81,23 +72,10 @@ class TendonNeckEnv(gym.Env):
             )
         else:
             self.observation_space = spaces.Box(-np.inf, np.inf, shape=(OBS_SIZE,), dtype=np.float32)
-        self._width, self._height = width, height
-        self._renderer: mujoco.Renderer | None = None
-        self._steps = 0
         self._target = self.poses.neutral_pose.copy()
         self._previous_action = np.zeros(ACTION_SIZE)
-        self._action_buffer = np.zeros((self.task.action_latency, ACTION_SIZE))
-        self._params = {"stiffness": 1.0, "mass": np.ones(self.model.nbody), "friction": 1.0}
 
     # --- randomization -------------------------------------------------------------------------------
-
-    def _sample_params(self) -> dict[str, Any]:
-        r, rng = self.task.randomization, self.np_random
-        return {
-            "stiffness": float(rng.uniform(*r.stiffness)),
-            "mass": rng.uniform(*r.mass, size=self.model.nbody),
-            "friction": float(rng.uniform(*r.friction)),
-        }
 
     def _apply_params(self, params: dict[str, Any]) -> None:
         nominal, m = self._nominal, self.model
@@ -111,8 +89,7 @@ class TendonNeckEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         super().reset(seed=seed)
-        if self.task.randomization.active:
-            self._apply_params(self._sample_params())
+        self._randomize()
         n = len(self.poses.forces)
         start = int(self.np_random.integers(n))
         target = (start + 1 + int(self.np_random.integers(n - 1))) % n
@@ -157,19 +134,6 @@ class TendonNeckEnv(gym.Env):
         reward = reward - continuity
         return float(reward) if np.ndim(reward) == 0 else reward
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, height=self._height, width=self._width)
-        self._renderer.update_scene(self.data, camera="side")
-        return self._renderer.render()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
     # --- state, shared with the MJX form -------------------------------------------------------------
 
     def get_sim_state(self) -> dict[str, Any]:
@@ -177,34 +141,20 @@ class TendonNeckEnv(gym.Env):
         The full state of the episode (physics, tensions, target, latency buffer, step count, factors), and
         the measured ``pose`` and ``tendon_length`` (``set_sim_state`` recomputes those).
         """
-        d = self.data
         return {
-            "qpos": d.qpos.copy(),
-            "qvel": d.qvel.copy(),
-            "forces": d.ctrl.copy(),
+            **self._common_sim_state(),
+            "forces": self.data.ctrl.copy(),
             "target": self._target.copy(),
             "pose": self._pose(),
-            "tendon_length": d.ten_length.copy(),
+            "tendon_length": self.data.ten_length.copy(),
             "previous_action": self._previous_action.copy(),
-            "steps": self._steps,
-            "action_buffer": self._action_buffer.copy(),
-            "params": {k: np.copy(v) for k, v in self._params.items()},
         }
 
     def set_sim_state(self, state: dict[str, Any]) -> None:
         """Restore a state from ``get_sim_state`` (missing entries: at rest, step 0, no previous action)."""
-        m, d = self.model, self.data
-        if "params" in state:
-            self._apply_params({k: np.copy(v) for k, v in state["params"].items()})
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = state["qpos"]
-        d.qvel[:] = state.get("qvel", np.zeros(m.nv))
-        d.ctrl[:] = state["forces"]
-        mujoco.mj_forward(m, d)
+        self._restore(state, ctrl=state["forces"])
         self._target = np.array(state["target"], dtype=np.float64)
         self._previous_action = np.array(state.get("previous_action", np.zeros(ACTION_SIZE)), dtype=np.float64)
-        self._steps = int(state.get("steps", 0))
-        self._action_buffer = np.array(state.get("action_buffer", np.zeros((self.task.action_latency, ACTION_SIZE))))
 
     def _pose(self) -> np.ndarray:
         d = self.data

@@ -7,18 +7,18 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 from mujoco import mjx
 
-from sbx_fast.envs.jax_env import JaxEnv, State
+from sbx_fast.envs.jax_env import State
 from sbx_fast.envs.neck.model import NeckConfig
 from sbx_fast.envs.neck.task import ACTION_SIZE, GOAL_SIZE, OBS_SIZE, NeckTask
+from sbx_fast.envs.robot_mjx import RobotMJX
 
 __all__ = ["TendonNeckMJX"]
 
 
-class TendonNeckMJX(JaxEnv):
+class TendonNeckMJX(RobotMJX):
     """
     David's tendon-driven neck, batched on MJX: the same MJCF, observations, rewards and targets as
     ``TendonNeckEnv`` (CPU MuJoCo), as pure functions that ``jax.vmap`` over worlds.
@@ -34,13 +34,11 @@ class TendonNeckMJX(JaxEnv):
         ``goal_conditioned``
     """
 
+    OBS_SIZE = OBS_SIZE
+    ACTION_SIZE = ACTION_SIZE
+
     def __init__(self, config: NeckConfig | None = None, impl: str = "jax", **kwargs: Any):
-        self.task = NeckTask.from_kwargs(config, **kwargs)
-        self.impl = impl
-        self.mj_model = mujoco.MjModel.from_xml_string(self.task.xml)
-        self.mjx_model = mjx.put_model(self.mj_model, impl=impl)
-        self._data_template = mjx.make_data(self.mj_model, impl=impl)
-        self._dtype = self._data_template.qpos.dtype  # float32, unless jax_enable_x64
+        self._setup(NeckTask.from_kwargs(config, **kwargs), impl)
         self._platform = self.mj_model.body("platform").id
         poses = self.task.poses
         self._table = {
@@ -50,24 +48,7 @@ class TendonNeckMJX(JaxEnv):
             "tendon_length": jnp.asarray(poses.tendon_length, self._dtype),
         }
 
-    @property
-    def observation_size(self) -> int:
-        return OBS_SIZE
-
-    @property
-    def action_size(self) -> int:
-        return ACTION_SIZE
-
     # --- per-world parameters ------------------------------------------------------------------------
-
-    def _sample_params(self, rng: jax.Array) -> dict[str, jax.Array]:
-        r = self.task.randomization
-        k_stiff, k_mass, k_fric = jax.random.split(rng, 3)
-        return {
-            "stiffness": jax.random.uniform(k_stiff, (), minval=r.stiffness[0], maxval=r.stiffness[1]),
-            "mass": jax.random.uniform(k_mass, (self.mj_model.nbody,), minval=r.mass[0], maxval=r.mass[1]),
-            "friction": jax.random.uniform(k_fric, (), minval=r.friction[0], maxval=r.friction[1]),
-        }
 
     def world_model(self, params: Mapping[str, jax.Array]) -> mjx.Model:
         """The MJX model of one world, with its randomized joint stiffness, masses and tendon friction."""
@@ -110,8 +91,7 @@ class TendonNeckMJX(JaxEnv):
             (without them, one kinematics pass computes them)
         """
         nq, nv = self.mj_model.nq, self.mj_model.nv
-        params = sim_state.get("params") or {"stiffness": 1.0, "mass": np.ones(self.mj_model.nbody), "friction": 1.0}
-        params = {k: jnp.asarray(v, dtype=self._dtype) for k, v in params.items()}
+        params = self._params(sim_state)
         data = self._data_template.replace(
             qpos=jnp.asarray(sim_state["qpos"], self._dtype).reshape(nq),
             qvel=jnp.asarray(sim_state.get("qvel", np.zeros(nv)), self._dtype).reshape(nv),
@@ -124,17 +104,10 @@ class TendonNeckMJX(JaxEnv):
             model = self.world_model(params)
             measured = mjx.tendon(model, mjx.com_pos(model, mjx.kinematics(model, data)))
             pose, tendon_length = self._pose(measured), measured.ten_length
-        latency = self.task.action_latency
         rng, k_obs = jax.random.split(rng)
-        info = {
-            "rng": rng,
-            "steps": jnp.asarray(sim_state.get("steps", 0), jnp.int32),
-            "truncation": jnp.float32(0.0),
-            "target": jnp.asarray(sim_state["target"], self._dtype),
-            "previous_action": jnp.asarray(sim_state.get("previous_action", np.zeros(ACTION_SIZE)), self._dtype),
-            "action_buffer": jnp.asarray(sim_state.get("action_buffer", np.zeros((latency, ACTION_SIZE))), self._dtype),
-            "params": params,
-        }
+        info = self._common_info(rng, sim_state, params)
+        info["target"] = jnp.asarray(sim_state["target"], self._dtype)
+        info["previous_action"] = jnp.asarray(sim_state.get("previous_action", np.zeros(ACTION_SIZE)), self._dtype)
         obs, achieved, desired = self._observe(pose, tendon_length, data.ctrl, info["target"], k_obs)
         info["is_success"] = self.task.success(jnp, achieved, desired).astype(jnp.float32)
         zero = jnp.zeros((), self._dtype)
@@ -145,10 +118,8 @@ class TendonNeckMJX(JaxEnv):
         task, info = self.task, state.info
         action = jnp.clip(jnp.asarray(action, self._dtype).reshape(ACTION_SIZE), -1.0, 1.0)
         applied, buffer = task.delay(jnp, info["action_buffer"], action)
-        model = self.world_model(info["params"])
         data = state.pipeline_state
-        data = data.replace(ctrl=task.next_forces(jnp, data.ctrl, applied))
-        data = jax.lax.fori_loop(0, task.config.n_substeps, lambda _, d: mjx.step(model, d), data)
+        data = self._physics_step(info["params"], data.replace(ctrl=task.next_forces(jnp, data.ctrl, applied)))
         continuity = task.continuity_cost(jnp, action, info["previous_action"])
         rng, k_obs = jax.random.split(info["rng"])
         obs, achieved, desired = self._observe(self._pose(data), data.ten_length, data.ctrl, info["target"], k_obs)

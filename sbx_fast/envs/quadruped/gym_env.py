@@ -4,18 +4,18 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
 
 from sbx_fast.envs.quadruped.model import QuadrupedConfig
 from sbx_fast.envs.quadruped.task import ACTION_SIZE, OBS_SIZE, QuadrupedTask, settled_stance
+from sbx_fast.envs.robot_gym import RobotGymEnv
 
 __all__ = ["ElasticQuadrupedEnv"]
 
 
-class ElasticQuadrupedEnv(gym.Env):
+class ElasticQuadrupedEnv(RobotGymEnv):
     """
     Bert, the cat-sized quadruped with series elastic legs, on CPU MuJoCo.
 
@@ -37,6 +37,8 @@ class ElasticQuadrupedEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 60}
+    CAMERA = "track"
+    ACTION_SIZE = ACTION_SIZE
 
     def __init__(
         self,
@@ -47,40 +49,14 @@ class ElasticQuadrupedEnv(gym.Env):
         height: int = 320,
         **kwargs: Any,
     ):
-        self.task = QuadrupedTask.from_kwargs(task, config, **kwargs)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": int(round(self.task.config.control_frequency))}
-        self.model = mujoco.MjModel.from_xml_string(self.task.xml)
-        self.data = mujoco.MjData(self.model)
-        self._nominal = {
-            "actuator_gainprm": self.model.actuator_gainprm.copy(),
-            "actuator_biasprm": self.model.actuator_biasprm.copy(),
-            "body_mass": self.model.body_mass.copy(),
-            "body_inertia": self.model.body_inertia.copy(),
-            "geom_friction": self.model.geom_friction.copy(),
-        }
+        nominal = ("actuator_gainprm", "actuator_biasprm", "body_mass", "body_inertia", "geom_friction")
+        self._setup(QuadrupedTask.from_kwargs(task, config, **kwargs), render_mode, width, height, nominal)
         self._stance_qpos, self._stance_act = settled_stance(self.task.config)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(OBS_SIZE,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_SIZE,), dtype=np.float32)
-        self._width, self._height = width, height
-        self._renderer: mujoco.Renderer | None = None
-        self._steps = 0
         self._origin = np.zeros(2)
-        self._action_buffer = np.zeros((self.task.action_latency, ACTION_SIZE))
-        self._params = {"stiffness": 1.0, "mass": np.ones(self.model.nbody), "friction": 1.0}
 
     # --- randomization -------------------------------------------------------------------------------
-
-    def _sample_params(self) -> dict[str, Any]:
-        r = self.task.randomization
-        rng = self.np_random
-        return {
-            "stiffness": float(rng.uniform(*r.stiffness)),
-            "mass": rng.uniform(*r.mass, size=self.model.nbody),
-            "friction": float(rng.uniform(*r.friction)),
-        }
 
     def _apply_params(self, params: dict[str, Any]) -> None:
         nominal, m = self._nominal, self.model
@@ -103,8 +79,7 @@ class ElasticQuadrupedEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        if self.task.randomization.active:
-            self._apply_params(self._sample_params())
+        self._randomize()
         qpos, act = self._stance_qpos.copy(), self._stance_act.copy()
         noise = self.np_random.uniform(-self.task.reset_noise_scale, self.task.reset_noise_scale, size=ACTION_SIZE)
         qpos[7:15] += noise
@@ -125,47 +100,16 @@ class ElasticQuadrupedEnv(gym.Env):
         truncated = self._steps >= task.max_episode_steps and not terminated
         return self._observation(), float(reward), terminated, truncated, self._info(terms)
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, height=self._height, width=self._width)
-        self._renderer.update_scene(self.data, camera="track")
-        return self._renderer.render()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
     # --- state, shared with the MJX form -------------------------------------------------------------
 
     def get_sim_state(self) -> dict[str, Any]:
         """The full state of the episode (physics, latency buffer, origin, step count, randomized factors)."""
-        d = self.data
-        return {
-            "qpos": d.qpos.copy(),
-            "qvel": d.qvel.copy(),
-            "act": d.act.copy(),
-            "origin": self._origin.copy(),
-            "steps": self._steps,
-            "action_buffer": self._action_buffer.copy(),
-            "params": {k: np.copy(v) for k, v in self._params.items()},
-        }
+        return {**self._common_sim_state(), "act": self.data.act.copy(), "origin": self._origin.copy()}
 
     def set_sim_state(self, state: dict[str, Any]) -> None:
         """Restore a state from ``get_sim_state`` (missing entries: origin under the trunk, step 0, empty buffer)."""
-        m, d = self.model, self.data
-        if "params" in state:
-            self._apply_params({k: np.copy(v) for k, v in state["params"].items()})
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = state["qpos"]
-        d.qvel[:] = state.get("qvel", np.zeros(m.nv))
-        d.act[:] = state["act"]
-        mujoco.mj_forward(m, d)
-        self._origin = np.array(state.get("origin", d.qpos[0:2]), dtype=np.float64)
-        self._steps = int(state.get("steps", 0))
-        self._action_buffer = np.array(state.get("action_buffer", np.zeros((self.task.action_latency, ACTION_SIZE))))
+        self._restore(state, act=state["act"])
+        self._origin = np.array(state.get("origin", self.data.qpos[0:2]), dtype=np.float64)
 
     def _observation(self, sensordata: np.ndarray | None = None) -> np.ndarray:
         """The observation; ``sensordata`` replaces the IMU's reading (at reset: ``QuadrupedTask.resting_imu``)."""

@@ -7,18 +7,18 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 from mujoco import mjx
 
-from sbx_fast.envs.jax_env import JaxEnv, State
+from sbx_fast.envs.jax_env import State
 from sbx_fast.envs.quadruped.model import QuadrupedConfig
 from sbx_fast.envs.quadruped.task import ACTION_SIZE, OBS_SIZE, QuadrupedTask, settled_stance
+from sbx_fast.envs.robot_mjx import RobotMJX
 
 __all__ = ["ElasticQuadrupedMJX"]
 
 
-class ElasticQuadrupedMJX(JaxEnv):
+class ElasticQuadrupedMJX(RobotMJX):
     """
     Bert, the elastic quadruped, batched on MJX: the same MJCF, observations and rewards as
     ``ElasticQuadrupedEnv`` (CPU MuJoCo), as pure functions that ``jax.vmap`` over worlds::
@@ -37,35 +37,16 @@ class ElasticQuadrupedMJX(JaxEnv):
     :param kwargs: the same task options and ``QuadrupedConfig`` overrides as ``ElasticQuadrupedEnv``
     """
 
+    OBS_SIZE = OBS_SIZE
+    ACTION_SIZE = ACTION_SIZE
+
     def __init__(self, task: str = "trot", config: QuadrupedConfig | None = None, impl: str = "jax", **kwargs: Any):
-        self.task = QuadrupedTask.from_kwargs(task, config, **kwargs)
-        self.impl = impl
-        self.mj_model = mujoco.MjModel.from_xml_string(self.task.xml)
-        self.mjx_model = mjx.put_model(self.mj_model, impl=impl)
-        self._data_template = mjx.make_data(self.mj_model, impl=impl)
-        self._dtype = self._data_template.qpos.dtype  # float32, unless jax_enable_x64
+        self._setup(QuadrupedTask.from_kwargs(task, config, **kwargs), impl)
         stance_qpos, stance_act = settled_stance(self.task.config)
         self._stance_qpos = jnp.asarray(stance_qpos, dtype=self._dtype)
         self._stance_act = jnp.asarray(stance_act, dtype=self._dtype)
 
-    @property
-    def observation_size(self) -> int:
-        return OBS_SIZE
-
-    @property
-    def action_size(self) -> int:
-        return ACTION_SIZE
-
     # --- per-world parameters ------------------------------------------------------------------------
-
-    def _sample_params(self, rng: jax.Array) -> dict[str, jax.Array]:
-        r = self.task.randomization
-        k_stiff, k_mass, k_fric = jax.random.split(rng, 3)
-        return {
-            "stiffness": jax.random.uniform(k_stiff, (), minval=r.stiffness[0], maxval=r.stiffness[1]),
-            "mass": jax.random.uniform(k_mass, (self.mj_model.nbody,), minval=r.mass[0], maxval=r.mass[1]),
-            "friction": jax.random.uniform(k_fric, (), minval=r.friction[0], maxval=r.friction[1]),
-        }
 
     def world_model(self, params: Mapping[str, jax.Array]) -> mjx.Model:
         """The MJX model of one world, with its randomized stiffness, masses and friction."""
@@ -109,22 +90,14 @@ class ElasticQuadrupedMJX(JaxEnv):
             and ``params`` (the randomization factors; missing: nominal)
         """
         nq, nv = self.mj_model.nq, self.mj_model.nv
-        params = sim_state.get("params") or {"stiffness": 1.0, "mass": np.ones(self.mj_model.nbody), "friction": 1.0}
-        params = {k: jnp.asarray(v, dtype=self._dtype) for k, v in params.items()}
+        params = self._params(sim_state)
         qpos = jnp.asarray(sim_state["qpos"], dtype=self._dtype).reshape(nq)
         qvel = jnp.asarray(sim_state.get("qvel", np.zeros(nv)), dtype=self._dtype).reshape(nv)
         act = jnp.asarray(sim_state["act"], dtype=self._dtype).reshape(ACTION_SIZE)
         # no mjx.forward here: the step begins with one, and the observation needs only the IMU
         data = self._data_template.replace(qpos=qpos, qvel=qvel, act=act)
-        latency = self.task.action_latency
-        info = {
-            "rng": rng,
-            "steps": jnp.asarray(sim_state.get("steps", 0), dtype=jnp.int32),
-            "truncation": jnp.float32(0.0),
-            "origin": jnp.asarray(sim_state.get("origin", qpos[0:2]), dtype=self._dtype),
-            "action_buffer": jnp.asarray(sim_state.get("action_buffer", np.zeros((latency, ACTION_SIZE))), self._dtype),
-            "params": params,
-        }
+        info = self._common_info(rng, sim_state, params)
+        info["origin"] = jnp.asarray(sim_state.get("origin", qpos[0:2]), dtype=self._dtype)
         rng, k_obs = jax.random.split(rng)
         info["rng"] = rng
         obs = self._observation(data, params, k_obs, self.task.resting_imu(jnp, qpos, qvel))
@@ -136,10 +109,8 @@ class ElasticQuadrupedMJX(JaxEnv):
         task, info = self.task, state.info
         action = jnp.clip(jnp.asarray(action, dtype=self._dtype).reshape(ACTION_SIZE), -1.0, 1.0)
         applied, buffer = task.delay(jnp, info["action_buffer"], action)
-        model = self.world_model(info["params"])
         data = state.pipeline_state
-        data = data.replace(ctrl=task.motor_velocity_command(jnp, applied, data.act))
-        data = jax.lax.fori_loop(0, task.config.n_substeps, lambda _, d: mjx.step(model, d), data)
+        data = self._physics_step(info["params"], data.replace(ctrl=task.motor_velocity_command(jnp, applied, data.act)))
         reward, terms = task.reward(jnp, state.pipeline_state.qpos, data.qpos, data.qvel, info["origin"])
         steps = info["steps"] + 1
         terminated = task.fallen(jnp, data.qpos)
