@@ -299,6 +299,9 @@ def runner_label(name: str) -> str:
     return LIB_LABEL.get(name, name)
 
 
+RUNNER_COLOR = {"sbx_fast": "C0", "sbx": "C1", "sb3-cpu": "C2", "sb3-cuda": "C3", "sb3c-cpu": "C4", "sb3c-cuda": "C5"}
+
+
 def uses_gpu(runner: dict[str, Any]) -> bool:
     return runner["device"].startswith("cuda") or runner["device"] == "gpu"
 
@@ -485,7 +488,9 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
     returns, observations = evaluate(model, eval_env, spec["eval_episodes"], 10_000 + 1000 * seed, keep_obs=64)
     metrics["final_return"] = statistics.mean(returns)
     record["final_returns"] = returns
-    if curve and spec["eval_episodes"] > 0:
+    if curve and spec["eval_episodes"] > 0:  # the final evaluation (more episodes) ends the curve
+        if curve[-1]["steps"] == steps:
+            curve.pop()
         curve.append(dict(steps=steps, ret=metrics["final_return"], train_s=metrics["learn_wall_s"]))
     record["curve"] = curve
     if spec["predict_calls"] > 0 and observations:
@@ -511,14 +516,14 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
 
 
 def plan(args: argparse.Namespace) -> list[dict[str, Any]]:
-    """Every run's spec, in order: env, algo, seed; within a (env, algo, seed) the runners rotate by seed."""
+    """Every run's spec, in order: seed, env, algo (so a budget cut leaves whole seeds); the runners rotate by seed."""
     specs = []
     rs = runners(args)
-    for env_id in args.envs:
-        for algo in args.algos:
-            hp = canonical_hp(algo, env_id, args)
-            group = [r for r in rs if algo in r.get("only_algos", [algo]) and ARG_TABLE[algo][r["lib"]] is not None]
-            for i, seed in enumerate(args.seeds):
+    for i, seed in enumerate(args.seeds):
+        for env_id in args.envs:
+            for algo in args.algos:
+                hp = canonical_hp(algo, env_id, args)
+                group = [r for r in rs if algo in r.get("only_algos", [algo]) and ARG_TABLE[algo][r["lib"]] is not None]
                 shift = i % max(len(group), 1)
                 for r in group[shift:] + group[:shift]:
                     specs.append(
@@ -605,14 +610,20 @@ def spawn(args: argparse.Namespace, spec: dict[str, Any], timeout: float) -> dic
     return record
 
 
+NOT_SAVED = ("previous", "report", "worker", "append")
+
+
 def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
     specs = plan(args)
     machine = sp.machine_info()
     slots = core_slots(args, {s["pool"] for s in specs})
+    args.slots_used = slots
     t_begin = time.perf_counter()
     results: list[dict[str, Any]] = list(args.previous)
     done_keys = {(r["runner"], r["algo"], r["env"], r["seed"]) for r in results if r.get("status") == "ok"}
     lock = threading.Lock()
+    # what --report needs to redraw this report elsewhere (say, plots here of runs made on the GPU machine)
+    suite_info = dict(command=command, machine=machine, args={k: v for k, v in vars(args).items() if k not in NOT_SAVED})
     seen_configs: set[tuple[str, str, str]] = set()
     print(
         f"suite: {len(specs)} runs; slots { ({k: v for k, v in slots.items() if v}) }; budget {args.budget_s or 'none'} s",
@@ -641,6 +652,7 @@ def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
             rec = spawn(args, spec, min(args.worker_timeout, left))
         finally:
             cores_q.put(cores)
+        rec["suite"] = suite_info
         with lock:
             results.append(rec)
             m = rec.get("metrics", {})
@@ -852,7 +864,7 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
         "  - one fresh process per library and run; libraries alternated run by run (the first one rotates every seed); "
         f"seeds {args.seeds}"
     )
-    slots = core_slots(args, {"gpu" if uses_gpu(r) else "cpu" for r in runners(args)})
+    slots = getattr(args, "slots_used", None) or core_slots(args, {"gpu" if uses_gpu(r) else "cpu" for r in runners(args)})
     par = (
         f"runs that use the GPU one at a time ({len(slots.get('gpu', []))} slot), CPU-only runs "
         f"{len(slots.get('cpu', []))} at a time on disjoint cores"
@@ -989,7 +1001,12 @@ def plot_speed(results: list[dict[str, Any]], path: str) -> str | None:
                     lo.append(m - min(vals))
                     hi.append(max(vals) - m)
             if xs:
-                ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=runner_label(n))
+                color = RUNNER_COLOR.get(n)
+                ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=runner_label(n), color=color)
+                for x, y in zip(xs, ys, strict=True):
+                    ax.annotate(
+                        fmt(y), (x, y), ha="center", va="bottom", fontsize=6, xytext=(0, 2), textcoords="offset points"
+                    )
         ax.set_xticks(range(len(algos)), algos)
         ax.set_yscale("log")
         ax.set_title(env_id)
@@ -1025,7 +1042,8 @@ def plot_curves(results: list[dict[str, Any]], prefix: str) -> list[str]:
                 k = min(len(r["curve"]) for r in rs)
                 rets = np.array([[p["ret"] for p in r["curve"][:k]] for r in rs])
                 walls = np.array([[p["train_s"] for p in r["curve"][:k]] for r in rs]).mean(axis=0)
-                (line,) = ax.plot(walls, rets.mean(axis=0), marker=".", label=f"{runner_label(n)} ({len(rs)})")
+                label = f"{runner_label(n)} ({len(rs)})"
+                (line,) = ax.plot(walls, rets.mean(axis=0), marker=".", label=label, color=RUNNER_COLOR.get(n))
                 if len(rs) > 1:
                     ax.fill_between(walls, rets.min(axis=0), rets.max(axis=0), alpha=0.2, color=line.get_color())
             ax.set_xscale("log")
@@ -1161,11 +1179,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.report:
         with open(args.report) as f:
             results = [json.loads(line) for line in f if line.strip()]
+        info = next((r["suite"] for r in results if "suite" in r), {})
+        for key, value in info.get("args", {}).items():  # the settings the runs were made with
+            setattr(args, key, value)
         args.envs = list(dict.fromkeys(r["env"] for r in results)) or args.envs
         args.algos = [a for a in ALGOS if any(r["algo"] == a for r in results)] or args.algos
         args.name = os.path.splitext(os.path.basename(args.report))[0].removeprefix("suite_")
         args.out_dir = os.path.dirname(os.path.abspath(args.report))
-        for path in write_outputs(args, sp.machine_info(), command + "  (report of earlier runs)", results, plots=True):
+        machine = info.get("machine") or sp.machine_info()
+        made = info.get("command", "?")
+        for path in write_outputs(args, machine, f"{made}` (report redrawn by `{command}`)", results, plots=True):
             print(path)
         return 0
     if "ppo" in args.algos and "sbx_fast" in args.libs and not ppo_available():

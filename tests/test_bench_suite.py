@@ -127,6 +127,11 @@ def test_report_and_plots_on_synthetic_runs(tmp_path):
     if importlib.util.find_spec("matplotlib") is not None:
         pngs = [p for p in written if p.endswith(".png")]
         assert len(pngs) == 2 and all(os.path.getsize(p) > 1000 for p in pngs)
+    # --report redraws the same tables from the raw runs
+    (tmp_path / "suite_synthetic.md").unlink()
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert suite.main(["--report", str(tmp_path / "suite_synthetic.jsonl")]) == 0
+    assert "| 10.00x | 20.00x | 10.00x | 2.00x | higher |" in (tmp_path / "suite_synthetic.md").read_text()
 
 
 def test_smoke_run_sbx_fast_only(tmp_path):
