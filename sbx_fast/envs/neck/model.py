@@ -31,16 +31,17 @@ within a few control steps, as the real elastic continuum does.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+
+from sbx_fast.envs.robot_task import ControlTiming
 
 __all__ = ["NeckConfig", "make_xml"]
 
 
 @dataclass(frozen=True)
-class NeckConfig:
+class NeckConfig(ControlTiming):
     """
     Physical parameters of the tendon-driven neck (SI units, angles in radians).
 
@@ -93,21 +94,9 @@ class NeckConfig:
     def __post_init__(self) -> None:
         if int(self.n_segments) != self.n_segments or self.n_segments < 2:
             raise ValueError(f"NeckConfig.n_segments must be an integer >= 2, got {self.n_segments}")
-        if int(self.n_substeps) != self.n_substeps or self.n_substeps < 1:
-            raise ValueError(f"NeckConfig.n_substeps must be a positive integer, got {self.n_substeps}")
+        self._check_substeps()
         if not 0 <= self.min_force < self.max_force:
             raise ValueError(f"NeckConfig needs 0 <= min_force < max_force, got {self.min_force}, {self.max_force}")
-
-    @property
-    def control_dt(self) -> float:
-        return 1.0 / self.control_frequency
-
-    @property
-    def timestep(self) -> float:
-        return self.control_dt / self.n_substeps
-
-    def replace(self, **changes: float) -> NeckConfig:
-        return dataclasses.replace(self, **changes)
 
 
 TENDON_ANGLES = np.deg2rad([0.0, 90.0, 180.0, 270.0])

@@ -27,7 +27,6 @@ are in m. Success (the episode terminates): within ``success_distance`` and ``su
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from dataclasses import dataclass
 from typing import Any
@@ -35,7 +34,8 @@ from typing import Any
 import numpy as np
 
 from sbx_fast.envs.neck.model import NeckConfig, make_xml
-from sbx_fast.envs.randomization import Randomization, as_randomization
+from sbx_fast.envs.randomization import Randomization
+from sbx_fast.envs.robot_task import check_sim_to_real_options, delay, split_env_kwargs
 
 __all__ = ["NeckTask", "ReachablePoses", "reachable_poses", "OBS_SIZE", "ACTION_SIZE", "GOAL_SIZE"]
 
@@ -101,10 +101,7 @@ class NeckTask:
     goal_conditioned: bool = False
 
     def __post_init__(self) -> None:
-        if self.action_latency < 0 or int(self.action_latency) != self.action_latency:
-            raise ValueError(f"action_latency must be a non-negative integer of control steps, got {self.action_latency}")
-        if self.obs_noise_std < 0:
-            raise ValueError(f"obs_noise_std must be >= 0, got {self.obs_noise_std}")
+        check_sim_to_real_options(self)
         if self.n_targets < 2:
             raise ValueError(f"n_targets must be at least 2, got {self.n_targets}")
         if self.max_force_change <= 0:
@@ -113,19 +110,7 @@ class NeckTask:
     @classmethod
     def from_kwargs(cls, config: NeckConfig | None = None, **kwargs: Any) -> NeckTask:
         """Build from an env constructor's keyword arguments: task options and ``NeckConfig`` overrides."""
-        config = config or NeckConfig()
-        config_fields = {f.name for f in dataclasses.fields(NeckConfig)}
-        task_fields = {f.name for f in dataclasses.fields(cls)} - {"config"}
-        unknown = set(kwargs) - config_fields - task_fields
-        if unknown:
-            raise TypeError(
-                f"Unknown neck env arguments {sorted(unknown)}; task options are {sorted(task_fields)} and "
-                f"neck parameters are the fields of NeckConfig: {sorted(config_fields)}"
-            )
-        config = config.replace(**{k: v for k, v in kwargs.items() if k in config_fields})
-        options = {k: v for k, v in kwargs.items() if k in task_fields}
-        if "randomization" in options:
-            options["randomization"] = as_randomization(options["randomization"])
+        config, options = split_env_kwargs("neck", cls, config or NeckConfig(), kwargs)
         return cls(config=config, **options)
 
     @property
@@ -149,9 +134,7 @@ class NeckTask:
 
     def delay(self, xp: Any, action_buffer: Any, action: Any) -> tuple[Any, Any]:
         """Push ``action`` into the latency buffer; return the action to apply now and the new buffer."""
-        if self.action_latency == 0:
-            return action, action_buffer
-        return action_buffer[0], xp.concatenate([action_buffer[1:], action[None]], axis=0)
+        return delay(xp, self.action_latency, action_buffer, action)
 
     # --- observations and rewards --------------------------------------------------------------------
 

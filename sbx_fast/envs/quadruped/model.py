@@ -25,10 +25,11 @@ against the floor. Legs never collide with each other or with the trunk.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+
+from sbx_fast.envs.robot_task import ControlTiming
 
 __all__ = ["LEG_NAMES", "JOINT_NAMES", "QuadrupedConfig", "make_xml"]
 
@@ -37,7 +38,7 @@ JOINT_NAMES = tuple(f"{leg}_{joint}" for leg in LEG_NAMES for joint in ("hip", "
 
 
 @dataclass(frozen=True)
-class QuadrupedConfig:
+class QuadrupedConfig(ControlTiming):
     """
     Physical parameters of the elastic quadruped (SI units, angles in radians).
 
@@ -104,18 +105,7 @@ class QuadrupedConfig:
         for name in ("extra_mass", "friction", "joint_damping", "joint_frictionloss", "joint_armature"):
             if getattr(self, name) < 0:
                 raise ValueError(f"QuadrupedConfig.{name} must be >= 0, got {getattr(self, name)}")
-        if int(self.n_substeps) != self.n_substeps or self.n_substeps < 1:
-            raise ValueError(f"QuadrupedConfig.n_substeps must be a positive integer, got {self.n_substeps}")
-
-    @property
-    def control_dt(self) -> float:
-        """Seconds between two policy actions."""
-        return 1.0 / self.control_frequency
-
-    @property
-    def timestep(self) -> float:
-        """Physics timestep (s): the control period divided into ``n_substeps`` equal steps."""
-        return self.control_dt / self.n_substeps
+        self._check_substeps()
 
     @property
     def total_mass(self) -> float:
@@ -144,9 +134,6 @@ class QuadrupedConfig:
         hip, knee = self.stance_hip, self.stance_knee
         foot_z = self.segment_length * (np.cos(hip) + np.cos(hip + knee))
         return float(foot_z + FOOT_RADIUS)
-
-    def replace(self, **changes: float) -> QuadrupedConfig:
-        return dataclasses.replace(self, **changes)
 
 
 # Fixed geometry (m): trunk half-sizes, hip positions, link and foot radii.

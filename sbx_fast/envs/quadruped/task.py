@@ -19,7 +19,6 @@ trunk orientation       4   unit quaternion (w, x, y, z), sign chosen so that w 
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from dataclasses import dataclass
 from typing import Any
@@ -27,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from sbx_fast.envs.quadruped.model import QuadrupedConfig, make_xml
-from sbx_fast.envs.randomization import Randomization, as_randomization
+from sbx_fast.envs.randomization import Randomization
+from sbx_fast.envs.robot_task import check_sim_to_real_options, delay, split_env_kwargs
 
 __all__ = ["QuadrupedTask", "OBS_SIZE", "ACTION_SIZE", "settled_stance"]
 
@@ -71,10 +71,7 @@ class QuadrupedTask:
     def __post_init__(self) -> None:
         if self.task not in TASKS:
             raise ValueError(f"Unknown quadruped task {self.task!r}; choose one of {TASKS}")
-        if self.action_latency < 0 or int(self.action_latency) != self.action_latency:
-            raise ValueError(f"action_latency must be a non-negative integer of control steps, got {self.action_latency}")
-        if self.obs_noise_std < 0:
-            raise ValueError(f"obs_noise_std must be >= 0, got {self.obs_noise_std}")
+        check_sim_to_real_options(self)
         if self.episode_seconds <= 0:
             raise ValueError(f"episode_seconds must be positive, got {self.episode_seconds}")
 
@@ -84,19 +81,7 @@ class QuadrupedTask:
         Build from an env constructor's keyword arguments: task options, and ``QuadrupedConfig`` fields
         (``spring_stiffness=3.1, extra_mass=1.4``) that override ``config``.
         """
-        config = config or QuadrupedConfig()
-        config_fields = {f.name for f in dataclasses.fields(QuadrupedConfig)}
-        task_fields = {f.name for f in dataclasses.fields(cls)} - {"task", "config"}
-        unknown = set(kwargs) - config_fields - task_fields
-        if unknown:
-            raise TypeError(
-                f"Unknown quadruped env arguments {sorted(unknown)}; task options are {sorted(task_fields)} and "
-                f"robot parameters are the fields of QuadrupedConfig: {sorted(config_fields)}"
-            )
-        config = config.replace(**{k: v for k, v in kwargs.items() if k in config_fields})
-        options = {k: v for k, v in kwargs.items() if k in task_fields}
-        if "randomization" in options:
-            options["randomization"] = as_randomization(options["randomization"])
+        config, options = split_env_kwargs("quadruped", cls, config or QuadrupedConfig(), kwargs, ("task", "config"))
         if "pronk_weights" in options:
             options["pronk_weights"] = tuple(options["pronk_weights"])
         return cls(task=task, config=config, **options)
@@ -131,10 +116,7 @@ class QuadrupedTask:
 
         :return: the action to apply now and the new buffer
         """
-        if self.action_latency == 0:
-            return action, action_buffer
-        applied = action_buffer[0]
-        return applied, xp.concatenate([action_buffer[1:], action[None]], axis=0)
+        return delay(xp, self.action_latency, action_buffer, action)
 
     # --- observations and rewards --------------------------------------------------------------------
 
