@@ -236,3 +236,18 @@ def test_neck_metrics_success_rate_time_and_continuity() -> None:
     assert random.success_rate <= 0.15
     assert random.continuity_cost == pytest.approx(100 * 2 / 3 / 4, rel=0.1)  # E[(u - v)^2] / 4 for u, v ~ U(-1, 1)
     assert np.isnan(random.mean_time_to_target) or 0 < random.mean_time_to_target <= 5.0
+
+
+def test_every_target_is_reached_by_driving_the_tensions_to_its_own() -> None:
+    # reachable by construction: each target is the equilibrium of tensions in the table
+    from sbx_fast.envs.metrics import evaluate_neck
+
+    env = TendonNeckEnv()
+    poses = env.poses
+
+    def to_target_tensions(obs: np.ndarray) -> np.ndarray:
+        entry = int(np.argmin(np.abs(poses.pose - env._target).sum(axis=1)))
+        return np.clip((poses.forces[entry] - env.data.ctrl) / env.task.max_force_change, -1.0, 1.0)
+
+    result = evaluate_neck(env, to_target_tensions, n_episodes=20)
+    assert result.success_rate == 1.0 and result.mean_time_to_target < 1.0
