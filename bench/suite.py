@@ -242,7 +242,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         cpu_jobs=6,  # SB3 on the CPU: 6 runs at a time, each on its own 2 cores (CPU-bound, no GPU)
         gpu_jobs=1,  # everything that uses the GPU: one run at a time
         budget_s=520,
-        jax_platform="cuda",
+        jax_platform="cuda,cpu",  # sbx_fast and SBX on the GPU, and on the CPU as "sbx_fast (cpu)" / "SBX (cpu)"
         torch_device="cpu,cuda",
         torch_compile=True,
         name="gpu",
@@ -287,7 +287,9 @@ def runners(args: argparse.Namespace) -> list[dict[str, Any]]:
                 for dev in args.torch_device:
                     out.append(dict(name=f"sb3c-{dev}", lib="sb3", device=dev, compile=True, only_algos=["sac"]))
         else:
-            out.append(dict(name=lib, lib=lib, device=args.jax_platform, compile=False))
+            for k, platform in enumerate(args.jax_platform):  # the first platform is the one ratios are taken of
+                name = lib if k == 0 else f"{lib}-{platform}"
+                out.append(dict(name=name, lib=lib, device=platform, compile=False))
     return out
 
 
@@ -296,10 +298,14 @@ def runner_label(name: str) -> str:
         return f"SB3+compile ({name[5:]})"
     if name.startswith("sb3-"):
         return f"SB3 ({name[4:]})"
+    for lib in ("sbx_fast", "sbx"):
+        if name.startswith(lib + "-"):
+            return f"{LIB_LABEL[lib]} ({name[len(lib) + 1 :]})"
     return LIB_LABEL.get(name, name)
 
 
 RUNNER_COLOR = {"sbx_fast": "C0", "sbx": "C1", "sb3-cpu": "C2", "sb3-cuda": "C3", "sb3c-cpu": "C4", "sb3c-cuda": "C5"}
+RUNNER_COLOR.update({"sbx_fast-cpu": "C9", "sbx-cpu": "C8", "sbx_fast-cuda": "C9", "sbx-cuda": "C8"})
 
 
 def uses_gpu(runner: dict[str, Any]) -> bool:
@@ -557,17 +563,15 @@ def core_slots(args: argparse.Namespace, pools: set[str]) -> dict[str, list[list
     want = {"gpu": args.gpu_jobs if "gpu" in pools else 0, "cpu": args.cpu_jobs if "cpu" in pools else 0}
     if sum(want.values()) * t > len(cores):  # not enough cores: fewer CPU slots, at least one per pool
         want["cpu"] = max(min(want["cpu"], len(cores) // t - want["gpu"]), 1 if "cpu" in pools else 0)
+    # Unpinned when asked, when one run may use every core, or when even one slot per pool does not fit.
+    unpinned = args.no_pin or sum(want.values()) * t > len(cores) or (sum(want.values()) == 1 and t >= len(cores))
     slots: dict[str, list[list[int] | None]] = {}
     nxt = 0
     for pool in ("gpu", "cpu"):
         slots[pool] = []
         for _ in range(want[pool]):
-            if args.no_pin or (sum(want.values()) == 1 and t >= len(cores)):
-                slots[pool].append(None)
-            else:
-                chosen = [cores[(nxt + k) % len(cores)] for k in range(t)]
-                nxt += t
-                slots[pool].append(chosen)
+            slots[pool].append(None if unpinned else cores[nxt : nxt + t])
+            nxt += t
     return slots
 
 
@@ -610,7 +614,7 @@ def spawn(args: argparse.Namespace, spec: dict[str, Any], timeout: float) -> dic
     return record
 
 
-NOT_SAVED = ("previous", "report", "worker", "append")
+NOT_SAVED = ("previous", "report", "worker", "append", "dry_run")
 
 
 def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
@@ -730,7 +734,10 @@ def group_records(results: list[dict[str, Any]]) -> dict[tuple[str, str, str], l
 
 def runner_order(names: set[str]) -> list[str]:
     def key(n: str) -> tuple[int, str]:
-        return ({"sbx_fast": 0, "sbx": 1}.get(n, 2 if n.startswith("sb3-") else 3), n)
+        rank = {"sbx_fast": 0, "sbx": 2}.get(n)
+        if rank is None:
+            rank = 1 if n.startswith("sbx_fast-") else 3 if n.startswith("sbx-") else 4 if n.startswith("sb3-") else 5
+        return (rank, n)
 
     return sorted(names, key=key)
 
@@ -817,7 +824,10 @@ def headline_table(results: list[dict[str, Any]]) -> str:
         return ""
     sb3s = [n for n in names if n.startswith("sb3")]
     head = ["env", "algo"] + [f"{runner_label(n)} env steps/s" for n in names]
-    head += ["sbx_fast / SB3 best", "sbx_fast / SBX"] + [f"{runner_label(n)} return" for n in names]
+    ours = [n for n in names if n == "sbx_fast" or n.startswith("sbx_fast-")]
+    best_vs_best = len(ours) > 1
+    head += ["sbx_fast / SB3 best", "sbx_fast / SBX"] + (["sbx_fast best / SB3 best"] if best_vs_best else [])
+    head += [f"{runner_label(n)} return" for n in names]
     lines = ["| " + " | ".join(head) + " |", "|---|---" + "|---:" * (len(head) - 2) + "|"]
     for env_id, algo in dict.fromkeys((k[0], k[1]) for k in groups):
         med, ret = {}, {}
@@ -833,7 +843,11 @@ def headline_table(results: list[dict[str, Any]]) -> str:
         best = max((med[n] for n in sb3s if n in med), default=None)
         r_sb3 = f"{med['sbx_fast'] / best:.2f}x" if best and "sbx_fast" in med else "-"
         r_sbx = f"{med['sbx_fast'] / med['sbx']:.2f}x" if "sbx" in med and "sbx_fast" in med else "-"
-        cells = [env_id, algo] + [fmt(med.get(n)) for n in names] + [r_sb3, r_sbx] + [ret.get(n, "-") for n in names]
+        extra = []
+        if best_vs_best:
+            our_best = max((med[n] for n in ours if n in med), default=None)
+            extra = [f"{our_best / best:.2f}x" if best and our_best else "-"]
+        cells = [env_id, algo] + [fmt(med.get(n)) for n in names] + [r_sb3, r_sbx] + extra + [ret.get(n, "-") for n in names]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -849,7 +863,9 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
     )
     kinds = sorted({r["backend"].get("jax_device_kind", "") for r in ok if r.get("backend", {}).get("jax_device_kind")})
     lines.append(
-        f"- JAX platform for sbx_fast and SBX: `{args.jax_platform}` (device kinds seen: {', '.join(kinds) or '-'}); "
+        f"- JAX platforms for sbx_fast and SBX: `{','.join(args.jax_platform)}` (the first one's runs are the columns "
+        "`sbx_fast` / `SBX` that ratios are taken of; others are labelled with their platform; "
+        f"device kinds seen: {', '.join(kinds) or '-'}); "
         f"torch devices for SB3: {', '.join(args.torch_device)}"
     )
     lines.append("- versions (as imported by the workers):")
@@ -874,7 +890,11 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
     lines.append(
         f"  - {args.threads} thread(s) for every library: {'/'.join(sp.THREAD_VARS)}={args.threads}, torch.set_num_threads, "
         f"XLA_FLAGS=`{sp.xla_flags(args.threads, '', not args.no_xla_thread_flags)}`; "
-        + ("no pinning" if args.no_pin else "each run pinned to its own cores (sched_setaffinity)")
+        + (
+            f"each run pinned to its own cores (sched_setaffinity; slots {slots})"
+            if all(c is not None for v in slots.values() for c in v)
+            else "no pinning (--no-pin, or too few cores for disjoint slots)"
+        )
         + f"; {par}"
     )
     loads = [r[k] for r in ok for k in ("loadavg_start", "loadavg_end") if k in r]
@@ -1012,9 +1032,9 @@ def plot_speed(results: list[dict[str, Any]], path: str) -> str | None:
         ax.set_title(env_id)
         ax.set_ylabel("env steps/s (steady; median, min-max over seeds)")
         ax.grid(axis="y", alpha=0.3)
-    axes[0][0].legend(fontsize=8)
+    axes[0][-1].legend(fontsize=8, bbox_to_anchor=(1.02, 1), loc="upper left")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
 
@@ -1135,6 +1155,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="keep the ok runs of JSONL (default: the existing suite_<name>.jsonl) and run only the missing ones",
     )
     p.add_argument("--report", metavar="JSONL", help="only write the report and plots of these runs")
+    p.add_argument("--dry-run", action="store_true", help="print the runs and core slots, run nothing")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     preset = PRESETS[args.preset]
@@ -1149,6 +1170,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.libs = [lib.strip() for lib in args.libs.split(",") if lib.strip()]
     args.seeds = [int(s) for s in str(args.seeds).split(",") if s.strip()]
     args.torch_device = [d.strip() for d in args.torch_device.split(",") if d.strip()]
+    args.jax_platform = [d.strip() for d in args.jax_platform.split(",") if d.strip()]
     for a in args.algos:
         if a not in ALGOS:
             p.error(f"unknown algorithm {a!r}; choose from {', '.join(ALGOS)}")
@@ -1195,6 +1217,14 @@ def main(argv: list[str] | None = None) -> int:
         args.algos = [a for a in args.algos if a != "ppo"]
         args.ppo_note = "PPO rows left out: this sbx_fast has no PPO yet (`sbx_fast.PPO` not found)."
         print(args.ppo_note, flush=True)
+    if args.dry_run:
+        specs = plan(args)
+        print(f"core slots: {core_slots(args, {s['pool'] for s in specs})}")
+        for s in specs:
+            label = runner_label(s["runner"])
+            print(f"{s['pool']:3s} seed {s['seed']} {s['env']:30s} {s['algo']:6s} {label:20s} {s['steps']} steps")
+        print(f"{len(specs)} runs")
+        return 0
     if args.append is not None:
         path = args.append or os.path.join(args.out_dir, f"suite_{args.name}.jsonl")
         if os.path.exists(path):

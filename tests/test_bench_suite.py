@@ -71,8 +71,14 @@ def test_plan_alternates_and_leaves_out_what_a_library_lacks():
     assert {s["runner"] for s in specs if s["algo"] == "droq"} == {"sbx_fast", "sbx"}
     gpu = suite.parse_args(["--preset", "gpu", "--algos", "sac"])
     names = [s["runner"] for s in suite.plan(gpu) if s["env"] == "Pendulum-v1"]
-    assert set(names) == {"sbx_fast", "sbx", "sb3-cpu", "sb3-cuda", "sb3c-cpu", "sb3c-cuda"}
-    assert {s["pool"] for s in suite.plan(gpu) if s["runner"] == "sb3-cpu"} == {"cpu"}
+    assert set(names) == {"sbx_fast", "sbx", "sbx_fast-cpu", "sbx-cpu", "sb3-cpu", "sb3-cuda", "sb3c-cpu", "sb3c-cuda"}
+    pools = {s["runner"]: s["pool"] for s in suite.plan(gpu)}
+    assert pools["sbx_fast"] == pools["sb3-cuda"] == "gpu" and pools["sb3-cpu"] == pools["sbx_fast-cpu"] == "cpu"
+    assert [suite.runner_label(n) for n in ("sbx_fast-cpu", "sb3c-cuda", "sbx")] == [
+        "sbx_fast (cpu)",
+        "SB3+compile (cuda)",
+        "SBX",
+    ]
 
 
 def test_core_slots_are_disjoint(monkeypatch):
@@ -111,8 +117,8 @@ def _record(runner, algo, seed, rate, ret):
 
 
 def test_report_and_plots_on_synthetic_runs(tmp_path):
-    results = [_record(r, "sac", s, rate, -200.0 - s) for s in range(3) for r, rate in
-               (("sbx_fast", 1000.0), ("sbx", 500.0), ("sb3-cpu", 100.0), ("sb3-cuda", 50.0))]  # fmt: skip
+    rates = {"sbx_fast": 1000.0, "sbx_fast-cpu": 2000.0, "sbx": 500.0, "sb3-cpu": 100.0, "sb3-cuda": 50.0}
+    results = [_record(r, "sac", s, rate, -200.0 - s) for s in range(3) for r, rate in rates.items()]
     results.append(dict(runner="sb3-cpu", lib="sb3", device="cpu", algo="tqc", env="Pendulum-v1", seed=0,
                         status="failed", reason="boom"))  # fmt: skip
     args = suite.parse_args(["--preset", "cpu", "--out-dir", str(tmp_path), "--name", "synthetic", "--algos", "sac,tqc"])
@@ -120,6 +126,8 @@ def test_report_and_plots_on_synthetic_runs(tmp_path):
     text = (tmp_path / "suite_synthetic.md").read_text()
     assert "| sbx_fast / SB3 (cpu) | sbx_fast / SB3 (cuda) | sbx_fast / SB3 best | sbx_fast / SBX |" in text
     assert "| 10.00x | 20.00x | 10.00x | 2.00x | higher |" in text  # env steps/s ratios
+    assert "| sbx_fast / SB3 best | sbx_fast / SBX | sbx_fast best / SB3 best |" in text
+    assert "| 10.00x | 2.00x | 20.00x |" in text  # headline: sbx_fast on its best device (cpu) vs SB3 on its best
     assert "CIs overlap" in text and "boom" in text and "command: `python bench/suite.py --test`" in text
     assert "matmul precision" in text and "XLA_PYTHON_CLIENT_PREALLOCATE=false" in text
     lines = (tmp_path / "suite_synthetic.jsonl").read_text().splitlines()
