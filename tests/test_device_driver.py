@@ -272,3 +272,18 @@ def test_family_runs_on_the_device_driver(name):
     model = algo("MlpPolicy", ToyJax(), n_envs=2, learning_starts=10, seed=0, **kwargs).learn(60)
     assert model.num_timesteps == 60 and model._n_updates > 0
     assert all(np.all(np.isfinite(x)) for x in leaves(model))
+
+
+PPO_KWARGS = dict(n_steps=16, batch_size=8, n_epochs=2, policy_kwargs=dict(net_arch=[16, 16]))
+
+
+def test_device_and_host_ppo_apply_the_same_updates():
+    from sbx_fast import PPO
+
+    host = PPO("MlpPolicy", ToyGym(), seed=2, **PPO_KWARGS).learn(48)
+    device = PPO("MlpPolicy", ToyJax(), seed=2, **PPO_KWARGS).learn(48)
+    assert host.num_timesteps == device.num_timesteps == 48
+    assert host._n_updates == device._n_updates == 6
+    for a, b in zip(leaves(host), leaves(device), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    assert [e["r"] for e in host.ep_info_buffer] == pytest.approx([e["r"] for e in device.ep_info_buffer], rel=1e-5)

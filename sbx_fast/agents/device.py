@@ -126,7 +126,9 @@ def off_policy_chunk(
 ) -> tuple[OffPolicyCarry, Clock, ChunkRecord, jax.Array]:
     """Run ``len(learning_rates)`` vec-env steps of collection and training as one ``lax.scan`` (pure).
 
-    Steps past ``n_active`` do nothing, so the last, shorter chunk of a run reuses the same program.
+    Steps past ``n_active`` do nothing, so the last, shorter chunk of a run reuses the same program. The replay
+    storage is written at the top level of the scan's body and only read inside its branches: a branch that
+    returned it would make XLA copy the whole buffer at every step.
 
     :param spec: the static description.
     :param carry: per-seed state.
@@ -140,102 +142,104 @@ def off_policy_chunk(
     n_actions = low.shape[-1]
     buffer_size = carry.data.actions.shape[0]
 
-    def train(algo: Any, data: ReplayData, row: ReplayData, pos: jax.Array, clock_after: Clock, lr: jax.Array, obs: Any):
-        return train_phase(  # (state, data, metric means, next actions[, gSDE matrices])
+    def train(algo: Any, data: ReplayData, clock: Clock, lr: jax.Array, obs: Any) -> tuple[Any, dict, jax.Array]:
+        # The transition is in the storage already: the phase inserts an empty chunk (a no-op XLA removes).
+        empty = _row(carry, obs, carry.action, carry.env)
+        state, _, metrics, actions = train_phase(
             fns,
             spec.batch_size,
             spec.gamma,
             spec.n_steps,
             algo,
             data,
-            row,
-            jnp.int32(1),
-            pos,
-            clock_after.pos,
-            clock_after.full,
+            empty,
+            jnp.int32(0),
+            clock.pos,
+            clock.pos,
+            clock.full,
             jnp.int32(spec.gradient_steps),
             lr,
             None,
             obs,
-        )[:4]
+        )[:4]  # (state, data, metric means, next actions[, gSDE matrices])
+        return state, metrics, actions
 
-    def phase_metrics(c: OffPolicyCarry) -> dict:
-        return train(c.algo, c.data, _row(c, c.env.obs, c.action, c.env), clock.pos, clock, learning_rates[0], c.env.obs)[2]
-
-    metric_shapes = jax.eval_shape(phase_metrics, carry)
+    metric_shapes = jax.eval_shape(lambda c: train(c.algo, c.data, clock, learning_rates[0], c.env.obs)[1], carry)
     zero_metrics = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
 
-    def env_step(carry: OffPolicyCarry, clock: Clock, lr: jax.Array) -> tuple[OffPolicyCarry, Clock, ChunkRecord, jax.Array]:
-        key, warm_key = jax.random.split(carry.key)
+    def env_step(light: OffPolicyCarry, clock: Clock) -> tuple[OffPolicyCarry, Clock, ReplayData, ChunkRecord]:
+        key, warm_key = jax.random.split(light.key)
 
         # The action, chosen as the host driver chooses it (the branch index is shared: a real branch).
         def uniform(algo: Any) -> tuple[Any, jax.Array]:
             return algo, jax.random.uniform(warm_key, (n_envs, n_actions), jnp.float32, -1.0, 1.0)
 
         def prefetched(algo: Any) -> tuple[Any, jax.Array]:
-            return algo, carry.action
+            return algo, light.action
 
         def sample(algo: Any) -> tuple[Any, jax.Array]:
             algo_key, sub = jax.random.split(algo.key)
-            return algo.replace(key=algo_key), fns.act(fns.actor_variables(algo), carry.env.obs, sub, False)
+            return algo.replace(key=algo_key), fns.act(fns.actor_variables(algo), light.env.obs, sub, False)
 
         branch = jnp.where(clock.num_timesteps < spec.learning_starts, 0, jnp.where(clock.prefetched, 1, 2))
-        algo, policy_action = jax.lax.switch(branch, (uniform, prefetched, sample), carry.algo)
+        algo, policy_action = jax.lax.switch(branch, (uniform, prefetched, sample), light.algo)
         # The host's round trip: predict() unscales to the env's bounds, the buffer keeps it rescaled to [-1, 1].
         unscaled = low + 0.5 * (policy_action + 1.0) * (high - low)
         buffer_action = 2.0 * ((unscaled - low) / (high - low)) - 1.0
         env_action = low + 0.5 * (buffer_action + 1.0) * (high - low)
 
-        env_state = spec.env.step_fn(carry.env, env_action)
-        row = _row(carry, env_state.info["final_obs"], buffer_action, env_state, spec.handle_timeouts)
+        env_state = spec.env.step_fn(light.env, env_action)
+        row = _row(light, env_state.info["final_obs"], buffer_action, env_state, spec.handle_timeouts)
         clock_after = clock.replace(
             num_timesteps=clock.num_timesteps + n_envs,
             rollout_steps=clock.rollout_steps + 1,
             pos=(clock.pos + 1) % buffer_size,
             full=jnp.logical_or(clock.full, clock.pos + 1 == buffer_size),
         )
-        do_train = (clock_after.rollout_steps % spec.train_freq == 0) & (clock_after.num_timesteps > spec.learning_starts)
-        do_train = do_train & (spec.gradient_steps > 0)
-
-        def with_training(algo: Any, data: ReplayData) -> tuple[Any, ReplayData, dict, jax.Array]:
-            return train(algo, data, row, clock.pos, clock_after, lr, env_state.obs)
-
-        def without(algo: Any, data: ReplayData) -> tuple[Any, ReplayData, dict, jax.Array]:
-            return algo, insert_chunk(data, row, jnp.int32(1), clock.pos), zero_metrics, carry.action
-
-        algo, data, metrics, next_action = jax.lax.cond(do_train, with_training, without, algo, carry.data)
-
-        ep_return = carry.ep_return + env_state.reward
-        ep_length = carry.ep_length + 1
+        ep_return = light.ep_return + env_state.reward
+        ep_length = light.ep_length + 1
         done = env_state.done.astype(bool)
         record = ChunkRecord(
             rewards=env_state.reward,
             dones=env_state.done,
             ep_returns=jnp.where(done, ep_return, 0.0),
             ep_lengths=jnp.where(done, ep_length, 0),
-            metrics=metrics,
+            metrics=zero_metrics,
         )
-        carry = carry.replace(
+        light = light.replace(
             algo=algo,
-            data=data,
             env=env_state,
-            action=next_action,
             ep_return=jnp.where(done, 0.0, ep_return),
             ep_length=jnp.where(done, 0, ep_length),
             key=key,
         )
-        return carry, clock_after.replace(prefetched=do_train), record, do_train
+        return light, clock_after, row, record
 
-    def skip(carry: OffPolicyCarry, clock: Clock, lr: jax.Array) -> tuple[OffPolicyCarry, Clock, ChunkRecord, jax.Array]:
+    def skip(light: OffPolicyCarry, clock: Clock) -> tuple[OffPolicyCarry, Clock, ReplayData, ChunkRecord]:
         zeros = jnp.zeros((n_envs,), jnp.float32)
+        row = jax.tree_util.tree_map(jnp.zeros_like, _row(light, light.env.obs, light.action, light.env))
         record = ChunkRecord(zeros, zeros, zeros, jnp.zeros((n_envs,), jnp.int32), zero_metrics)
-        return carry, clock, record, jnp.zeros((), bool)
+        return light, clock, row, record
 
     def body(pair: tuple[OffPolicyCarry, Clock], xs: tuple[jax.Array, jax.Array]):
         carry, clock = pair
         lr, index = xs
-        carry, clock, record, trained = jax.lax.cond(index < n_active, env_step, skip, carry, clock, lr)
-        return (carry, clock), (record, trained)
+        active = index < n_active
+        light, clock_after, row, record = jax.lax.cond(active, env_step, skip, carry.replace(data=None), clock)
+        data = insert_chunk(carry.data, row, active.astype(jnp.int32), clock.pos)
+        do_train = active & (clock_after.rollout_steps % spec.train_freq == 0)
+        do_train = do_train & (clock_after.num_timesteps > spec.learning_starts) & (spec.gradient_steps > 0)
+
+        def with_training(algo: Any) -> tuple[Any, dict, jax.Array]:
+            return train(algo, data, clock_after, lr, light.env.obs)
+
+        def without(algo: Any) -> tuple[Any, dict, jax.Array]:
+            return algo, zero_metrics, light.action
+
+        algo, metrics, next_action = jax.lax.cond(do_train, with_training, without, light.algo)
+        carry = light.replace(algo=algo, data=data, action=next_action)
+        record = record.replace(metrics=metrics)
+        return (carry, clock_after.replace(prefetched=jnp.where(active, do_train, clock.prefetched))), (record, do_train)
 
     steps = jnp.arange(learning_rates.shape[0])
     (carry, clock), (records, trained) = jax.lax.scan(body, (carry, clock), (learning_rates, steps))

@@ -21,6 +21,7 @@ from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import safe_mean
+from sbx_fast.envs.batched import BatchedJaxEnv
 
 
 class OnPolicyPolicy(Policy):
@@ -66,6 +67,7 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         seed: int | None = None,
         device: str = "auto",
         supported_action_spaces: tuple[type[spaces.Space], ...] | None = None,
+        n_envs: int | None = None,
     ) -> None:
         super().__init__(
             policy=policy,
@@ -81,6 +83,7 @@ class OnPolicyAlgorithm(BaseAlgorithm):
             seed=seed,
             sde_sample_freq=sde_sample_freq,
             supported_action_spaces=supported_action_spaces,
+            n_envs=n_envs,
         )
         self.use_sde = use_sde  # gSDE is wired here, in the on-policy functions, not in the shell
         self.n_steps = n_steps
@@ -271,6 +274,12 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         :param progress_bar: show a progress bar.
         :return: self.
         """
+        if isinstance(self.env, BatchedJaxEnv):
+            from sbx_fast.agents.device_ppo import learn_on_policy  # a JAX env: rollout and update run compiled
+
+            return learn_on_policy(
+                self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
+            )
         iteration = 0
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar

@@ -106,6 +106,8 @@ class PPO(OnPolicyAlgorithm):
     :param verbose: 0 no output, 1 info (training logs), 2 debug.
     :param seed: seed of the PRNG keys and the environment.
     :param device: accepted for compatibility; JAX runs on its default device (set JAX_PLATFORMS to choose).
+    :param n_envs: number of worlds stepped together when ``env`` is a JAX env (a ``sbx_fast.envs.jax_env.JaxEnv``,
+        trained by the device driver, :mod:`sbx_fast.agents.device_ppo`); None means 1. Only valid with a JAX env.
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
@@ -140,6 +142,7 @@ class PPO(OnPolicyAlgorithm):
         verbose: int = 0,
         seed: int | None = None,
         device: str = "auto",
+        n_envs: int | None = None,
         _init_setup_model: bool = True,
     ) -> None:
         super().__init__(
@@ -162,6 +165,7 @@ class PPO(OnPolicyAlgorithm):
             verbose=verbose,
             seed=seed,
             device=device,
+            n_envs=n_envs,
             supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
         )
         self.batch_size = batch_size
