@@ -629,6 +629,8 @@ def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
     # what --report needs to redraw this report elsewhere (say, plots here of runs made on the GPU machine)
     suite_info = dict(command=command, machine=machine, args={k: v for k, v in vars(args).items() if k not in NOT_SAVED})
     seen_configs: set[tuple[str, str, str]] = set()
+    if args.jax_cache and os.path.isdir(args.jax_cache) and os.listdir(args.jax_cache):
+        print(f"warning: --jax-cache {args.jax_cache} is not empty: the 'cold' compiles may be warm", flush=True)
     print(
         f"suite: {len(specs)} runs; slots { ({k: v for k, v in slots.items() if v}) }; budget {args.budget_s or 'none'} s",
         flush=True,
@@ -650,7 +652,8 @@ def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
             spec = dict(spec, cores=cores)
             cfg = (spec["runner"], spec["algo"], spec["env"])
             with lock:
-                spec["cache_state"] = ("warm" if cfg in seen_configs else "cold") if args.jax_cache else "off"
+                jax_cache = args.jax_cache and spec["lib"] != "sb3"
+                spec["cache_state"] = ("warm" if cfg in seen_configs else "cold") if jax_cache else "off"
                 seen_configs.add(cfg)
             left = args.budget_s - (time.perf_counter() - t_begin) if args.budget_s else args.worker_timeout
             rec = spawn(args, spec, min(args.worker_timeout, left))
@@ -705,6 +708,7 @@ METRICS = [
     ("predict_p50_us", "predict() p50 [us]", "lower", True),
     ("predict_p99_us", "predict() p99 [us]", "lower", True),
 ]
+COMPILE_KEYS = ("time_to_first_update_s", "first_update_step_s", "learn_wall_s")
 T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131]
 
 
@@ -762,11 +766,19 @@ def results_tables(results: list[dict[str, Any]]) -> str:
             head += [f"sbx_fast / {'SB3 best' if n == 'sb3-best' else runner_label(n)}" for n in ratio_to] + ["better"]
             lines = [f"### {algo} on {env_id}\n", "| " + " | ".join(head) + " |", "|---" + "|---:" * (len(head) - 2) + "|---|"]
             recs = {n: groups[(env_id, algo, n)] for n in names}
+            any_warm = any(r.get("cache_state") == "warm" for n in names for r in recs[n])
+            rows = []
             for key, label, better, _ in METRICS:
+                if key in COMPILE_KEYS and any_warm:  # cold and warm persistent-cache compiles apart
+                    rows.append((key, label + " (cold)", better, lambda r: r.get("cache_state") != "warm"))
+                    rows.append((key, label + " (warm JAX cache)", better, lambda r: r.get("cache_state") == "warm"))
+                else:
+                    rows.append((key, label, better, lambda r: True))
+            for key, label, better, selected in rows:
                 med: dict[str, float] = {}
                 cells = [label]
                 for n in names:
-                    vals = [r["metrics"][key] for r in recs[n] if r["metrics"].get(key) is not None]
+                    vals = [r["metrics"][key] for r in recs[n] if r["metrics"].get(key) is not None and selected(r)]
                     if not vals:
                         cells.append("-")
                         continue
@@ -783,15 +795,6 @@ def results_tables(results: list[dict[str, Any]]) -> str:
                     ok = other is not None and other > 0 and med.get("sbx_fast", 0) > 0
                     cells.append(f"{med['sbx_fast'] / other:.2f}x" if ok else "-")
                 lines.append("| " + " | ".join(cells + [better]) + " |")
-            # warm-cache compile time, if measured
-            warm = {
-                n: [r["metrics"].get("time_to_first_update_s") for r in recs[n] if r.get("cache_state") == "warm"]
-                for n in names
-            }
-            if any(v for v in warm.values()):
-                cells = ["learn() start to first update, warm JAX cache [s]"]
-                cells += [fmt(statistics.median([x for x in warm[n] if x is not None])) if warm[n] else "-" for n in names]
-                lines.append("| " + " | ".join(cells + ["-"] * len(ratio_to) + ["lower"]) + " |")
             # final return: mean ± std [95% CI], n seeds; do the intervals overlap sbx_fast's?
             cells = ["final return (deterministic): mean ± std [95% CI] (n)"]
             ci: dict[str, tuple[float, float, float, float]] = {}
@@ -908,7 +911,8 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
         f"rates start {args.skip} env steps (divided by the UTD) after learning starts (PPO: after the first update, to the "
         "end of learn()); evaluation time is left out of every timing"
         + (
-            f"; persistent JAX compilation cache `{args.jax_cache}`: first run of a config cold, later ones warm"
+            f"; persistent JAX compilation cache `{args.jax_cache}` (start from an empty one): the first run of a "
+            "config compiles cold, later seeds warm, in rows of their own"
             if args.jax_cache
             else "; no persistent compilation cache (every compile cold)"
         )
@@ -1052,7 +1056,11 @@ def plot_curves(results: list[dict[str, Any]], prefix: str) -> list[str]:
     groups = group_records(results)
     written = []
     for env_id in dict.fromkeys(k[0] for k in groups):
-        algos = [a for a in ALGOS if any(k[0] == env_id and k[1] == a for k in groups)]
+        algos = [
+            a for a in ALGOS if any(k[0] == env_id and k[1] == a and any(r.get("curve") for r in v) for k, v in groups.items())
+        ]
+        if not algos:  # no curve evaluations (--eval-freq 0)
+            continue
         fig, axes = plt.subplots(1, len(algos), figsize=(4.5 * len(algos), 3.8), squeeze=False)
         for ax, algo in zip(axes[0], algos, strict=True):
             for n in runner_order({k[2] for k in groups if k[0] == env_id and k[1] == algo}):
@@ -1071,7 +1079,8 @@ def plot_curves(results: list[dict[str, Any]], prefix: str) -> list[str]:
             ax.set_xlabel("training wall-clock [s] (eval excluded)")
             ax.set_ylabel("eval return (deterministic)")
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
         fig.tight_layout()
         path = f"{prefix}_curves_{env_id.split('/')[-1].split('-')[0].lower()}.png"
         fig.savefig(path, dpi=110)
