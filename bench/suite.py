@@ -617,8 +617,25 @@ def spawn(args: argparse.Namespace, spec: dict[str, Any], timeout: float) -> dic
 NOT_SAVED = ("previous", "report", "worker", "append", "dry_run")
 
 
+def probe_xla_flags(args: argparse.Namespace) -> None:
+    """Drop the XLA CPU thread flags if this XLA aborts on them (pinning still bounds the threads), as sac_pendulum does."""
+    if args.no_xla_thread_flags:
+        return
+    env = worker_env(args, dict(lib="sbx_fast", device="cpu"))
+    code = "import jax.numpy as jnp; jnp.zeros(1).block_until_ready()"
+    try:
+        proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.SubprocessError):
+        return
+    if "Unknown flag" in proc.stderr or "unknown flag" in proc.stderr:
+        print("this XLA rejects the CPU thread flags: dropping them (pinning still bounds the threads)", flush=True)
+        args.no_xla_thread_flags = True
+
+
 def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
     specs = plan(args)
+    if any(s["lib"] != "sb3" for s in specs):
+        probe_xla_flags(args)
     machine = sp.machine_info()
     slots = core_slots(args, {s["pool"] for s in specs})
     args.slots_used = slots
