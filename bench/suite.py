@@ -370,6 +370,22 @@ def predict_latency(model: Any, observations: list[Any], calls: int, warmup: int
     return {"predict_p50_us": float(np.percentile(us, 50)), "predict_p99_us": float(np.percentile(us, 99))}
 
 
+def continuity_cost(actions: list[tuple[Any, bool]], space: Any) -> float | None:
+    """C = 100 * mean(((a_{t+1} - a_t) / (a_max - a_min))^2) over consecutive training actions of one episode."""
+    import numpy as np
+
+    low, high = getattr(space, "low", None), getattr(space, "high", None)
+    if low is None or len(actions) < 2:
+        return None
+    span = (np.asarray(high, dtype=np.float64) - np.asarray(low, dtype=np.float64)).reshape(-1)
+    terms = [
+        np.mean(((b.reshape(-1) - a.reshape(-1)) / span) ** 2)
+        for (a, ended), (b, _) in zip(actions[:-1], actions[1:], strict=True)
+        if not ended
+    ]
+    return 100.0 * float(np.mean(terms)) if terms else None
+
+
 def compile_sb3(model: Any) -> list[str]:
     """torch.compile on SB3 SAC's actor and critic modules (the methods training and predict() call)."""
     import torch
@@ -428,6 +444,9 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
     seed = spec["seed"]
     curve: list[dict[str, float]] = []
     eval_freq, curve_episodes = spec["eval_freq"], spec["curve_episodes"]
+    import numpy as np
+
+    acting_from = spec["hp"].get("learning_starts", 0)  # off-policy: uniform random actions until then
 
     class Timer(base_callback):
         """Timestamps num_timesteps at every env step; evaluates every eval_freq steps, that time left out."""
@@ -438,6 +457,7 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
             self.steps: list[int] = []
             self.paused = 0.0
             self.t_start = time.perf_counter()
+            self.actions: list[tuple[Any, bool]] = []  # (action sent to the env, episode ended) once the policy acts
 
         def now(self) -> float:
             return time.perf_counter() - self.paused
@@ -446,6 +466,10 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
             n = int(self.num_timesteps)
             self.times.append(self.now())
             self.steps.append(n)
+            if n > acting_from:
+                action = self.locals.get("clipped_actions", self.locals.get("actions"))
+                if action is not None:
+                    self.actions.append((np.array(action, dtype=np.float64), bool(np.any(self.locals.get("dones", False)))))
             if eval_freq > 0 and curve_episodes > 0 and n % eval_freq == 0:
                 t = time.perf_counter()
                 rets, _ = evaluate(self.model, eval_env, curve_episodes, 20_000 + 1000 * seed)
@@ -491,6 +515,9 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
         metrics["steady_grad_steps_per_s"] = metrics["steady_env_steps_per_s"] * grad_per_env
     metrics["grad_steps_per_env_step"] = grad_per_env
 
+    c = continuity_cost(timer.actions, model.action_space)
+    if c is not None:
+        metrics["continuity_cost"] = c
     returns, observations = evaluate(model, eval_env, spec["eval_episodes"], 10_000 + 1000 * seed, keep_obs=64)
     metrics["final_return"] = statistics.mean(returns)
     record["final_returns"] = returns
@@ -724,6 +751,7 @@ METRICS = [
     ("gpu_peak_mb", "peak GPU memory [MiB]", "lower", True),
     ("predict_p50_us", "predict() p50 [us]", "lower", True),
     ("predict_p99_us", "predict() p99 [us]", "lower", True),
+    ("continuity_cost", "continuity cost C = 100 mean((da / range)^2) while training (policy actions)", "lower", True),
 ]
 COMPILE_KEYS = ("time_to_first_update_s", "first_update_step_s", "learn_wall_s")
 T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131]

@@ -98,6 +98,16 @@ def test_mean_ci():
     assert suite.mean_ci([5.0]) == (5.0, 0.0, 5.0, 5.0)
 
 
+def test_continuity_cost_skips_episode_boundaries():
+    import numpy as np
+    from gymnasium import spaces
+
+    space = spaces.Box(-1.0, 1.0, shape=(2,))
+    acts = [(np.array([[0.0, 0.0]]), False), (np.array([[1.0, 0.0]]), True), (np.array([[-1.0, 0.0]]), False)]
+    assert suite.continuity_cost(acts, space) == pytest.approx(100 * ((1 / 2) ** 2) / 2)  # the 2nd pair crosses a reset
+    assert suite.continuity_cost(acts[:1], space) is None
+
+
 def _record(runner, algo, seed, rate, ret):
     metrics = dict(
         steady_env_steps_per_s=rate,
@@ -153,7 +163,7 @@ def test_smoke_run_sbx_fast_only(tmp_path):
     assert record["status"] == "ok", record
     m = record["metrics"]
     assert m["steady_env_steps_per_s"] > 0 and m["time_to_first_update_s"] > 0 and m["peak_rss_mb"] > 0
-    assert m["predict_p99_us"] >= m["predict_p50_us"] > 0 and "final_return" in m
+    assert m["predict_p99_us"] >= m["predict_p50_us"] > 0 and "final_return" in m and m["continuity_cost"] >= 0
     assert "### sac on Pendulum-v1" in (tmp_path / "suite_t.md").read_text()
 
 
