@@ -259,6 +259,8 @@ def canonical_hp(algo: str, env_id: str, args: argparse.Namespace) -> dict[str, 
         hp = dict(n_steps=args.ppo_n_steps)
     hp.update(ALGO_HP[algo])
     hp.update(ENV_HP.get(env_id, {}).get(algo, {}))
+    if args.gradient_steps and algo in ("sac", "tqc", "crossq"):  # high UTD (DroQ is at 20 already)
+        hp["gradient_steps"] = args.gradient_steps
     if args.small_nets:  # smoke: cheap networks and batches (the same for every library)
         hp["net_arch"] = [64, 64]
         hp["batch_size"] = 64 if algo in OFF_POLICY else 32
@@ -269,7 +271,7 @@ def total_steps(algo: str, args: argparse.Namespace) -> int:
     if algo == "droq" and args.droq_steps:
         return args.droq_steps
     if algo == "ppo":
-        return args.ppo_steps or 3 * args.ppo_n_steps + (args.ppo_n_steps if args.steps > 3 * args.ppo_n_steps else 0)
+        return args.ppo_steps or 4 * args.ppo_n_steps
     return args.steps
 
 
@@ -1170,6 +1172,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--ppo-steps", type=int, help="env steps per PPO run (default: 3 or 4 rollouts)")
     p.add_argument("--ppo-n-steps", type=int, help="PPO rollout length")
     p.add_argument("--learning-starts", type=int, help="off-policy learning_starts")
+    p.add_argument(
+        "--gradient-steps", type=int, help="gradient steps per env step of sac, tqc, crossq (default 1; 20: high UTD)"
+    )
     p.add_argument("--small-nets", action="store_true", default=None, help="net_arch [64, 64] and small batches")
     p.add_argument("--eval-freq", type=int, help="env steps between curve evaluations (0: none)")
     p.add_argument("--curve-episodes", type=int, help="episodes per curve evaluation")
@@ -1216,9 +1221,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for key, value in preset.items():
         if getattr(args, key, None) is None:
             setattr(args, key, value)
-    for key in ("ppo_steps", "torch_compile", "small_nets"):
+    for key in ("ppo_steps", "torch_compile", "small_nets", "gradient_steps"):
         if getattr(args, key, None) is None:
-            setattr(args, key, False if key != "ppo_steps" else 0)
+            setattr(args, key, 0 if key in ("ppo_steps", "gradient_steps") else False)
     args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
     args.algos = [a.strip() for a in args.algos.split(",") if a.strip()]
     args.libs = [lib.strip() for lib in args.libs.split(",") if lib.strip()]
