@@ -8,7 +8,7 @@ gradient_steps 1 the update-to-data ratio is 1/N (the UTD column): pass --utd-ma
 configuration one gradient step per transition (gradient_steps = N).
 
 Compilation is excluded: a single model runs a warm-up learn() first (same chunk length, so the timed run
-reuses the program); for several seeds the rate is the difference between two runs of different lengths.
+reuses the program); for several seeds the first chunk (which compiles) is left out of the timing.
 
     python bench/device_driver.py                       # the full table (for the GPU: JAX_PLATFORMS=cuda)
     python bench/device_driver.py --quick               # a short CPU run (small network, few steps)
@@ -40,18 +40,16 @@ def device_single(n_envs: int, vec_steps: int, chunk: int, kwargs: dict) -> tupl
 
 
 def device_seeds(n_envs: int, n_seeds: int, vec_steps: int, chunk: int, kwargs: dict) -> tuple[float, float]:
-    def run(steps: int) -> tuple[float, int]:
-        start = time.perf_counter()
-        result = train_seeds(SAC, Pendulum(), seeds=range(n_seeds), total_timesteps=steps * n_envs, n_envs=n_envs,
-                             chunk_steps=chunk, **kwargs)  # fmt: skip
-        jax.block_until_ready(result.models[-1].state)
-        return time.perf_counter() - start, result.models[0]._n_updates
-
-    short, updates_short = run(chunk)
-    long, updates_long = run(chunk + vec_steps)
-    elapsed = max(long - short, 1e-9)
+    n_chunks = 1 + -(-vec_steps // chunk)  # the first one compiles and is not timed
+    result = train_seeds(SAC, Pendulum(), seeds=range(n_seeds), total_timesteps=n_chunks * chunk * n_envs, n_envs=n_envs,
+                         chunk_steps=chunk, **kwargs)  # fmt: skip
+    elapsed = sum(result.chunk_seconds[1:])
+    steps = sum(result.chunk_steps[1:])
+    gradient_steps = kwargs["gradient_steps"]
+    # Training phases after the first chunk (all of them: learning_starts falls in the first chunk).
+    updates = steps // int(kwargs.get("train_freq", 1)) * gradient_steps
     # Over all seeds: each seed's env steps and updates count.
-    return n_seeds * vec_steps * n_envs / elapsed, n_seeds * (updates_long - updates_short) / elapsed
+    return n_seeds * steps * n_envs / elapsed, n_seeds * updates / elapsed
 
 
 def host(vec_steps: int, kwargs: dict) -> tuple[float, float]:
@@ -102,7 +100,7 @@ def main() -> None:
             else:
                 env_rate, grad_rate = device_seeds(n_envs, n_seeds, args.vec_steps, args.chunk, kwargs)
             utd = gradient_steps / n_envs
-            row = f"| device (JAX Pendulum) | {n_envs} | {n_seeds} | {utd:g} | {env_rate:,.0f} | {grad_rate:,.0f} |"
+            row = f"| device (JAX Pendulum) | {n_envs} | {n_seeds} | {utd:.3g} | {env_rate:,.0f} | {grad_rate:,.0f} |"
             print(row, flush=True)
 
 

@@ -501,12 +501,16 @@ class SeedsResult:
     :param curves: per seed, the finished episodes: ``timesteps`` (env steps at the episode's end),
         ``ep_returns`` and ``ep_lengths``, numpy arrays in the order the episodes ended.
     :param wall_time: seconds the training took (compilation included).
+    :param chunk_seconds: wall time of each compiled chunk, its records fetched (the first includes compilation).
+    :param chunk_steps: vec-env steps of each chunk.
     """
 
     models: list[Any]
     seeds: list[int]
     curves: list[dict[str, np.ndarray]]
     wall_time: float
+    chunk_seconds: list[float] = field(default_factory=list)
+    chunk_steps: list[int] = field(default_factory=list)
 
 
 def _leaves_with_axes(axes: Any, tree: Any) -> tuple[list, list, Any]:
@@ -636,13 +640,18 @@ def train_seeds(
     done_steps = 0
     episodes: list[list[np.ndarray]] = [[] for _ in seeds]
     n_phases = 0
+    chunk_seconds: list[float] = []
+    chunk_sizes: list[int] = []
     while done_steps * n_envs < total_timesteps:
         n_active = min(k, -(-(int(total_timesteps) - done_steps * n_envs) // n_envs))
         lrs = _learning_rates(first, done_steps * n_envs, n_envs, k)
+        chunk_start = time.perf_counter()
         carry, clock, records, trained = chunk(carry, clock, lrs, np.int32(n_active))
         n_phases += int(np.asarray(trained).sum())
         dones = np.asarray(records.dones) > 0  # (seeds, K, n_envs)
         returns, lengths = np.asarray(records.ep_returns), np.asarray(records.ep_lengths)
+        chunk_seconds.append(time.perf_counter() - chunk_start)
+        chunk_sizes.append(n_active)
         for s in range(len(seeds)):
             step, world = np.nonzero(dones[s])
             timesteps = (done_steps + step + 1) * n_envs
@@ -676,4 +685,5 @@ def train_seeds(
         model._jit_device = None
         run = _run_for(model)
         run.carry, run.clock = own, clock
-    return SeedsResult(models=models, seeds=seeds, curves=curves, wall_time=time.time() - start_time)
+    wall_time = time.time() - start_time
+    return SeedsResult(models, seeds, curves, wall_time, chunk_seconds=chunk_seconds, chunk_steps=chunk_sizes)
