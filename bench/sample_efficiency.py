@@ -176,7 +176,8 @@ def report(runs: list[dict[str, Any]], header: str) -> str:
 
 
 def plot(runs: list[dict[str, Any]], path_prefix: str) -> list[str]:
-    """One PNG per env: mean and min-max band over seeds against env steps and against training wall time."""
+    """One PNG per env (``<prefix>.png`` if there is one env): mean and min-max band over seeds against env steps
+    and against training wall time."""
     try:
         import matplotlib
 
@@ -210,7 +211,8 @@ def plot(runs: list[dict[str, Any]], path_prefix: str) -> list[str]:
         ax_steps.legend(fontsize=8)
         fig.suptitle(f"sbx_fast SAC family on {env_id}: mean and min-max over seeds")
         fig.tight_layout()
-        path = f"{path_prefix}_{env_id.split('-')[0].lower()}.png"
+        n_envs = len({r["env"] for r in runs})
+        path = f"{path_prefix}.png" if n_envs == 1 else f"{path_prefix}_{env_id.split('-')[0].lower()}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
@@ -257,7 +259,8 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.report) as f:
             runs = [json.loads(line) for line in f if line.strip()]
         out_prefix = os.path.splitext(args.report)[0]
-        header = f"# Sample efficiency of the SAC family (runs of `{args.report}`)"
+        headers = [r["header"] for r in runs if "header" in r]  # the header of the command that made the runs
+        header = headers[-1] if headers else f"# Sample efficiency of the SAC family (runs of `{args.report}`)"
     else:
         runs = []
         if args.append and os.path.exists(args.out):
@@ -280,14 +283,15 @@ def main(argv: list[str] | None = None) -> int:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with ThreadPoolExecutor(max_workers=args.jobs) as pool, open(args.out, "a" if args.append else "w") as f:
             futures = [pool.submit(run_one, c, e, s, args, cores) for c, e, s in todo]
+            header = machine_header(args)
             for fut in futures:
                 record = fut.result()
                 if record is not None:
+                    record["header"] = header
                     runs.append(record)
                     f.write(json.dumps(record) + "\n")
                     f.flush()
         out_prefix = os.path.splitext(args.out)[0]
-        header = machine_header(args)
     table = report(runs, header)
     print("\n" + table)
     with open(out_prefix + ".md", "w") as f:
