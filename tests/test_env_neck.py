@@ -225,7 +225,7 @@ def test_neck_metrics_success_rate_time_and_continuity() -> None:
     from sbx_fast.envs.metrics import continuity_cost, evaluate_neck
 
     assert continuity_cost(np.array([[1.0, -1.0], [-1.0, -1.0]])) == pytest.approx(100 * 0.5)
-    assert continuity_cost(np.zeros((1, 4))) == 0.0
+    assert np.isnan(continuity_cost(np.zeros((1, 4))))  # no pair of actions
     # a tolerance that every pose meets: each episode succeeds at its first step
     easy = evaluate_neck(TendonNeckEnv(success_distance=1.0, success_angle=np.pi), lambda obs: HOLD, n_episodes=3)
     assert easy.success_rate == 1.0 and easy.mean_time_to_target == pytest.approx(1 / 30)

@@ -22,6 +22,7 @@ import numpy as np
 from flax import serialization
 from gymnasium import spaces
 
+from sbx_fast.common.continuity import ContinuityTracker, make_tracker
 from sbx_fast.common.errors import SaveFileError, SbxFastInputError, UnsupportedSpaceError
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
 from sbx_fast.common.save_util import load_from_zip_file, save_to_zip_file
@@ -182,6 +183,8 @@ class BaseAlgorithm(ABC):
         self._stats_window_size = stats_window_size
         self.ep_info_buffer: deque | None = None
         self.ep_success_buffer: deque | None = None
+        # running continuity cost of the training actions (rollout/continuity_cost), Box actions only
+        self._continuity: ContinuityTracker | None = None
         self._n_updates = 0
         self._custom_logger = False
         self._logger: Any = None
@@ -394,6 +397,8 @@ class BaseAlgorithm(ABC):
         if self.ep_info_buffer is None or reset_num_timesteps:
             self.ep_info_buffer = deque(maxlen=self._stats_window_size)
             self.ep_success_buffer = deque(maxlen=self._stats_window_size)
+        if self._continuity is None or reset_num_timesteps:
+            self._continuity = make_tracker(self.action_space)
         if self.action_noise is not None:
             self.action_noise.reset()
         if reset_num_timesteps:
@@ -487,6 +492,7 @@ class BaseAlgorithm(ABC):
             "_last_episode_starts",
             "ep_info_buffer",
             "ep_success_buffer",
+            "_continuity",
             "actor",
             "critic",
             "lr_schedule",

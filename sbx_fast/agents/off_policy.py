@@ -539,12 +539,15 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             self._sde_noise_fresh = False
         callback.on_rollout_start()
         continue_training = True
+        continuity = self._continuity
         while should_collect_more_steps(train_freq, num_collected_steps, num_collected_episodes):
             if self.use_sde and self.sde_sample_freq > 0 and num_collected_steps % self.sde_sample_freq == 0:
                 # Also every sde_sample_freq steps within the rollout (step 0 is its start, handled above).
                 self._sde_resample = self._sde_resample or num_collected_steps > 0
             actions, buffer_actions = self._sample_action(learning_starts, action_noise, env.num_envs)
             new_obs, rewards, dones, infos = env.step(actions)
+            if continuity is not None:
+                continuity.add(actions, dones)
             self.num_timesteps += env.num_envs
             num_collected_steps += 1
             callback.update_locals(locals())
@@ -577,6 +580,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         if len(self.ep_success_buffer) > 0:
             self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
+        if self._continuity is not None and self._continuity.count:
+            self.logger.record("rollout/continuity_cost", self._continuity.mean())
         self.logger.dump(step=self.num_timesteps)
 
     def _setup_learn(

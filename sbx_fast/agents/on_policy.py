@@ -206,12 +206,15 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         low, high = (space.low, space.high) if is_box else (None, None)
         obs_space = self.observation_space
         dones = self._last_episode_starts
+        continuity = self._continuity
         while n_steps < n_rollout_steps:
             obs, _ = batch_observation(self._last_obs, obs_space)
             actions = self._collect_actions(obs, n_steps)
             # Box actions are sampled from an unbounded Gaussian: the env gets them clipped, the buffer unclipped.
             clipped_actions = np.clip(actions, low, high) if is_box else actions
             new_obs, rewards, dones, infos = env.step(clipped_actions)
+            if continuity is not None:
+                continuity.add(clipped_actions, dones)
             self.num_timesteps += env.num_envs
             callback.update_locals(locals())
             if not callback.on_step():
@@ -253,6 +256,8 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         if len(self.ep_success_buffer) > 0:
             self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
+        if self._continuity is not None and self._continuity.count:
+            self.logger.record("rollout/continuity_cost", self._continuity.mean())
         self.logger.dump(step=self.num_timesteps)
 
     def learn(

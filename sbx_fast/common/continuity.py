@@ -7,13 +7,15 @@ the thesis the elastic robots come from).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 
 def continuity_cost(
     actions: np.ndarray,
-    low: np.ndarray | float,
-    high: np.ndarray | float,
+    low: np.ndarray | float = -1.0,
+    high: np.ndarray | float = 1.0,
     episode_starts: np.ndarray | None = None,
 ) -> float:
     """C = 100 * mean(((a_{t+1} - a_t) / (high - low))^2) over the pairs of consecutive actions of one episode.
@@ -40,3 +42,65 @@ def continuity_cost(
     if not keep.any():
         return float("nan")
     return float(100.0 * diffs[keep].mean())
+
+
+class ContinuityTracker:
+    """The running sum of ``continuity_cost``'s terms over the actions sent to a vec env, step by step.
+
+    Each ``add`` costs a few numpy operations on the host actions (no device call): the pair (t - 1, t) of env
+    ``i`` counts unless ``dones[i]`` of step t - 1 ended its episode. ``mean()`` equals ``continuity_cost`` of
+    the whole recorded sequence with those episode starts.
+
+    :param low: lower bounds of the Box action space.
+    :param high: upper bounds.
+    """
+
+    def __init__(self, low: np.ndarray | float, high: np.ndarray | float) -> None:
+        self.inv_scale = 1.0 / (np.asarray(high, np.float64) - np.asarray(low, np.float64)).reshape(-1)
+        self.total = 0.0
+        self.count = 0
+        self._previous: np.ndarray | None = None
+        self._previous_dones: np.ndarray | None = None
+
+    def reset(self, keep_last: bool = False) -> None:
+        """Clear the sums (``keep_last``: the next action still pairs with the last one recorded)."""
+        self.total, self.count = 0.0, 0
+        if not keep_last:
+            self._previous = self._previous_dones = None
+
+    def add(self, actions: np.ndarray, dones: np.ndarray, active: np.ndarray | None = None) -> None:
+        """Record one vec-env step.
+
+        :param actions: the actions sent to the envs, shape (n_envs, *action_shape).
+        :param dones: the step's dones, shape (n_envs,): True ends the episode after this action.
+        :param active: envs whose pair (previous action, this action) counts (None: all).
+        """
+        dones = np.asarray(dones, bool)
+        current = np.asarray(actions, np.float64).reshape(len(dones), -1)
+        previous = self._previous
+        if previous is not None and previous.shape == current.shape:
+            keep = ~self._previous_dones
+            if active is not None:
+                keep = keep & active
+            n = int(keep.sum())
+            if n:
+                terms = np.square((current - previous) * self.inv_scale).mean(axis=-1)
+                self.total += float(terms[keep].sum())
+                self.count += n
+        self._previous, self._previous_dones = current, dones
+
+    def mean(self) -> float:
+        """C over the pairs recorded so far (nan when there is none)."""
+        return 100.0 * self.total / self.count if self.count else float("nan")
+
+
+def make_tracker(action_space: Any) -> ContinuityTracker | None:
+    """A tracker for a Box action space with finite bounds; None otherwise (C is not defined)."""
+    from gymnasium import spaces
+
+    if not isinstance(action_space, spaces.Box):
+        return None
+    low, high = np.asarray(action_space.low, np.float64), np.asarray(action_space.high, np.float64)
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
+        return None
+    return ContinuityTracker(low, high)

@@ -20,7 +20,8 @@ def evaluate_policy(
     reward_threshold: float | None = None,
     return_episode_rewards: bool = False,
     warn: bool = True,
-) -> tuple[float, float] | tuple[list[float], list[int]]:
+    return_continuity_cost: bool = False,
+) -> tuple[float, float] | tuple[list[float], list[int]] | tuple[Any, Any, float]:
     """
     Run the policy for ``n_eval_episodes`` episodes and return the mean and std of the episode returns.
 
@@ -48,9 +49,15 @@ def evaluate_policy(
     :param reward_threshold: minimum expected mean return; an ``AssertionError`` is raised if it is not exceeded
     :param return_episode_rewards: if True, return the lists of per-episode returns and lengths instead of the mean
     :param warn: if True, warn when the environment is not wrapped with a ``Monitor``
+    :param return_continuity_cost: if True, append to the returned tuple the continuity cost
+        ``C = 100 * mean(((a_{t+1} - a_t) / (high - low))^2)`` of the evaluated actions (pairs within the
+        counted episodes of each sub-env; see :func:`sbx_fast.common.continuity.continuity_cost`), nan for
+        action spaces that are not bounded Boxes. Not an SB3 argument; off by default, so SB3's return holds.
     :return: (mean return, std of return); or, when ``return_episode_rewards`` is True,
-        (list of per-episode returns, list of per-episode lengths in steps)
+        (list of per-episode returns, list of per-episode lengths in steps); with ``return_continuity_cost``,
+        the same tuple with the cost as a third element
     """
+    from sbx_fast.common.continuity import make_tracker
     from sbx_fast.common.monitor import Monitor  # monitor imports the env layer; keep module import light
 
     if not is_vec_env_like(env):
@@ -80,6 +87,7 @@ def evaluate_policy(
     observations = env.reset()
     states = None
     episode_starts = np.ones((n_envs,), dtype=bool)
+    continuity = make_tracker(env.action_space) if return_continuity_cost else None
     while (episode_counts < episode_count_targets).any():
         actions, states = model.predict(
             observations,  # type: ignore[arg-type]
@@ -88,6 +96,8 @@ def evaluate_policy(
             deterministic=deterministic,
         )
         new_observations, rewards, dones, infos = env.step(actions)
+        if continuity is not None:
+            continuity.add(actions, dones, active=episode_counts < episode_count_targets)
         current_rewards += rewards
         current_lengths += 1
         for i in range(n_envs):
@@ -125,6 +135,7 @@ def evaluate_policy(
     std_reward = float(np.std(episode_rewards))
     if reward_threshold is not None:
         assert mean_reward > reward_threshold, f"Mean reward below threshold: {mean_reward:.2f} < {reward_threshold:.2f}"
-    if return_episode_rewards:
-        return episode_rewards, episode_lengths
-    return mean_reward, std_reward
+    result: tuple[Any, ...] = (episode_rewards, episode_lengths) if return_episode_rewards else (mean_reward, std_reward)
+    if return_continuity_cost:
+        result = (*result, continuity.mean() if continuity is not None else float("nan"))
+    return result  # type: ignore[return-value]

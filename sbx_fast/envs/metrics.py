@@ -14,6 +14,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sbx_fast.common.continuity import continuity_cost
+
 __all__ = ["QuadrupedEvaluation", "NeckEvaluation", "evaluate_quadruped", "evaluate_neck", "continuity_cost"]
 
 Policy = Callable[[Any], np.ndarray]
@@ -58,19 +60,6 @@ class NeckEvaluation:
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
-
-
-def continuity_cost(actions: np.ndarray, low: float = -1.0, high: float = 1.0) -> float:
-    """
-    The continuity cost ``C = 100 * mean(((a_{t+1} - a_t) / (a_max - a_min))^2)`` of one episode's actions,
-    the proxy for motor wear (0 for fewer than two actions).
-
-    :param actions: (steps, action_dim) actions, in ``[low, high]``
-    """
-    actions = np.asarray(actions, dtype=np.float64)
-    if len(actions) < 2:
-        return 0.0
-    return float(100.0 * np.mean((np.diff(actions, axis=0) / (high - low)) ** 2))
 
 
 def _control_frequency(env: gym.Env) -> float:
@@ -130,7 +119,8 @@ def evaluate_neck(env: gym.Env, policy: Policy, n_episodes: int = 50, seed: int 
         if info["is_success"]:
             successes += 1
             times.append(steps / _control_frequency(env))
-        costs.append(continuity_cost(np.array(actions), low, high))
+        cost = continuity_cost(np.array(actions), low, high)
+        costs.append(0.0 if np.isnan(cost) else cost)  # a one-step episode has no pair: no wear
         returns.append(total)
     return NeckEvaluation(
         success_rate=successes / n_episodes,
