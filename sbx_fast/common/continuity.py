@@ -59,14 +59,14 @@ class ContinuityTracker:
         self.inv_scale = 1.0 / (np.asarray(high, np.float64) - np.asarray(low, np.float64)).reshape(-1)
         self.total = 0.0
         self.count = 0
-        self._previous: np.ndarray | None = None
-        self._previous_dones: np.ndarray | None = None
+        self._previous: np.ndarray | None = None  # the last actions, divided by (high - low)
+        self._previous_keep: np.ndarray | None = None  # not done at the last step
 
     def reset(self, keep_last: bool = False) -> None:
         """Clear the sums (``keep_last``: the next action still pairs with the last one recorded)."""
         self.total, self.count = 0.0, 0
         if not keep_last:
-            self._previous = self._previous_dones = None
+            self._previous = self._previous_keep = None
 
     def add(self, actions: np.ndarray, dones: np.ndarray, active: np.ndarray | None = None) -> None:
         """Record one vec-env step.
@@ -75,19 +75,14 @@ class ContinuityTracker:
         :param dones: the step's dones, shape (n_envs,): True ends the episode after this action.
         :param active: envs whose pair (previous action, this action) counts (None: all).
         """
-        dones = np.asarray(dones, bool)
-        current = np.asarray(actions, np.float64).reshape(len(dones), -1)
+        current = np.asarray(actions, np.float64).reshape(len(dones), -1) * self.inv_scale  # a new array
         previous = self._previous
         if previous is not None and previous.shape == current.shape:
-            keep = ~self._previous_dones
-            if active is not None:
-                keep = keep & active
-            n = int(keep.sum())
-            if n:
-                terms = np.square((current - previous) * self.inv_scale).mean(axis=-1)
-                self.total += float(terms[keep].sum())
-                self.count += n
-        self._previous, self._previous_dones = current, dones
+            keep = self._previous_keep if active is None else self._previous_keep & np.asarray(active, bool)
+            diff = (current - previous).ravel() if keep.all() else (current - previous)[keep].ravel()
+            self.total += float(np.dot(diff, diff)) / current.shape[1]
+            self.count += len(diff) // current.shape[1]
+        self._previous, self._previous_keep = current, ~np.asarray(dones, bool)
 
     def mean(self) -> float:
         """C over the pairs recorded so far (nan when there is none)."""
