@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import pathlib
+import sys
 import time
 import warnings
 from abc import ABC, abstractmethod
@@ -27,7 +28,7 @@ from sbx_fast.common.errors import SaveFileError, SbxFastInputError, Unsupported
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
 from sbx_fast.common.save_util import load_from_zip_file, save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from sbx_fast.common.utils import check_learning_rate, get_schedule_fn, set_random_seed
+from sbx_fast.common.utils import check_learning_rate, get_schedule_fn, safe_mean, set_random_seed
 from sbx_fast.envs.batched import BatchedJaxEnv, batch_jax_env, is_jax_env
 
 SelfBaseAlgorithm = TypeVar("SelfBaseAlgorithm", bound="BaseAlgorithm")
@@ -349,6 +350,22 @@ class BaseAlgorithm(ABC):
 
     def _update_current_progress_remaining(self, num_timesteps: int, total_timesteps: int) -> None:
         self._current_progress_remaining = 1.0 - float(num_timesteps) / float(max(total_timesteps, 1))
+
+    def _record_rollout_and_time(self) -> None:
+        """Record the rollout/* and time/* statistics both host drivers log (SB3's keys), then dump the logger."""
+        time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
+        fps = int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
+        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
+            self.logger.record("rollout/ep_rew_mean", safe_mean([ep_info["r"] for ep_info in self.ep_info_buffer]))
+            self.logger.record("rollout/ep_len_mean", safe_mean([ep_info["l"] for ep_info in self.ep_info_buffer]))
+        self.logger.record("time/fps", fps)
+        self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        if len(self.ep_success_buffer) > 0:
+            self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
+        if self._continuity is not None and self._continuity.count:
+            self.logger.record("rollout/continuity_cost", self._continuity.mean())
+        self.logger.dump(step=self.num_timesteps)
 
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
         if dones is None:

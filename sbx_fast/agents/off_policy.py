@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import copy
 import pathlib
-import sys
-import time
 from functools import partial
 from typing import Any, ClassVar
 
@@ -37,7 +35,7 @@ from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
 from sbx_fast.common.save_util import load_pickle, save_pickle
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
-from sbx_fast.common.utils import convert_train_freq, safe_mean, should_collect_more_steps
+from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
 from sbx_fast.envs.batched import BatchedJaxEnv
 
 
@@ -569,20 +567,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         return RolloutReturn(num_collected_steps * env.num_envs, num_collected_episodes, continue_training)
 
     def _dump_logs(self) -> None:
-        time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
-        fps = int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
         self.logger.record("time/episodes", self._episode_num, exclude="tensorboard")
-        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
-            self.logger.record("rollout/ep_rew_mean", safe_mean([ep_info["r"] for ep_info in self.ep_info_buffer]))
-            self.logger.record("rollout/ep_len_mean", safe_mean([ep_info["l"] for ep_info in self.ep_info_buffer]))
-        self.logger.record("time/fps", fps)
-        self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
-        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
-        if len(self.ep_success_buffer) > 0:
-            self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
-        if self._continuity is not None and self._continuity.count:
-            self.logger.record("rollout/continuity_cost", self._continuity.mean())
-        self.logger.dump(step=self.num_timesteps)
+        self._record_rollout_and_time()
 
     def _setup_learn(
         self,

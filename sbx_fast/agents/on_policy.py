@@ -8,8 +8,6 @@ epochs x minibatches (see :meth:`sbx_fast.agents.ppo_core.PPOFunctions.train_on_
 
 from __future__ import annotations
 
-import sys
-import time
 from typing import Any
 
 import numpy as np
@@ -20,7 +18,6 @@ from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from sbx_fast.common.utils import safe_mean
 from sbx_fast.envs.batched import BatchedJaxEnv
 
 
@@ -244,21 +241,9 @@ class OnPolicyAlgorithm(BaseAlgorithm):
 
         :param iteration: the training iteration (logged when > 0).
         """
-        time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
-        fps = int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
         if iteration > 0:
             self.logger.record("time/iterations", iteration, exclude="tensorboard")
-        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
-            self.logger.record("rollout/ep_rew_mean", safe_mean([ep_info["r"] for ep_info in self.ep_info_buffer]))
-            self.logger.record("rollout/ep_len_mean", safe_mean([ep_info["l"] for ep_info in self.ep_info_buffer]))
-        self.logger.record("time/fps", fps)
-        self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
-        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
-        if len(self.ep_success_buffer) > 0:
-            self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
-        if self._continuity is not None and self._continuity.count:
-            self.logger.record("rollout/continuity_cost", self._continuity.mean())
-        self.logger.dump(step=self.num_timesteps)
+        self._record_rollout_and_time()
 
     def learn(
         self,
