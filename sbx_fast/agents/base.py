@@ -455,13 +455,15 @@ class BaseAlgorithm(ABC):
         :return: (actions in the env's bounds, the state).
         """
         obs, vectorized = batch_observation(observation, self.observation_space)
-        actions = self._predict_scaled(obs, deterministic)
-        if isinstance(self.action_space, spaces.Box):
-            actions = self.policy.unscale_action(actions).reshape((-1, *self.action_space.shape))
-            actions = actions.astype(self.action_space.dtype, copy=False)
+        actions = self._to_env_actions(self._predict_scaled(obs, deterministic))
+        actions = actions.reshape((-1, *self.action_space.shape)).astype(self.action_space.dtype, copy=False)
         if not vectorized:
             actions = actions[0]
         return actions, state
+
+    def _to_env_actions(self, actions: np.ndarray) -> np.ndarray:
+        """The policy's actions in the env's bounds: squashed Box actions in [-1, 1] are rescaled to them."""
+        return self.policy.unscale_action(actions) if isinstance(self.action_space, spaces.Box) else actions
 
     # -- parameters --------------------------------------------------------------------------------
     def get_parameters(self) -> dict[str, Any]:

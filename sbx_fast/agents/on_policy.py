@@ -156,31 +156,12 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         return [*super()._excluded_save_params(), "rollout_buffer"]
 
     # -- acting ----------------------------------------------------------------------------------
-    def predict(
-        self,
-        observation: Any,
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """The policy's action for one observation or a batch (Box actions clipped to the bounds, as SB3).
-
-        :param observation: one observation, or a batch with a leading n_env axis (a dict for Dict spaces).
-        :param state: recurrent state (unused by MLP policies, returned as is).
-        :param episode_start: episode starts (unused by MLP policies).
-        :param deterministic: return the mode (Gaussian mean, argmax) instead of a sample.
-        :return: (actions, the state).
-        """
-        obs, vectorized = batch_observation(observation, self.observation_space)
-        actions = self._predict_scaled(obs, deterministic)
+    def _to_env_actions(self, actions: np.ndarray) -> np.ndarray:
+        """Unsquashed Gaussian actions are clipped to the Box bounds, as SB3's predict() does."""
         space = self.action_space
         if isinstance(space, spaces.Box):
-            actions = np.clip(actions.reshape((-1, *space.shape)), space.low, space.high).astype(space.dtype, copy=False)
-        else:
-            actions = actions.reshape((-1, *space.shape)).astype(space.dtype, copy=False)
-        if not vectorized:
-            actions = actions[0]
-        return actions, state
+            return np.clip(actions.reshape((-1, *space.shape)), space.low, space.high)
+        return actions
 
     # -- collection ------------------------------------------------------------------------------
     def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: RolloutBuffer, n_rollout_steps: int) -> bool:
