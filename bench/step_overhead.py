@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import statistics
 import time
 from collections.abc import Callable
@@ -147,6 +148,36 @@ def unpack_host(buffer: np.ndarray, layout: Any) -> Any:
     return jax.tree_util.tree_unflatten(layout.treedef, leaves)
 
 
+def train_call_costs(model: Any, layout: Any, host_inputs: np.ndarray, n: int) -> dict[str, Any]:
+    """What one training call costs alone, after ``learn()``: the device work with device-resident inputs
+    (blocked on), the packed host->device copy added, and the next action's fetch added (what the driver pays).
+    Also the compiled program's size: on a GPU every fusion and custom call is a kernel launch."""
+    dev_inputs = jax.device_put(host_inputs)
+    carry = {"state": model.state, "data": model.replay_buffer.data}
+
+    def call(inputs: Any) -> jax.Array:
+        carry["state"], carry["data"], _, actions, _ = model._jit_train(
+            layout, carry["state"], carry["data"], inputs, model._sde_noise
+        )
+        return actions
+
+    out = {
+        "train call, device inputs, block": p50_us(lambda: call(dev_inputs).block_until_ready(), n),
+        "train call, packed numpy input, block": p50_us(lambda: call(host_inputs).block_until_ready(), n),
+        "train call, packed numpy input, fetch action": p50_us(lambda: np.asarray(call(host_inputs)), n),
+    }
+    model.state, model.replay_buffer.data = carry["state"], carry["data"]
+    try:
+        text = model._jit_train.lower(layout, model.state, model.replay_buffer.data, dev_inputs, model._sde_noise)
+        hlo = text.compile().as_text()
+        out["hlo fusions"] = len(re.findall(r"= [^ ]+ fusion\(", hlo))
+        out["hlo custom-calls"] = len(re.findall(r"custom-call\(", hlo))
+        out["hlo while loops"] = len(re.findall(r" while\(", hlo))
+    except Exception as exc:  # a variant whose call is not a jitted function
+        out["hlo"] = f"not inspected: {type(exc).__name__}"
+    return out
+
+
 def run_sac(utd: int, variant: str, steps: int, learning_starts: int) -> dict[str, Any]:
     """Train SAC on Pendulum-v1 and time the phases of every env step after learning_starts."""
     from sbx_fast import SAC
@@ -164,24 +195,37 @@ def run_sac(utd: int, variant: str, steps: int, learning_starts: int) -> dict[st
         model._jit_train = separate_args_train(model)
     elif variant == "static_steps":
         model._jit_train = static_steps_train(model)
+    seen: dict[str, Any] = {}
+    inner_train = model._jit_train
+
+    def recording_train(layout, state, data, host_inputs, sde_noise):
+        seen["layout"], seen["host_inputs"] = layout, np.array(host_inputs)
+        return inner_train(layout, state, data, host_inputs, sde_noise)
+
+    model._jit_train = recording_train
     timer = PhaseTimer()
     for name in ("_sample_action", "_store_transition", "train", "_update_info_buffer"):
         timer.wrap(model, name)
     timer.wrap(model.env, "step", "env.step")
+    timer.wrap(model, "predict")  # a predict() inside learn() means the prefetched action was not used
     warm = learning_starts + 100
     model.learn(warm)  # compile and warm up (not timed)
     timer.reset()
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
-    per_step = {k: v / steps * 1e6 for k, v in timer.totals.items()}
+    per_step = {k: v / steps * 1e6 for k, v in timer.totals.items() if k != "predict"}
     per_step["other (callbacks, loop, logging)"] = wall / steps * 1e6 - sum(per_step.values())
+    model._jit_train = inner_train
+    costs = train_call_costs(model, seen["layout"], seen["host_inputs"], 200) if variant != "separate_args" else {}
     return {
         "utd": utd,
         "variant": variant,
         "env_steps_per_s": steps / wall,
         "grad_steps_per_s": steps * utd / wall,
         "us_per_env_step": {k: round(v, 1) for k, v in per_step.items()},
+        "predict_calls_in_learn": timer.counts.get("predict", 0),
+        "train_call_alone_us_p50": {k: round(v, 1) if isinstance(v, float) else v for k, v in costs.items()},
     }
 
 
