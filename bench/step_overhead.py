@@ -9,7 +9,13 @@ training call as it ships and for variants:
 - ``separate_args``: every host input of the training call its own argument (a dozen transfers instead of the
   one packed buffer that ships, see ``sbx_fast/common/host_transfer.py``);
 - ``static_steps``: gradient_steps a compile-time constant (``lax.fori_loop`` becomes a ``scan``; a GPU while
-  loop with a traced trip count copies its predicate to the host every iteration).
+  loop with a traced trip count copies its predicate to the host every iteration);
+- ``device_action``: the next action left in device memory and fetched by a separate copy (as shipped, the
+  program writes it to pinned host memory on a GPU: ``sbx_fast/common/host_transfer.py``);
+- ``no_async_copy``: as shipped, without the early ``copy_to_host_async`` of the action;
+- ``reuse_input``: as shipped, the packed input copied into the same numpy array every call;
+- ``device_put_input``: as shipped, the packed input sent by ``jax.device_put`` before the call;
+- ``gc_off``: as shipped, with Python's garbage collector off while timing.
 
 Run:  ``JAX_PLATFORMS=cuda python bench/step_overhead.py`` (or on CPU, any ``JAX_PLATFORMS``).
 """
@@ -17,6 +23,7 @@ Run:  ``JAX_PLATFORMS=cuda python bench/step_overhead.py`` (or on CPU, any ``JAX
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import re
 import statistics
@@ -63,11 +70,12 @@ def micro(n: int) -> dict[str, float]:
 
 
 class PhaseTimer:
-    """Accumulate wall time per named phase by wrapping bound methods of an object."""
+    """Accumulate wall time per named phase by wrapping bound methods of an object (totals and each call)."""
 
     def __init__(self) -> None:
         self.totals: dict[str, float] = {}
         self.counts: dict[str, int] = {}
+        self.calls: dict[str, list[float]] = {}
 
     def wrap(self, obj: Any, name: str, label: str | None = None) -> None:
         inner = getattr(obj, name)
@@ -78,14 +86,20 @@ class PhaseTimer:
             try:
                 return inner(*args, **kwargs)
             finally:
-                self.totals[label] = self.totals.get(label, 0.0) + time.perf_counter() - t0
+                dt = time.perf_counter() - t0
+                self.totals[label] = self.totals.get(label, 0.0) + dt
                 self.counts[label] = self.counts.get(label, 0) + 1
+                self.calls.setdefault(label, []).append(dt)
 
         setattr(obj, name, timed)
+
+    def medians_us(self) -> dict[str, float]:
+        return {k: round(statistics.median(v) * 1e6, 1) for k, v in self.calls.items()}
 
     def reset(self) -> None:
         self.totals.clear()
         self.counts.clear()
+        self.calls.clear()
 
 
 def separate_args_train(model: Any) -> Callable[..., Any]:
@@ -139,6 +153,73 @@ def static_steps_train(model: Any) -> Callable[..., Any]:
     return lambda layout, *rest: jitted(layout, steps, *rest)
 
 
+def device_action_train(model: Any) -> Callable[..., Any]:
+    """The packed training call with the next action left in device memory, fetched by a separate
+    device->host copy (what shipped before actions were written to pinned host memory on a GPU)."""
+    from sbx_fast.agents.off_policy import train_phase_packed
+
+    n_steps = int(getattr(model.replay_buffer, "n_steps", 1))
+    fn = partial(train_phase_packed, model._fns, int(model.batch_size), float(model.gamma), n_steps)
+    return jax.jit(fn, static_argnums=(0,), donate_argnums=(1, 2))
+
+
+class _NoAsyncCopy:
+    """An action whose ``copy_to_host_async`` does nothing (reading it is a plain fetch)."""
+
+    def __init__(self, value: jax.Array) -> None:
+        self.value = value
+
+    def copy_to_host_async(self) -> None:
+        pass
+
+    def block_until_ready(self) -> _NoAsyncCopy:
+        self.value.block_until_ready()
+        return self
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        return np.asarray(self.value, dtype=dtype)
+
+
+def no_async_copy_train(model: Any) -> Callable[..., Any]:
+    """The shipped training call, but the driver's early ``copy_to_host_async`` of the action is skipped."""
+    inner = model._jit_train
+
+    def call(*args: Any) -> Any:
+        state, data, metrics, actions, sde_noise = inner(*args)
+        return state, data, metrics, _NoAsyncCopy(actions), sde_noise
+
+    call.lower = inner.lower  # type: ignore[attr-defined]
+    return call
+
+
+def reuse_input_train(model: Any) -> Callable[..., Any]:
+    """The shipped training call, the packed input first copied into one persistent numpy array (the same host
+    buffer every call)."""
+    inner = model._jit_train
+    keep: dict[str, np.ndarray] = {}
+
+    def call(layout, state, data, host_inputs, sde_noise):
+        buf = keep.get("buf")
+        if buf is None or buf.shape != host_inputs.shape:
+            buf = keep["buf"] = np.empty_like(host_inputs)
+        np.copyto(buf, host_inputs)
+        return inner(layout, state, data, buf, sde_noise)
+
+    call.lower = inner.lower  # type: ignore[attr-defined]
+    return call
+
+
+def device_put_input_train(model: Any) -> Callable[..., Any]:
+    """The shipped training call, the packed input sent with ``jax.device_put`` before the call."""
+    inner = model._jit_train
+
+    def call(layout, state, data, host_inputs, sde_noise):
+        return inner(layout, state, data, jax.device_put(host_inputs), sde_noise)
+
+    call.lower = inner.lower  # type: ignore[attr-defined]
+    return call
+
+
 def unpack_host(buffer: np.ndarray, layout: Any) -> Any:
     """:func:`sbx_fast.common.host_transfer.unpack` on the host (numpy), to feed the separate-argument variant."""
     leaves = [
@@ -178,7 +259,7 @@ def train_call_costs(model: Any, layout: Any, host_inputs: np.ndarray, n: int) -
     return out
 
 
-def run_sac(utd: int, variant: str, steps: int, learning_starts: int) -> dict[str, Any]:
+def run_sac(utd: int, variant: str, steps: int, learning_starts: int, trace_dir: str | None = None) -> dict[str, Any]:
     """Train SAC on Pendulum-v1 and time the phases of every env step after learning_starts."""
     from sbx_fast import SAC
 
@@ -195,6 +276,14 @@ def run_sac(utd: int, variant: str, steps: int, learning_starts: int) -> dict[st
         model._jit_train = separate_args_train(model)
     elif variant == "static_steps":
         model._jit_train = static_steps_train(model)
+    elif variant == "device_action":
+        model._jit_train = device_action_train(model)
+    elif variant == "reuse_input":
+        model._jit_train = reuse_input_train(model)
+    elif variant == "device_put_input":
+        model._jit_train = device_put_input_train(model)
+    elif variant == "no_async_copy":
+        model._jit_train = no_async_copy_train(model)
     seen: dict[str, Any] = {}
     inner_train = model._jit_train
 
@@ -208,15 +297,37 @@ def run_sac(utd: int, variant: str, steps: int, learning_starts: int) -> dict[st
         timer.wrap(model, name)
     timer.wrap(model.env, "step", "env.step")
     timer.wrap(model, "predict")  # a predict() inside learn() means the prefetched action was not used
+    # Inside train(): the compiled call's dispatch, and the host work around it.
+    import sbx_fast.agents.off_policy as off_policy
+
+    original_pack, original_batch_observation = off_policy.pack, off_policy.batch_observation
+    timer.wrap(model, "_jit_train", "train: compiled call dispatch")
+    timer.wrap(model, "_record_train_metrics", "train: record metrics")
+    timer.wrap(model.replay_buffer, "take_chunk", "train: take_chunk")
+    timer.wrap(off_policy, "pack", "train: pack")
+    timer.wrap(off_policy, "batch_observation", "train: batch_observation")
+    nested = {"train: compiled call dispatch", "train: record metrics", "train: take_chunk", "train: pack"}
+    nested |= {"train: batch_observation", "predict"}
     warm = learning_starts + 100
     model.learn(warm)  # compile and warm up (not timed)
     timer.reset()
     t0 = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
+    if variant == "gc_off":
+        gc.disable()
+    try:
+        model.learn(steps, reset_num_timesteps=False)
+    finally:
+        gc.enable()
+        off_policy.pack, off_policy.batch_observation = original_pack, original_batch_observation
     wall = time.perf_counter() - t0
-    per_step = {k: v / steps * 1e6 for k, v in timer.totals.items() if k != "predict"}
+    per_step = {k: v / steps * 1e6 for k, v in timer.totals.items() if k not in nested}
     per_step["other (callbacks, loop, logging)"] = wall / steps * 1e6 - sum(per_step.values())
+    medians = timer.medians_us()
+    if trace_dir:  # a profiler trace of a few more steps (perfetto JSON: host threads and GPU streams)
+        with jax.profiler.trace(f"{trace_dir}/{variant}_utd{utd}", create_perfetto_trace=True):
+            model.learn(30, reset_num_timesteps=False)
     model._jit_train = inner_train
+    model.replay_buffer.__dict__.pop("take_chunk", None)
     costs = train_call_costs(model, seen["layout"], seen["host_inputs"], 200) if variant != "separate_args" else {}
     return {
         "utd": utd,
@@ -225,6 +336,7 @@ def run_sac(utd: int, variant: str, steps: int, learning_starts: int) -> dict[st
         "grad_steps_per_s": steps * utd / wall,
         "us_per_env_step": {k: round(v, 1) for k, v in per_step.items()},
         "predict_calls_in_learn": timer.counts.get("predict", 0),
+        "p50_us_per_call": medians,
         "train_call_alone_us_p50": {k: round(v, 1) if isinstance(v, float) else v for k, v in costs.items()},
     }
 
@@ -237,6 +349,7 @@ def main() -> None:
     p.add_argument("--variants", default="as_shipped,separate_args,static_steps")
     p.add_argument("--utds", default="1,20")
     p.add_argument("--out", default=None, help="also write the results as JSON lines here")
+    p.add_argument("--trace", default=None, help="also write a profiler trace of 30 more steps per run under here")
     args = p.parse_args()
     dev = jax.devices()[0]
     print(f"device: {dev.device_kind} ({jax.default_backend()}), jax {jax.__version__}", flush=True)
@@ -245,7 +358,7 @@ def main() -> None:
     for utd in [int(u) for u in args.utds.split(",")]:
         for variant in args.variants.split(","):
             steps = args.steps if utd == 1 else max(args.steps // 10, 50)
-            row = run_sac(utd, variant, steps, args.learning_starts)
+            row = run_sac(utd, variant, steps, args.learning_starts, args.trace)
             rows.append(row)
             print(json.dumps(row), flush=True)
     if args.out:

@@ -1,10 +1,11 @@
 """The one-buffer host->device transfer of the training call: every dtype and structure comes back exact."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sbx_fast.common.host_transfer import pack, unpack
+from sbx_fast.common.host_transfer import host_result_sharding, pack, start_host_copy, to_host_result, unpack
 
 
 def example_tree():
@@ -57,3 +58,27 @@ def test_one_transfer_replaces_many_arguments():
     buffer, layout = pack(example_tree())
     lowered = jax.jit(unpack, static_argnums=1).lower(buffer, layout)
     assert len(jax.tree_util.tree_leaves(lowered.args_info)) == 1
+
+
+def test_host_result_sharding_is_none_on_cpu():
+    # CPU arrays are host memory already: the act and train calls leave their results where they are.
+    assert jax.devices()[0].platform == "cpu"
+    assert host_result_sharding() is None
+    x = jnp.arange(3.0)
+    assert to_host_result(x, None) is x
+
+
+def test_result_placed_in_pinned_host_memory_keeps_values():
+    # The GPU path (a device_put to pinned host memory inside jit), exercised on the CPU backend's pinned memory.
+    pinned = jax.sharding.SingleDeviceSharding(jax.devices()[0], memory_kind="pinned_host")
+
+    @jax.jit
+    def act(x):
+        return to_host_result({"a": jnp.tanh(x), "b": x * 2}, pinned), x + 1
+
+    out, rest = act(jnp.linspace(-1.0, 1.0, 5))
+    assert out["a"].sharding.memory_kind == "pinned_host" and rest.sharding.memory_kind == "device"
+    np.testing.assert_allclose(np.asarray(out["a"]), np.tanh(np.linspace(-1.0, 1.0, 5)), rtol=1e-6)
+    start_host_copy(out["b"])  # a no-op for host memory, a started copy otherwise: neither fails
+    start_host_copy(rest)
+    np.testing.assert_allclose(np.asarray(out["b"]), 2 * np.linspace(-1.0, 1.0, 5), rtol=1e-6)

@@ -31,7 +31,14 @@ from sbx_fast.common.buffers import (
     sample_transitions,
 )
 from sbx_fast.common.errors import SbxFastInputError, check
-from sbx_fast.common.host_transfer import PackedLayout, pack, unpack
+from sbx_fast.common.host_transfer import (
+    PackedLayout,
+    host_result_sharding,
+    pack,
+    start_host_copy,
+    to_host_result,
+    unpack,
+)
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
 from sbx_fast.common.save_util import load_pickle, save_pickle
@@ -399,13 +406,14 @@ class OffPolicyAlgorithm(BaseAlgorithm):
 
     def _compile(self) -> None:
         fns = self._fns
+        host = host_result_sharding()  # actions leave each call in host memory on a GPU (see host_transfer)
 
         def act_deterministic(actor_params: Any, obs: Any) -> jax.Array:
-            return fns.act(actor_params, obs, None, True)
+            return to_host_result(fns.act(actor_params, obs, None, True), host)
 
         def act_stochastic(actor_params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
             key, sub = jax.random.split(key)
-            return fns.act(actor_params, obs, sub, False), key
+            return to_host_result(fns.act(actor_params, obs, sub, False), host), key
 
         def act_sde(
             actor_params: Any, obs: Any, key: jax.Array, sde_noise: jax.Array, resample: jax.Array
@@ -413,17 +421,22 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             key, noise_key, act_key = jax.random.split(key, 3)
             fresh = fns.sample_exploration_noise(actor_params, noise_key, sde_noise.shape[0])
             sde_noise = jnp.where(resample, fresh, sde_noise)
-            return fns.act(actor_params, obs, act_key, False, matrices_for_batch(sde_noise, obs)), sde_noise, key
+            actions = fns.act(actor_params, obs, act_key, False, matrices_for_batch(sde_noise, obs))
+            return to_host_result(actions, host), sde_noise, key
+
+        buffer = self.replay_buffer
+        batch_size, gamma, n_steps = int(self.batch_size), float(self.gamma), int(getattr(buffer, "n_steps", 1))
+
+        def train(layout: Any, state: Any, data: Any, host_inputs: jax.Array, sde_noise: jax.Array | None):
+            state, data, metrics, actions, sde_noise = train_phase_packed(
+                fns, batch_size, gamma, n_steps, layout, state, data, host_inputs, sde_noise
+            )
+            return state, data, metrics, to_host_result(actions, host), sde_noise
 
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)
         self._jit_act_sde = jax.jit(act_sde)
-        buffer = self.replay_buffer
-        self._jit_train = jax.jit(
-            partial(train_phase_packed, fns, int(self.batch_size), float(self.gamma), int(getattr(buffer, "n_steps", 1))),
-            static_argnums=(0,),
-            donate_argnums=(1, 2),
-        )
+        self._jit_train = jax.jit(train, static_argnums=(0,), donate_argnums=(1, 2))
 
     # -- acting --------------------------------------------------------------------------------
     def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
@@ -484,7 +497,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.state, buffer.data, metrics, actions, sde_noise = self._jit_train(
             layout, self.state, buffer.data, host_inputs, self._sde_noise
         )
-        actions.copy_to_host_async()  # the next env step fetches it: start the copy as soon as it is computed
+        start_host_copy(actions)  # the next env step reads it: start its copy as soon as it is computed
         if self.use_sde:
             self._sde_noise, self._sde_resample, self._sde_noise_fresh = sde_noise, False, True
         # Valid only while the envs still show this observation (checked by identity in _sample_action).

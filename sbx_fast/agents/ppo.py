@@ -45,6 +45,7 @@ from sbx_fast.agents.ppo_core import (
     make_ppo_optimizer,
 )
 from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
 from sbx_fast.common.preprocessing import batch_observation, flat_obs_dim
 from sbx_fast.common.rollout_buffer import RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -260,13 +261,14 @@ class PPO(OnPolicyAlgorithm):
 
     def _compile(self) -> None:
         fns = self._fns
+        host = host_result_sharding()  # predict()'s actions leave the call in host memory on a GPU
 
         def act_deterministic(params: Any, obs: Any) -> jax.Array:
-            return fns.act(params, obs, None, True)
+            return to_host_result(fns.act(params, obs, None, True), host)
 
         def act_stochastic(params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
             key, sub = jax.random.split(key)
-            return fns.act(params, obs, sub, False), key
+            return to_host_result(fns.act(params, obs, sub, False), host), key
 
         def collect(params: Any, obs: Any, rollout_key: jax.Array, step: jax.Array, noise_index: jax.Array) -> jax.Array:
             step_key, sde_key = jax.random.split(rollout_key)
@@ -275,7 +277,7 @@ class PPO(OnPolicyAlgorithm):
                 # The same matrices until noise_index changes: SB3's reset_noise at rollout start / every sde_sample_freq.
                 n_envs = jax.tree_util.tree_leaves(obs)[0].shape[0]
                 mats = fns.exploration_matrices(params, jax.random.fold_in(sde_key, noise_index), n_envs)
-            return fns.act(params, obs, jax.random.fold_in(step_key, step), False, mats)
+            return to_host_result(fns.act(params, obs, jax.random.fold_in(step_key, step), False, mats), host)
 
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)

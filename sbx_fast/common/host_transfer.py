@@ -1,4 +1,4 @@
-"""One host->device transfer per compiled call: a pytree of numpy arrays travels as one byte buffer.
+"""Host<->device traffic of the per-step compiled calls: one packed buffer in, small results out in host memory.
 
 Every numpy argument of a jitted call is its own host->device copy. On a GPU each copy costs tens of
 microseconds or more (measured in ``bench/step_overhead.py``), so a training call that takes the staged
@@ -74,3 +74,46 @@ def unpack(buffer: jax.Array, layout: PackedLayout) -> Any:
             value = jax.lax.bitcast_convert_type(raw.reshape(-1, dtype.itemsize), dtype)
         leaves.append(jnp.reshape(value, leaf.shape))
     return jax.tree_util.tree_unflatten(layout.treedef, leaves)
+
+
+def host_result_sharding() -> jax.sharding.Sharding | None:
+    """Where a compiled call should leave a small result that the host reads right after (an action).
+
+    On a GPU, reading a device array (``np.asarray``) is a separate device->host transfer: about 0.35-0.45 ms on
+    the H100/H200 hosts we measured, more than a UTD-1 update's kernels (``bench/transfer_paths.py``,
+    ``bench/step_overhead.py``, variant ``pinned_action``). A ``jax.device_put`` to this pinned-host sharding
+    inside the compiled call makes the program write the result to host memory itself, and reading it costs
+    microseconds. None on the CPU (its arrays are host memory already) and on backends without pinned host
+    memory; the caller then leaves results where they are.
+
+    :return: a pinned-host sharding of the default device, or None.
+    """
+    device = jax.devices()[0]
+    if device.platform == "cpu":
+        return None
+    try:
+        kinds = {memory.kind for memory in device.addressable_memories()}
+    except Exception:  # a backend without the memories API
+        return None
+    if "pinned_host" not in kinds:
+        return None
+    return jax.sharding.SingleDeviceSharding(device, memory_kind="pinned_host")
+
+
+def to_host_result(value: Any, sharding: jax.sharding.Sharding | None) -> Any:
+    """``value`` placed in host memory by the compiled call (see :func:`host_result_sharding`); unchanged
+    where ``sharding`` is None. Call it inside ``jit`` on the outputs the host reads next.
+
+    :param value: an array or pytree of arrays.
+    :param sharding: from :func:`host_result_sharding`.
+    :return: the value, in host memory when a sharding is given.
+    """
+    if sharding is None:
+        return value
+    return jax.tree_util.tree_map(lambda leaf: jax.device_put(leaf, sharding), value)
+
+
+def start_host_copy(value: jax.Array) -> None:
+    """Start the device->host copy of a result the host reads soon (a no-op for one already in host memory)."""
+    if getattr(value.sharding, "memory_kind", "device") != "pinned_host":
+        value.copy_to_host_async()
