@@ -152,3 +152,23 @@ def test_n_envs_and_step_train_freq_steady_state(tiny_kwargs):
     with count_compiles() as counter:
         model.learn(total_timesteps=40, reset_num_timesteps=False)
     assert sum(counter.values()) == 0, dict(counter)
+
+
+def test_replay_buffer_compiles_its_insert_ahead():
+    """The chunk insert is compiled on a background thread when the buffer is made, so the first flush of the
+    warm-up (random actions, no training call yet) does not stall an env step on a compile."""
+    import gymnasium as gym
+
+    from sbx_fast.common.buffers import ReplayBuffer
+
+    env = gym.make("Pendulum-v1")
+    buffer = ReplayBuffer(1000, env.observation_space, env.action_space, chunk_size=7)
+    buffer._insert_ready.result(timeout=60)  # the background compile is done
+    obs = np.zeros((1, 3), np.float32)
+    with count_compiles() as compiles:
+        for _ in range(7):
+            buffer.add(obs, obs + 1.0, np.zeros((1, 1), np.float32), np.ones(1), np.zeros(1), [{}])
+        buffer.flush()
+        assert buffer.size() == 7
+    assert not [name for name in compiles if "_insert_jit" in name], dict(compiles)  # named "jit(_insert_jit)"
+    np.testing.assert_array_equal(buffer.next_observations[:7, 0], np.ones((7, 3), np.float32))

@@ -387,8 +387,9 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.set_random_seed(self.seed)
         spec = self._parse_policy_kwargs()
         self._fns = self._build_functions(spec)
-        self.state = self._fns.init(self._key_from_seed(), self._sample_observation(), action_dim(self.action_space))
+        # The buffer first: it compiles its chunk insert on a background thread, alongside the init below.
         self.replay_buffer = self._make_replay_buffer()
+        self.state = self._fns.init(self._key_from_seed(), self._sample_observation(), action_dim(self.action_space))
         self.policy = Policy(self)
         self.actor = BoundNetwork(self._fns.actor, self._actor_params)
         self.critic = BoundNetwork(self._fns.critic, self._critic_params)

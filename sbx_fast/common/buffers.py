@@ -13,6 +13,7 @@ training (warm-up), by a separate compiled insert. Arrays have SB3's layout
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from functools import partial
 from typing import Any, NamedTuple
 
@@ -225,6 +226,17 @@ def _insert_jit(data: ReplayData, chunk: ReplayData, count: jax.Array, pos: jax.
     return insert_chunk(data, chunk, count, pos)
 
 
+# One background thread compiles the chunk insert while the first env steps run: during the warm-up (uniform
+# random actions, no training call yet) the first full chunk is written by _insert_jit, and compiling it there
+# stalled that env step by 0.2-0.5 s on this CPU. Lowering and compiling ahead of time fills the same caches that
+# the first call then hits (about 1 ms instead).
+_COMPILER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sbx_fast-precompile")
+
+
+def _compile_insert(data: ReplayData, chunk: ReplayData) -> None:
+    _insert_jit.lower(data, chunk, np.int32(0), np.int32(0)).compile()
+
+
 class ReplayBuffer:
     """Replay buffer with Stable-Baselines3's interface and device-resident storage.
 
@@ -276,6 +288,7 @@ class ReplayBuffer:
         self.chunk_size = int(chunk_size)
         self.data = self._empty(self.buffer_size, with_next=not self.optimize_memory_usage)
         self._new_chunk()
+        self._precompile_insert()
 
     # -- storage -------------------------------------------------------------------------------
     def _empty(self, rows: int, with_next: bool, device: bool = True) -> ReplayData:
@@ -304,6 +317,11 @@ class ReplayBuffer:
         self.flush()
         self.chunk_size = max(int(chunk_size), 1)
         self._new_chunk()
+        self._precompile_insert()
+
+    def _precompile_insert(self) -> None:
+        """Start compiling the chunk insert for these shapes on a background thread (see ``_COMPILER``)."""
+        self._insert_ready: Future | None = _COMPILER.submit(_compile_insert, self.data, self._chunk)
 
     def take_chunk(self) -> tuple[ReplayData, int, int]:
         """Hand the staged rows to a compiled call that inserts them itself, and start a new chunk.
@@ -317,6 +335,9 @@ class ReplayBuffer:
     def flush(self) -> None:
         """Write the staged rows to the device storage now."""
         if self._chunk_count > 0:
+            ready, self._insert_ready = getattr(self, "_insert_ready", None), None
+            if ready is not None:
+                ready.result()  # compiled (or failed: then the call below compiles and raises in this thread)
             chunk, count, pos = self.take_chunk()
             self.data = _insert_jit(self.data, chunk, np.int32(count), np.int32(pos))
 
