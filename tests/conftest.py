@@ -210,3 +210,19 @@ def make_env() -> Callable[..., gym.Env]:
 def tiny_kwargs() -> dict[str, Any]:
     """Constructor arguments for a SAC model that trains in a fraction of a second (a fresh copy per test)."""
     return {key: (dict(value) if isinstance(value, dict) else value) for key, value in TINY_KWARGS.items()}
+
+
+@pytest.fixture
+def seeded_eval_env() -> Callable[..., gym.Env]:
+    """``seeded_eval_env(env_id, seed=0)``: a Monitor-wrapped env whose episodes start from a fixed seed, so a
+    performance test's evaluation of a (deterministically trained) model gives the same return every run. Unseeded,
+    ten Pendulum episodes of one model spread over about +-50 between runs, enough to fail a threshold by chance."""
+    from sbx_fast.common.monitor import Monitor
+
+    def _make(env_id: str, seed: int = 0) -> gym.Env:
+        env = Monitor(gym.make(env_id))
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+        return env
+
+    return _make

@@ -8,7 +8,6 @@ import collections
 import contextlib
 import warnings
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -17,7 +16,6 @@ import pytest
 from sbx_fast import CrossQ
 from sbx_fast.common.buffers import Transitions
 from sbx_fast.common.evaluation import evaluate_policy
-from sbx_fast.common.monitor import Monitor
 
 SMALL = dict(learning_starts=10, batch_size=32, buffer_size=1000)
 
@@ -174,10 +172,10 @@ def test_compiles_once_for_every_policy_delay_phase(make_env):
     assert not train_compiles, f"the training call recompiled: {dict(counter)}"
 
 
-def test_crossq_learns_pendulum_at_utd_1():
+def test_crossq_learns_pendulum_at_utd_1(seeded_eval_env):
     # net_arch [256, 256] for actor and critic (the default critic is [1024, 1024]: too slow for a test on a CPU);
     # everything else at sb3-contrib's defaults. Seeds 0 and 1 pass -200 by 3000 env steps (seed 1 by 2000).
     model = CrossQ("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[256, 256]), seed=0)
     model.learn(total_timesteps=3000)
-    mean_reward, _ = evaluate_policy(model, Monitor(gym.make("Pendulum-v1")), n_eval_episodes=10, deterministic=True)
+    mean_reward, _ = evaluate_policy(model, seeded_eval_env("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
     assert mean_reward > -300, f"CrossQ did not learn Pendulum-v1 in 3000 steps: mean return {mean_reward:.1f}"

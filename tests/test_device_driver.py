@@ -24,7 +24,6 @@ from sbx_fast.common.callbacks import BaseCallback, StopTrainingOnMaxEpisodes
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.evaluation import evaluate_policy
 from sbx_fast.common.logger import configure
-from sbx_fast.common.monitor import Monitor
 from sbx_fast.envs.batched import BatchedJaxEnv
 from sbx_fast.envs.jax_env import JaxEnv, State
 from sbx_fast.envs.pendulum import Pendulum
@@ -188,7 +187,7 @@ def test_save_load_round_trip_onto_gymnasium(tmp_path):
     assert again.num_timesteps == 16
 
 
-def test_device_sac_learns_pendulum():
+def test_device_sac_learns_pendulum(seeded_eval_env):
     # SB3 zoo's Pendulum learning rate; on this seed the deterministic return is about -170 after 5000 steps.
     model = SAC(
         "MlpPolicy",
@@ -200,7 +199,7 @@ def test_device_sac_learns_pendulum():
         policy_kwargs=dict(net_arch=[64, 64]),
     )
     model.learn(5000)
-    mean_reward, _ = evaluate_policy(model, Monitor(gym.make("Pendulum-v1")), n_eval_episodes=10, deterministic=True)
+    mean_reward, _ = evaluate_policy(model, seeded_eval_env("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
     assert mean_reward > -400, f"device-driver SAC did not learn Pendulum: mean return {mean_reward:.1f}"
 
 

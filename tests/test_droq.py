@@ -4,7 +4,6 @@ at UTD 20."""
 
 from __future__ import annotations
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -14,7 +13,6 @@ from sbx_fast import DroQ
 from sbx_fast.agents.sac import actor_loss_fn
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.evaluation import evaluate_policy
-from sbx_fast.common.monitor import Monitor
 from sbx_fast.nets.mlp import MLP, Dropout, hashed_keep_mask
 
 
@@ -164,10 +162,10 @@ def test_run_and_save_load(make_env, tiny_kwargs, tmp_path):
     loaded.learn(total_timesteps=10, reset_num_timesteps=False)
 
 
-def test_droq_learns_pendulum_at_utd_20():
+def test_droq_learns_pendulum_at_utd_20(seeded_eval_env):
     # UTD 20 (gradient_steps=20, policy_delay=20, the defaults); a small critic so that ~30k gradient steps stay
     # short on a CPU. On this seed the return passes -200 after ~1000 env steps.
     model = DroQ("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[64, 64]), seed=0)
     model.learn(total_timesteps=1500)
-    mean_reward, _ = evaluate_policy(model, Monitor(gym.make("Pendulum-v1")), n_eval_episodes=10, deterministic=True)
+    mean_reward, _ = evaluate_policy(model, seeded_eval_env("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
     assert mean_reward > -300, f"DroQ did not learn Pendulum-v1 in 1500 steps at UTD 20: mean return {mean_reward:.1f}"

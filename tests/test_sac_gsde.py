@@ -6,7 +6,6 @@ from the session's compilation cache after the first one.
 
 from __future__ import annotations
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -17,7 +16,6 @@ from sbx_fast.common.callbacks import BaseCallback
 from sbx_fast.common.continuity import continuity_cost
 from sbx_fast.common.env_util import make_vec_env
 from sbx_fast.common.evaluation import evaluate_policy
-from sbx_fast.common.monitor import Monitor
 from sbx_fast.nets import gsde
 from sbx_fast.nets.policies import gsde_log_std
 
@@ -146,11 +144,11 @@ def test_gsde_learns_a_bandit(make_env):
 
 
 @pytest.mark.expensive
-def test_sac_gsde_learns_pendulum():
+def test_sac_gsde_learns_pendulum(seeded_eval_env):
     # SB3 zoo's gSDE Pendulum setting (use_sde, lr 1e-3); the return passes -300 well before the budget's end.
     model = SAC("MlpPolicy", "Pendulum-v1", use_sde=True, learning_rate=1e-3, learning_starts=1000, seed=0)
     model.learn(total_timesteps=6000)
-    mean_reward, _ = evaluate_policy(model, Monitor(gym.make("Pendulum-v1")), n_eval_episodes=10, deterministic=True)
+    mean_reward, _ = evaluate_policy(model, seeded_eval_env("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
     assert mean_reward > -300, f"SAC with gSDE did not learn Pendulum-v1: mean return {mean_reward:.1f}"
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -12,7 +11,6 @@ from sbx_fast import TQC
 from sbx_fast.agents.tqc import quantile_huber_loss, tqc_actor_loss, truncated_quantile_target
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.evaluation import evaluate_policy
-from sbx_fast.common.monitor import Monitor
 
 
 def test_quantile_huber_loss_matches_numpy():
@@ -147,12 +145,12 @@ def test_run_and_save_load(make_env, tiny_kwargs, tmp_path):
     loaded.learn(total_timesteps=20, reset_num_timesteps=False)
 
 
-def test_tqc_learns_pendulum():
+def test_tqc_learns_pendulum(seeded_eval_env):
     # RL Zoo's Pendulum learning rate (1e-3), a small net and 4 gradient steps per env step so that the test stays
     # short: at UTD 1 Pendulum needs ~10k steps and swings a lot on the way. Seeds 0 and 1 pass -130 by 1500 steps.
     model = TQC(
         "MlpPolicy", "Pendulum-v1", learning_rate=1e-3, gradient_steps=4, policy_kwargs=dict(net_arch=[64, 64]), seed=0
     )
     model.learn(total_timesteps=2000)
-    mean_reward, _ = evaluate_policy(model, Monitor(gym.make("Pendulum-v1")), n_eval_episodes=10, deterministic=True)
+    mean_reward, _ = evaluate_policy(model, seeded_eval_env("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
     assert mean_reward > -300, f"TQC did not learn Pendulum-v1: mean return {mean_reward:.1f}"

@@ -445,6 +445,7 @@ class ReplayBuffer:
         state = self.__dict__.copy()
         state["data"] = tree_map(np.asarray, self.data)
         state.pop("_chunk", None)
+        state.pop("_insert_ready", None)  # a Future (a lock inside); a loaded buffer's insert compiles on first use
         return state
 
     def __setstate__(self, state: dict) -> None:
