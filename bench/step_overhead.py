@@ -220,6 +220,17 @@ def device_put_input_train(model: Any) -> Callable[..., Any]:
     return call
 
 
+# variant name -> the training call it installs (as_shipped and gc_off keep the shipped one)
+TRAIN_VARIANTS: dict[str, Callable[[Any], Callable[..., Any]]] = {
+    "separate_args": separate_args_train,
+    "static_steps": static_steps_train,
+    "device_action": device_action_train,
+    "reuse_input": reuse_input_train,
+    "device_put_input": device_put_input_train,
+    "no_async_copy": no_async_copy_train,
+}
+
+
 def unpack_host(buffer: np.ndarray, layout: Any) -> Any:
     """:func:`sbx_fast.common.host_transfer.unpack` on the host (numpy), to feed the separate-argument variant."""
     leaves = [
@@ -272,18 +283,8 @@ def run_sac(utd: int, variant: str, steps: int, learning_starts: int, trace_dir:
         policy_kwargs=dict(net_arch=[256, 256]),
         seed=0,
     )
-    if variant == "separate_args":
-        model._jit_train = separate_args_train(model)
-    elif variant == "static_steps":
-        model._jit_train = static_steps_train(model)
-    elif variant == "device_action":
-        model._jit_train = device_action_train(model)
-    elif variant == "reuse_input":
-        model._jit_train = reuse_input_train(model)
-    elif variant == "device_put_input":
-        model._jit_train = device_put_input_train(model)
-    elif variant == "no_async_copy":
-        model._jit_train = no_async_copy_train(model)
+    if variant in TRAIN_VARIANTS:
+        model._jit_train = TRAIN_VARIANTS[variant](model)
     seen: dict[str, Any] = {}
     inner_train = model._jit_train
 

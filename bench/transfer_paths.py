@@ -20,27 +20,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import threading
-import time
 from collections.abc import Callable
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-
-def p50_us(fn: Callable[[], Any], n: int, warmup: int = 20) -> float:
-    """Median wall time of ``fn()`` in microseconds over ``n`` calls after ``warmup`` calls."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1e6
+from step_overhead import p50_us  # bench/ is on sys.path when this script runs
 
 
 def work(x: jax.Array, w: jax.Array, depth: int) -> jax.Array:
