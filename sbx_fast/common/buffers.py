@@ -337,7 +337,7 @@ class ReplayBuffer:
         if self._chunk_count > 0:
             ready, self._insert_ready = getattr(self, "_insert_ready", None), None
             if ready is not None:
-                ready.result()  # compiled (or failed: then the call below compiles and raises in this thread)
+                ready.exception()  # waits for the background compile; had it failed, the call below compiles here
             chunk, count, pos = self.take_chunk()
             self.data = _insert_jit(self.data, chunk, np.int32(count), np.int32(pos))
 

@@ -79,16 +79,17 @@ def unpack(buffer: jax.Array, layout: PackedLayout) -> Any:
 def host_result_sharding() -> jax.sharding.Sharding | None:
     """Where a compiled call should leave a small result that the host reads right after (an action).
 
-    On a GPU, reading a device array (``np.asarray``) is a separate device->host transfer: about 0.35-0.45 ms on
-    the H100/H200 hosts we measured, more than a UTD-1 update's kernels (``bench/transfer_paths.py``,
-    ``bench/step_overhead.py``, variant ``pinned_action``). A ``jax.device_put`` to this pinned-host sharding
-    inside the compiled call makes the program write the result to host memory itself, and reading it costs
-    microseconds. None on the CPU (its arrays are host memory already) and on backends without pinned host
-    memory; the caller then leaves results where they are.
+    On a GPU, reading a device array (``np.asarray``) is a separate device->host transfer: about 0.35-0.45 ms
+    on the H100/H200 hosts we measured, more than a UTD-1 update's kernels (``bench/transfer_paths.py``;
+    ``bench/step_overhead.py``, whose variant ``device_action`` is the separate transfer). A ``jax.device_put``
+    to this pinned-host sharding inside the compiled call makes the program write the result to host memory
+    itself, and reading it costs microseconds. None on the CPU (its arrays are host memory already) and on
+    backends without pinned host memory; the caller then leaves results where they are.
 
     :return: a pinned-host sharding of the default device, or None.
     """
-    device = jax.devices()[0]
+    default = jax.config.jax_default_device  # a Device, a platform name, or None
+    device = default if isinstance(default, jax.Device) else jax.devices()[0]
     if device.platform == "cpu":
         return None
     try:
