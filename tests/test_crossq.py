@@ -174,7 +174,7 @@ def test_compiles_once_for_every_policy_delay_phase(make_env):
 
 def test_crossq_learns_pendulum_at_utd_1(seeded_eval_env):
     # net_arch [256, 256] for actor and critic (the default critic is [1024, 1024]: too slow for a test on a CPU);
-    # everything else at sb3-contrib's defaults. Seeds 0 and 1 pass -200 by 3000 env steps (seed 1 by 2000).
+    # everything else at sb3-contrib's defaults. On seed 0 the seeded evaluation gives about -253 after 3000 env steps.
     model = CrossQ("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[256, 256]), seed=0)
     model.learn(total_timesteps=3000)
     mean_reward, _ = evaluate_policy(model, seeded_eval_env("Pendulum-v1"), n_eval_episodes=10, deterministic=True)

@@ -1,4 +1,5 @@
-"""The one-buffer host->device transfer of the training call: every dtype and structure comes back exact."""
+"""Host<->device traffic of the per-step calls: the one-buffer host->device transfer (every dtype and structure comes
+back exact) and small results left in pinned host memory."""
 
 import jax
 import jax.numpy as jnp

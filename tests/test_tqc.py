@@ -147,7 +147,7 @@ def test_run_and_save_load(make_env, tiny_kwargs, tmp_path):
 
 def test_tqc_learns_pendulum(seeded_eval_env):
     # RL Zoo's Pendulum learning rate (1e-3), a small net and 4 gradient steps per env step so that the test stays
-    # short: at UTD 1 Pendulum needs ~10k steps and swings a lot on the way. Seeds 0 and 1 pass -130 by 1500 steps.
+    # short: at UTD 1 Pendulum needs ~10k steps and swings a lot on the way. On seed 0 the seeded evaluation gives about -167.
     model = TQC(
         "MlpPolicy", "Pendulum-v1", learning_rate=1e-3, gradient_steps=4, policy_kwargs=dict(net_arch=[64, 64]), seed=0
     )
