@@ -15,7 +15,18 @@ training call as it ships and for variants:
 - ``no_async_copy``: as shipped, without the early ``copy_to_host_async`` of the action;
 - ``reuse_input``: as shipped, the packed input copied into the same numpy array every call;
 - ``device_put_input``: as shipped, the packed input sent by ``jax.device_put`` before the call;
-- ``gc_off``: as shipped, with Python's garbage collector off while timing.
+- ``gc_off``: as shipped, with Python's garbage collector off while timing;
+- ``metrics_device``: the metrics (a few scalars the logger holds until the next phase) left in device memory
+  (as shipped, the program writes them to pinned host memory on a GPU, like the action);
+- ``metrics_stacked``: as shipped, the metrics stacked into one array before they go to host memory (one
+  output instead of one per metric);
+- ``metrics_dropped``: as shipped, the metrics never handed to the logger (a bound, not a way to ship).
+
+Why the metrics: XLA's command buffer (CUDA graph) of the training program is re-recorded
+(``command_buffer::update``) whenever a buffer it touches has moved since the last call. State and replay storage
+are donated, so they stay put; metrics left on the device are fresh outputs, and the logger holds one phase's
+metrics while the next call runs, so consecutive calls alternate between two sets of addresses
+(``bench/command_buffer_log.py`` counts the updates).
 
 Run:  ``JAX_PLATFORMS=cuda python bench/step_overhead.py`` (or on CPU, any ``JAX_PLATFORMS``).
 """
@@ -220,6 +231,58 @@ def device_put_input_train(model: Any) -> Callable[..., Any]:
     return call
 
 
+def _metrics_variant(model: Any, place: Callable[[Any, Any], Any]) -> Callable[..., Any]:
+    """The shipped training call with ``place(metrics, host_sharding)`` instead of the metrics' host copy."""
+    from sbx_fast.agents.off_policy import train_phase_packed
+    from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
+
+    host = host_result_sharding()
+    n_steps = int(getattr(model.replay_buffer, "n_steps", 1))
+    inner = partial(train_phase_packed, model._fns, int(model.batch_size), float(model.gamma), n_steps)
+
+    def fn(layout, state, data, host_inputs, sde_noise):
+        state, data, metrics, actions, sde_noise = inner(layout, state, data, host_inputs, sde_noise)
+        return state, data, place(metrics, host), to_host_result(actions, host), sde_noise
+
+    return jax.jit(fn, static_argnums=(0,), donate_argnums=(1, 2))
+
+
+def metrics_device_train(model: Any) -> Callable[..., Any]:
+    """The training call with its metrics left in device memory (as shipped before they went to the host)."""
+    return _metrics_variant(model, lambda metrics, host: metrics)
+
+
+def metrics_stacked_train(model: Any) -> Callable[..., Any]:
+    """The training call with its metrics stacked into one array in host memory, held until the next call as the
+    logger would hold them (not handed to the logger: splitting it is the host's job, not timed here)."""
+    from sbx_fast.common.host_transfer import to_host_result
+
+    def place(metrics: dict[str, jax.Array], host: Any) -> jax.Array:
+        return to_host_result(jnp.stack([metrics[k].astype(jnp.float32) for k in sorted(metrics)]), host)
+
+    jitted = _metrics_variant(model, place)
+    held: dict[str, Any] = {}
+
+    def call(*args: Any) -> Any:
+        state, data, held["metrics"], actions, sde_noise = jitted(*args)
+        return state, data, {}, actions, sde_noise
+
+    call.lower = jitted.lower  # type: ignore[attr-defined]
+    return call
+
+
+def metrics_dropped_train(model: Any) -> Callable[..., Any]:
+    """The shipped training call whose metrics are dropped at once (the logger records nothing)."""
+    inner = model._jit_train
+
+    def call(*args: Any) -> Any:
+        state, data, _, actions, sde_noise = inner(*args)
+        return state, data, {}, actions, sde_noise
+
+    call.lower = inner.lower  # type: ignore[attr-defined]
+    return call
+
+
 # variant name -> the training call it installs (as_shipped and gc_off keep the shipped one)
 TRAIN_VARIANTS: dict[str, Callable[[Any], Callable[..., Any]]] = {
     "separate_args": separate_args_train,
@@ -228,6 +291,9 @@ TRAIN_VARIANTS: dict[str, Callable[[Any], Callable[..., Any]]] = {
     "reuse_input": reuse_input_train,
     "device_put_input": device_put_input_train,
     "no_async_copy": no_async_copy_train,
+    "metrics_device": metrics_device_train,
+    "metrics_stacked": metrics_stacked_train,
+    "metrics_dropped": metrics_dropped_train,
 }
 
 
@@ -247,17 +313,23 @@ def train_call_costs(model: Any, layout: Any, host_inputs: np.ndarray, n: int) -
     dev_inputs = jax.device_put(host_inputs)
     carry = {"state": model.state, "data": model.replay_buffer.data}
 
-    def call(inputs: Any) -> jax.Array:
-        carry["state"], carry["data"], _, actions, _ = model._jit_train(
+    def call(inputs: Any, keep_metrics: bool = False) -> jax.Array:
+        carry["state"], carry["data"], metrics, actions, _ = model._jit_train(
             layout, carry["state"], carry["data"], inputs, model._sde_noise
         )
+        if keep_metrics:  # held until after the next call, as the logger holds them
+            carry["metrics"] = metrics
         return actions
 
     out = {
         "train call, device inputs, block": p50_us(lambda: call(dev_inputs).block_until_ready(), n),
         "train call, packed numpy input, block": p50_us(lambda: call(host_inputs).block_until_ready(), n),
         "train call, packed numpy input, fetch action": p50_us(lambda: np.asarray(call(host_inputs)), n),
+        "train call, packed numpy input, fetch action, metrics held": p50_us(
+            lambda: np.asarray(call(host_inputs, keep_metrics=True)), n
+        ),
     }
+    carry.pop("metrics", None)
     model.state, model.replay_buffer.data = carry["state"], carry["data"]
     try:
         text = model._jit_train.lower(layout, model.state, model.replay_buffer.data, dev_inputs, model._sde_noise)

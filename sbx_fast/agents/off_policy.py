@@ -432,7 +432,11 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             state, data, metrics, actions, sde_noise = train_phase_packed(
                 fns, batch_size, gamma, n_steps, layout, state, data, host_inputs, sde_noise
             )
-            return state, data, metrics, to_host_result(actions, host), sde_noise
+            # The metrics go to host memory too: the logger holds one phase's metrics while the next call runs,
+            # so fresh device outputs would alternate between two addresses and XLA would re-record the whole
+            # program's CUDA graph before every launch (bench/command_buffer_log.py counts it). State and storage
+            # are donated and keep their addresses.
+            return state, data, to_host_result(metrics, host), to_host_result(actions, host), sde_noise
 
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)
