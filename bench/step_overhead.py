@@ -8,8 +8,9 @@ training call as it ships and for variants:
 
 - ``separate_args``: every host input of the training call its own argument (a dozen transfers instead of the
   one packed buffer that ships, see ``sbx_fast/common/host_transfer.py``);
-- ``static_steps``: gradient_steps a compile-time constant (``lax.fori_loop`` becomes a ``scan``; a GPU while
-  loop with a traced trip count copies its predicate to the host every iteration);
+- ``dynamic_steps`` / ``static_steps``: the loop over gradient steps with a traced trip count (a GPU while loop
+  whose condition the host waits for every iteration, without XLA's loop command buffers) / with the trip count a
+  compile-time constant; as shipped, the driver takes the constant on a GPU and the traced count on the CPU;
 - ``device_action``: the next action left in device memory and fetched by a separate copy (as shipped, the
   program writes it to pinned host memory on a GPU: ``sbx_fast/common/host_transfer.py``);
 - ``no_async_copy``: as shipped, without the early ``copy_to_host_async`` of the action;
@@ -122,7 +123,7 @@ def separate_args_train(model: Any) -> Callable[..., Any]:
         partial(train_phase, model._fns, int(model.batch_size), float(model.gamma), n_steps), donate_argnums=(0, 1)
     )
 
-    def call(layout, state, data, host_inputs, sde_noise):
+    def call(layout, static_steps, state, data, host_inputs, sde_noise):
         chunk, counters, lr, stats, next_obs = unpack_host(host_inputs, layout)
         count, chunk_pos, pos, full, steps = (np.int32(c) for c in counters)
         return jitted(state, data, chunk, count, chunk_pos, pos, np.bool_(full), steps, lr, stats, next_obs, sde_noise)
@@ -130,38 +131,26 @@ def separate_args_train(model: Any) -> Callable[..., Any]:
     return call
 
 
+def dynamic_steps_train(model: Any) -> Callable[..., Any]:
+    """The shipped training call with the trip count always traced (one compile for every count)."""
+    inner = model._jit_train
+
+    def call(layout, static_steps, *rest):
+        return inner(layout, None, *rest)
+
+    call.lower = inner.lower  # type: ignore[attr-defined]
+    return call
+
+
 def static_steps_train(model: Any) -> Callable[..., Any]:
-    """The shipped (packed) training call with gradient_steps a compile-time constant: a ``scan``, not a while
-    loop (recompiles per distinct value)."""
-    from sbx_fast.agents.off_policy import train_phase
-    from sbx_fast.common.host_transfer import unpack
+    """The shipped training call with the trip count the configured gradient_steps, a compile-time constant."""
+    inner = model._jit_train
 
-    n_steps = int(getattr(model.replay_buffer, "n_steps", 1))
+    def call(layout, static_steps, *rest):
+        return inner(layout, int(model.gradient_steps), *rest)
 
-    def fn(layout, steps, state, data, host_inputs, sde_noise):
-        chunk, counters, lr, stats, next_obs = unpack(host_inputs, layout)
-        return train_phase(
-            model._fns,
-            int(model.batch_size),
-            float(model.gamma),
-            n_steps,
-            state,
-            data,
-            chunk,
-            counters[0],
-            counters[1],
-            counters[2],
-            counters[3] != 0,
-            steps,
-            lr,
-            stats,
-            next_obs,
-            sde_noise,
-        )
-
-    jitted = jax.jit(fn, static_argnums=(0, 1), donate_argnums=(2, 3))
-    steps = int(model.gradient_steps)
-    return lambda layout, *rest: jitted(layout, steps, *rest)
+    call.lower = inner.lower  # type: ignore[attr-defined]
+    return call
 
 
 def device_action_train(model: Any) -> Callable[..., Any]:
@@ -170,8 +159,12 @@ def device_action_train(model: Any) -> Callable[..., Any]:
     from sbx_fast.agents.off_policy import train_phase_packed
 
     n_steps = int(getattr(model.replay_buffer, "n_steps", 1))
-    fn = partial(train_phase_packed, model._fns, int(model.batch_size), float(model.gamma), n_steps)
-    return jax.jit(fn, static_argnums=(0,), donate_argnums=(1, 2))
+    inner = partial(train_phase_packed, model._fns, int(model.batch_size), float(model.gamma), n_steps)
+
+    def fn(layout, static_steps, state, data, host_inputs, sde_noise):
+        return inner(layout, state, data, host_inputs, sde_noise, static_steps)
+
+    return jax.jit(fn, static_argnums=(0, 1), donate_argnums=(2, 3))
 
 
 class _NoAsyncCopy:
@@ -209,12 +202,12 @@ def reuse_input_train(model: Any) -> Callable[..., Any]:
     inner = model._jit_train
     keep: dict[str, np.ndarray] = {}
 
-    def call(layout, state, data, host_inputs, sde_noise):
+    def call(layout, static_steps, state, data, host_inputs, sde_noise):
         buf = keep.get("buf")
         if buf is None or buf.shape != host_inputs.shape:
             buf = keep["buf"] = np.empty_like(host_inputs)
         np.copyto(buf, host_inputs)
-        return inner(layout, state, data, buf, sde_noise)
+        return inner(layout, static_steps, state, data, buf, sde_noise)
 
     call.lower = inner.lower  # type: ignore[attr-defined]
     return call
@@ -224,8 +217,8 @@ def device_put_input_train(model: Any) -> Callable[..., Any]:
     """The shipped training call, the packed input sent with ``jax.device_put`` before the call."""
     inner = model._jit_train
 
-    def call(layout, state, data, host_inputs, sde_noise):
-        return inner(layout, state, data, jax.device_put(host_inputs), sde_noise)
+    def call(layout, static_steps, state, data, host_inputs, sde_noise):
+        return inner(layout, static_steps, state, data, jax.device_put(host_inputs), sde_noise)
 
     call.lower = inner.lower  # type: ignore[attr-defined]
     return call
@@ -240,11 +233,11 @@ def _metrics_variant(model: Any, place: Callable[[Any, Any], Any]) -> Callable[.
     n_steps = int(getattr(model.replay_buffer, "n_steps", 1))
     inner = partial(train_phase_packed, model._fns, int(model.batch_size), float(model.gamma), n_steps)
 
-    def fn(layout, state, data, host_inputs, sde_noise):
-        state, data, metrics, actions, sde_noise = inner(layout, state, data, host_inputs, sde_noise)
+    def fn(layout, static_steps, state, data, host_inputs, sde_noise):
+        state, data, metrics, actions, sde_noise = inner(layout, state, data, host_inputs, sde_noise, static_steps)
         return state, data, place(metrics, host), to_host_result(actions, host), sde_noise
 
-    return jax.jit(fn, static_argnums=(0,), donate_argnums=(1, 2))
+    return jax.jit(fn, static_argnums=(0, 1), donate_argnums=(2, 3))
 
 
 def metrics_device_train(model: Any) -> Callable[..., Any]:
@@ -286,6 +279,7 @@ def metrics_dropped_train(model: Any) -> Callable[..., Any]:
 # variant name -> the training call it installs (as_shipped and gc_off keep the shipped one)
 TRAIN_VARIANTS: dict[str, Callable[[Any], Callable[..., Any]]] = {
     "separate_args": separate_args_train,
+    "dynamic_steps": dynamic_steps_train,
     "static_steps": static_steps_train,
     "device_action": device_action_train,
     "reuse_input": reuse_input_train,
@@ -306,7 +300,7 @@ def unpack_host(buffer: np.ndarray, layout: Any) -> Any:
     return jax.tree_util.tree_unflatten(layout.treedef, leaves)
 
 
-def train_call_costs(model: Any, layout: Any, host_inputs: np.ndarray, n: int) -> dict[str, Any]:
+def train_call_costs(model: Any, layout: Any, static_steps: int | None, host_inputs: np.ndarray, n: int) -> dict[str, Any]:
     """What one training call costs alone, after ``learn()``: the device work with device-resident inputs
     (blocked on), the packed host->device copy added, and the next action's fetch added (what the driver pays).
     Also the compiled program's size: on a GPU every fusion and custom call is a kernel launch."""
@@ -315,7 +309,7 @@ def train_call_costs(model: Any, layout: Any, host_inputs: np.ndarray, n: int) -
 
     def call(inputs: Any, keep_metrics: bool = False) -> jax.Array:
         carry["state"], carry["data"], metrics, actions, _ = model._jit_train(
-            layout, carry["state"], carry["data"], inputs, model._sde_noise
+            layout, static_steps, carry["state"], carry["data"], inputs, model._sde_noise
         )
         if keep_metrics:  # held until after the next call, as the logger holds them
             carry["metrics"] = metrics
@@ -332,7 +326,9 @@ def train_call_costs(model: Any, layout: Any, host_inputs: np.ndarray, n: int) -
     carry.pop("metrics", None)
     model.state, model.replay_buffer.data = carry["state"], carry["data"]
     try:
-        text = model._jit_train.lower(layout, model.state, model.replay_buffer.data, dev_inputs, model._sde_noise)
+        text = model._jit_train.lower(
+            layout, static_steps, model.state, model.replay_buffer.data, dev_inputs, model._sde_noise
+        )
         hlo = text.compile().as_text()
         out["hlo fusions"] = len(re.findall(r"= [^ ]+ fusion\(", hlo))
         out["hlo custom-calls"] = len(re.findall(r"custom-call\(", hlo))
@@ -360,9 +356,9 @@ def run_sac(utd: int, variant: str, steps: int, learning_starts: int, trace_dir:
     seen: dict[str, Any] = {}
     inner_train = model._jit_train
 
-    def recording_train(layout, state, data, host_inputs, sde_noise):
-        seen["layout"], seen["host_inputs"] = layout, np.array(host_inputs)
-        return inner_train(layout, state, data, host_inputs, sde_noise)
+    def recording_train(layout, static_steps, state, data, host_inputs, sde_noise):
+        seen["layout"], seen["static_steps"], seen["host_inputs"] = layout, static_steps, np.array(host_inputs)
+        return inner_train(layout, static_steps, state, data, host_inputs, sde_noise)
 
     model._jit_train = recording_train
     timer = PhaseTimer()
@@ -401,7 +397,11 @@ def run_sac(utd: int, variant: str, steps: int, learning_starts: int, trace_dir:
             model.learn(30, reset_num_timesteps=False)
     model._jit_train = inner_train
     model.replay_buffer.__dict__.pop("take_chunk", None)
-    costs = train_call_costs(model, seen["layout"], seen["host_inputs"], 200) if variant != "separate_args" else {}
+    costs = (
+        train_call_costs(model, seen["layout"], seen["static_steps"], seen["host_inputs"], 200)
+        if variant != "separate_args"
+        else {}
+    )
     return {
         "utd": utd,
         "variant": variant,
@@ -419,7 +419,7 @@ def main() -> None:
     p.add_argument("--micro-calls", type=int, default=300)
     p.add_argument("--steps", type=int, default=1000, help="timed env steps per SAC run (UTD 20: a tenth)")
     p.add_argument("--learning-starts", type=int, default=200)
-    p.add_argument("--variants", default="as_shipped,separate_args,static_steps")
+    p.add_argument("--variants", default="as_shipped,separate_args,dynamic_steps")
     p.add_argument("--utds", default="1,20")
     p.add_argument("--out", default=None, help="also write the results as JSON lines here")
     p.add_argument("--trace", default=None, help="also write a profiler trace of 30 more steps per run under here")

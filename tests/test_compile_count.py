@@ -172,3 +172,37 @@ def test_replay_buffer_compiles_its_insert_ahead():
         assert buffer.size() == 7
     assert not [name for name in compiles if "_insert_jit" in name], dict(compiles)  # named "jit(_insert_jit)"
     np.testing.assert_array_equal(buffer.next_observations[:7, 0], np.ones((7, 3), np.float32))
+
+
+def test_static_loop_length_is_the_phase_count_on_accelerators(make_env, tiny_kwargs, monkeypatch):
+    """On a GPU the driver compiles the usual number of gradient steps per phase as a constant loop length; on the
+    CPU it keeps the traced loop alone; episodic training has no usual count."""
+    import sbx_fast.agents.off_policy as off_policy
+
+    assert SAC("MlpPolicy", make_env("box"), gradient_steps=4, seed=0, **tiny_kwargs)._static_steps is None
+    monkeypatch.setattr(off_policy, "compute_platform", lambda: "gpu")
+    assert SAC("MlpPolicy", make_env("box"), gradient_steps=4, seed=0, **tiny_kwargs)._static_steps == 4
+    env = make_vec_env("Pendulum-v1", n_envs=2, seed=0)
+    model = SAC("MlpPolicy", env, gradient_steps=-1, train_freq=3, seed=0, **tiny_kwargs)
+    assert model._static_steps == 6
+    model = SAC("MlpPolicy", make_env("box"), gradient_steps=-1, train_freq=(1, "episode"), seed=0, **tiny_kwargs)
+    assert model._static_steps is None
+
+
+def test_static_loop_length_gives_the_same_updates(make_env, tiny_kwargs):
+    """The constant-length loop (forced here on the CPU) and the traced loop give the same parameters; a phase
+    with another count takes the traced loop, so there are two programs and no more."""
+
+    def run(static: bool) -> SAC:
+        model = SAC("MlpPolicy", make_env("box"), gradient_steps=3, seed=0, **tiny_kwargs)
+        if static:
+            model._static_steps = 3
+        model.learn(total_timesteps=40)
+        for steps in (2, 3, 5):
+            model.train(gradient_steps=steps, batch_size=tiny_kwargs["batch_size"])
+        return model
+
+    traced, static = run(False), run(True)
+    assert cache_size(traced._jit_train) == 1 and cache_size(static._jit_train) == 2
+    for a, b in zip(jax.tree_util.tree_leaves(traced.state), jax.tree_util.tree_leaves(static.state), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)

@@ -33,6 +33,7 @@ from sbx_fast.common.buffers import (
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.host_transfer import (
     PackedLayout,
+    compute_platform,
     host_result_sharding,
     pack,
     start_host_copy,
@@ -64,6 +65,7 @@ def train_phase(
     stats: NormStats | None,
     next_obs: Any,
     sde_noise: jax.Array | None = None,
+    static_steps: int | None = None,
 ) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
     """Insert the staged transitions, run ``gradient_steps`` updates, then draw the exploration action for
     the envs' current observations with the new actor (pure; compiled by the driver).
@@ -90,6 +92,8 @@ def train_phase(
     :param next_obs: the envs' current observations (as ``predict`` sees them).
     :param sde_noise: gSDE only: the matrices held now, shape (n_envs, latent_dim, action_dim) (only their shape
         is used); None without gSDE.
+    :param static_steps: None, or ``gradient_steps`` known at compile time (the caller guarantees they are equal):
+        the loop then has a fixed trip count (see :meth:`OffPolicyAlgorithm._static_loop_length`).
     :return: (state, storage, metrics averaged over the updates, actions in [-1, 1] for ``next_obs``, the fresh
         gSDE matrices or None).
     """
@@ -109,7 +113,8 @@ def train_phase(
         state,
     )
     zeros = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
-    state, sums = jax.lax.fori_loop(0, gradient_steps, one_step, (state, zeros))
+    trip_count = gradient_steps if static_steps is None else static_steps
+    state, sums = jax.lax.fori_loop(0, trip_count, one_step, (state, zeros))
     # Means over the steps that computed each value: actor and alpha losses exist on policy steps only.
     n_steps_done = jnp.maximum(gradient_steps, 1).astype(jnp.float32)
     n_policy = jnp.maximum(sums.pop("policy_update", n_steps_done), 1.0)
@@ -135,6 +140,7 @@ def train_phase_packed(
     data: ReplayData,
     host_inputs: jax.Array,
     sde_noise: jax.Array | None = None,
+    static_steps: int | None = None,
 ) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
     """:func:`train_phase` with every host input in one buffer (one host->device copy per call, see
     :mod:`sbx_fast.common.host_transfer`).
@@ -142,6 +148,7 @@ def train_phase_packed(
     :param layout: the buffer's layout (static): it packs (chunk, counters, learning_rate, stats, next_obs),
         counters being int32 [chunk_count, chunk_pos, pos, full, gradient_steps].
     :param host_inputs: the packed buffer.
+    :param static_steps: as in :func:`train_phase`.
     :return: as :func:`train_phase`.
     """
     chunk, counters, learning_rate, stats, next_obs = unpack(host_inputs, layout)
@@ -163,6 +170,7 @@ def train_phase_packed(
         stats,
         next_obs,
         sde_noise,
+        static_steps,
     )
 
 
@@ -428,9 +436,9 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         buffer = self.replay_buffer
         batch_size, gamma, n_steps = int(self.batch_size), float(self.gamma), int(getattr(buffer, "n_steps", 1))
 
-        def train(layout: Any, state: Any, data: Any, host_inputs: jax.Array, sde_noise: jax.Array | None):
+        def train(layout: Any, static_steps: int | None, state: Any, data: Any, host_inputs: jax.Array, sde_noise: Any):
             state, data, metrics, actions, sde_noise = train_phase_packed(
-                fns, batch_size, gamma, n_steps, layout, state, data, host_inputs, sde_noise
+                fns, batch_size, gamma, n_steps, layout, state, data, host_inputs, sde_noise, static_steps
             )
             # The metrics go to host memory too: the logger holds one phase's metrics while the next call runs,
             # so fresh device outputs would alternate between two addresses and XLA would re-record the whole
@@ -441,7 +449,28 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)
         self._jit_act_sde = jax.jit(act_sde)
-        self._jit_train = jax.jit(train, static_argnums=(0,), donate_argnums=(1, 2))
+        self._jit_train = jax.jit(train, static_argnums=(0, 1), donate_argnums=(2, 3))
+        self._static_steps = self._static_loop_length()
+
+    def _static_loop_length(self) -> int | None:
+        """The number of gradient steps to compile as a constant, or None: every phase then runs a loop whose
+        trip count is an input (one compile for any count).
+
+        On a GPU, without XLA's loop command buffers (JAX's default flags), a loop with a traced trip count runs
+        from the host: before each iteration the device evaluates the condition and the host waits for it. A
+        constant trip count needs no such round trip (and a trip count of 1 is no loop at all); measured in
+        ``bench/step_overhead.py`` (variant ``dynamic_steps``). The constant is the count a phase normally has;
+        other counts (the last phase of ``learn()``, episodic training, manual ``train()`` calls) take the
+        traced loop, so at most two programs are compiled. On the CPU the loop is a host loop either way and
+        the traced loop alone is kept (one compile).
+        """
+        if compute_platform() == "cpu":
+            return None
+        if self.gradient_steps > 0:
+            return int(self.gradient_steps)
+        if self.train_freq.unit == TrainFrequencyUnit.STEP:
+            return int(self.train_freq.frequency) * int(self.n_envs)
+        return None
 
     # -- acting --------------------------------------------------------------------------------
     def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
@@ -499,8 +528,9 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         host_inputs, layout = pack(
             (chunk, counters, np.float32(learning_rate), norm_stats_from_env(self._vec_normalize_env), next_obs)
         )
+        static_steps = gradient_steps if gradient_steps == self._static_steps else None
         self.state, buffer.data, metrics, actions, sde_noise = self._jit_train(
-            layout, self.state, buffer.data, host_inputs, self._sde_noise
+            layout, static_steps, self.state, buffer.data, host_inputs, self._sde_noise
         )
         start_host_copy(actions)  # the next env step reads it: start its copy as soon as it is computed
         if self.use_sde:

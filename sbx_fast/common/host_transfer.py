@@ -76,6 +76,21 @@ def unpack(buffer: jax.Array, layout: PackedLayout) -> Any:
     return jax.tree_util.tree_unflatten(layout.treedef, leaves)
 
 
+def compute_device() -> jax.Device:
+    """The device that un-annotated compiled calls run on: ``jax_default_device`` if set, else the first device."""
+    default = jax.config.jax_default_device  # a Device, a platform name, or None
+    if isinstance(default, jax.Device):
+        return default
+    if isinstance(default, str):
+        return jax.devices(default)[0]
+    return jax.devices()[0]
+
+
+def compute_platform() -> str:
+    """The platform of :func:`compute_device` ("cpu", "gpu", "tpu", ...)."""
+    return compute_device().platform
+
+
 def host_result_sharding() -> jax.sharding.Sharding | None:
     """Where a compiled call should leave a small result that the host reads right after (an action).
 
@@ -88,8 +103,7 @@ def host_result_sharding() -> jax.sharding.Sharding | None:
 
     :return: a pinned-host sharding of the default device, or None.
     """
-    default = jax.config.jax_default_device  # a Device, a platform name, or None
-    device = default if isinstance(default, jax.Device) else jax.devices()[0]
+    device = compute_device()
     if device.platform == "cpu":
         return None
     try:
