@@ -458,8 +458,9 @@ class OffPolicyAlgorithm(BaseAlgorithm):
 
         On a GPU, without XLA's loop command buffers (JAX's default flags), a loop with a traced trip count runs
         from the host: before each iteration the device evaluates the condition and the host waits for it. A
-        constant trip count needs no such round trip (and a trip count of 1 is no loop at all); measured in
-        ``bench/step_overhead.py`` (variant ``dynamic_steps``). The constant is the count a phase normally has;
+        constant trip count needs no such round trip (and a trip count of 1 is no loop at all): the training call
+        back to back went from 999 to 641 us on an H200 (``bench/step_overhead.py``, variant ``dynamic_steps``);
+        inside ``learn()`` the launch's host work hides most of it. The constant is the count a phase normally has;
         other counts (the last phase of ``learn()``, episodic training, manual ``train()`` calls) take the
         traced loop, so at most two programs are compiled. On the CPU the loop is a host loop either way and
         the traced loop alone is kept (one compile).
