@@ -18,7 +18,6 @@ from collections import Counter, defaultdict
 
 UPDATE = re.compile(r"Update command buffer .*?after (\d+) executions.*?num_commands=(\d+); updated_allocs=(\d+)")
 UPDATED = re.compile(r"Updated command buffer in (\d+) .*?num_commands=(\d+)")
-EXECUTE = re.compile(r"Execute command buffer on device .*?num_executions=(\d+)")
 
 
 def summarize(lines: list[str]) -> dict[int, dict[str, object]]:
@@ -50,8 +49,7 @@ def main() -> None:
     args = p.parse_args()
     with open(args.log, errors="replace") as f:
         lines = f.readlines()
-    executions = sum(1 for line in lines if EXECUTE.search(line))
-    print(f"{args.log}: {executions} command-buffer launches")
+    print(args.log)
     for n, row in summarize(lines).items():
         print(f"  num_commands={n}: {row}")
 

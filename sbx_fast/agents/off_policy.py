@@ -462,8 +462,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         back to back went from 999 to 641 us on an H200 (``bench/step_overhead.py``, variant ``dynamic_steps``);
         inside ``learn()`` the launch's host work hides most of it. The constant is the count a phase normally has;
         other counts (the last phase of ``learn()``, episodic training, manual ``train()`` calls) take the
-        traced loop, so at most two programs are compiled. On the CPU the loop is a host loop either way and
-        the traced loop alone is kept (one compile).
+        traced loop, so at most two programs are compiled. On the CPU the whole program, loop condition included,
+        runs on the host with no such wait, so the traced loop alone is kept (one compile).
         """
         if compute_platform() == "cpu":
             return None
