@@ -42,7 +42,6 @@ from flax import struct
 from sbx_fast.agents.off_policy import POLICY_METRICS, train_phase
 from sbx_fast.common.buffers import ReplayData, insert_chunk
 from sbx_fast.common.errors import SbxFastInputError
-from sbx_fast.common.loop_graphs import jit_loop_program
 from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
 from sbx_fast.envs.batched import BatchedJaxEnv
 from sbx_fast.envs.jax_env import State
@@ -333,7 +332,7 @@ def _run_for(model: Any) -> DeviceRun:
     run = getattr(model, "_jit_device", None)
     if run is None or not _same_spec(run.spec, spec):
         # A changed hyperparameter compiles a new chunk; the run goes on from where it was.
-        chunk = jit_loop_program(partial(off_policy_chunk, spec), donate_argnums=(0,))
+        chunk = jax.jit(partial(off_policy_chunk, spec), donate_argnums=(0,))
         run = DeviceRun(spec=spec, chunk=chunk, carry=None if run is None else run.carry)
         model._jit_device = run
     return run

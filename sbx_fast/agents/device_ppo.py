@@ -26,7 +26,6 @@ from flax import struct
 
 from sbx_fast.agents.device import ChunkRecord, _replay
 from sbx_fast.common.errors import SbxFastInputError
-from sbx_fast.common.loop_graphs import jit_loop_program
 from sbx_fast.common.rollout_buffer import RolloutData
 from sbx_fast.common.type_aliases import MaybeCallback
 from sbx_fast.envs.batched import BatchedJaxEnv
@@ -134,7 +133,7 @@ def learn_on_policy(
     run = getattr(model, "_jit_device", None)
     if run is None or run["spec"].fns is not model._fns or run["spec"].env is not model.env:
         spec = _spec(model)
-        run = {"spec": spec, "iteration": jit_loop_program(partial(ppo_iteration, spec), donate_argnums=(0,)), "carry": None}
+        run = {"spec": spec, "iteration": jax.jit(partial(ppo_iteration, spec), donate_argnums=(0,)), "carry": None}
         model._jit_device = run  # the _jit prefix keeps it out of saved files
     fresh_env = reset_num_timesteps or model._last_obs is None
     total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)

@@ -40,7 +40,6 @@ from sbx_fast.common.host_transfer import (
     to_host_result,
     unpack,
 )
-from sbx_fast.common.loop_graphs import jit_loop_program
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
 from sbx_fast.common.save_util import load_pickle, save_pickle
@@ -450,7 +449,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)
         self._jit_act_sde = jax.jit(act_sde)
-        self._jit_train = jit_loop_program(train, static_argnums=(0, 1), donate_argnums=(2, 3))
+        self._jit_train = jax.jit(train, static_argnums=(0, 1), donate_argnums=(2, 3))
         self._static_steps = self._static_loop_length()
 
     def _static_loop_length(self) -> int | None:

@@ -46,7 +46,6 @@ from sbx_fast.agents.ppo_core import (
 )
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
-from sbx_fast.common.loop_graphs import jit_loop_program
 from sbx_fast.common.preprocessing import batch_observation, flat_obs_dim
 from sbx_fast.common.rollout_buffer import RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -283,7 +282,7 @@ class PPO(OnPolicyAlgorithm):
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)
         self._jit_collect = jax.jit(collect)
-        self._jit_train = jit_loop_program(fns.train_on_rollout, donate_argnums=(0,))
+        self._jit_train = jax.jit(fns.train_on_rollout, donate_argnums=(0,))
         self._rollout_key: jax.Array | None = None
 
     def _excluded_save_params(self) -> list[str]:

@@ -28,7 +28,6 @@ from sbx_fast.agents.device import (
     shared_axes,
 )
 from sbx_fast.common.errors import SbxFastInputError
-from sbx_fast.common.loop_graphs import jit_loop_program
 from sbx_fast.envs.batched import BatchedJaxEnv
 
 __all__ = ["SeedsResult", "stack_seeds", "train_seeds", "unstack_seed"]
@@ -174,7 +173,7 @@ def train_seeds(
     if shardings is not None:
         carry = jax.device_put(carry, shardings[0])
         clock = jax.device_put(clock, shardings[1])
-    chunk = jit_loop_program(
+    chunk = jax.jit(
         jax.vmap(partial(off_policy_chunk, spec), in_axes=(axes, None, None, None), out_axes=(axes, None, 0, None)),
         donate_argnums=(0,),
     )
