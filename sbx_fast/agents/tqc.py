@@ -69,37 +69,56 @@ def truncated_quantile_target(
     return atoms, keep
 
 
-def _quantile_huber_terms(quantiles: jax.Array, target: jax.Array, keep: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """delta = target - quantile for every (critic, sample, quantile, atom), the atoms' weights |tau - 1[delta < 0]|
-    (0 for dropped atoms), and the number of pairs averaged over."""
+def _quantile_huber_sums(
+    quantiles: jax.Array, target: jax.Array, keep: jax.Array
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """The loss and its slopes, summed over the pairs in one pass over every (critic, sample, quantile, atom).
+
+    With delta = target - quantile and weight = |tau - 1[delta < 0]| (0 for dropped atoms):
+    the loss sum(weight * huber(delta)) / count, and the derivative of the summed loss by each quantile,
+    -sum over atoms of weight * clip(delta, -1, 1) (d huber / d delta = clip(delta, -1, 1); the weight's indicator
+    has no gradient, as sb3-contrib detaches it), and by each target atom (the same sum over critics and quantiles,
+    with the opposite sign).
+
+    :return: (loss, d sum / d quantiles, d sum / d target, count: the number of pairs averaged over).
+    """
     n_critics, _, n_quantiles = quantiles.shape
     tau = (jnp.arange(n_quantiles, dtype=quantiles.dtype) + 0.5) / n_quantiles
-    delta = target[None, :, None, :] - quantiles[..., None]  # (n_critics, batch, n_quantiles, n_target)
-    weight = jnp.abs(tau[None, None, :, None] - (delta < 0).astype(delta.dtype)) * keep[None, :, None, :]
+    # The atoms lead (n_target, n_critics, batch, n_quantiles), so that the sums over them run over the major
+    # axis: contiguous, vectorized rows of n_critics * batch * n_quantiles (a sum over a minor axis of ~50 is not).
+    delta = target.T[:, None, :, None] - quantiles[None]
+    weight = jnp.where(delta < 0, 1.0 - tau, tau) * keep.T[:, None, :, None]
+    abs_delta = jnp.abs(delta)
+    huber = jnp.where(abs_delta > 1.0, abs_delta - 0.5, 0.5 * delta * delta)
+    slope = weight * jnp.clip(delta, -1.0, 1.0)
     count = n_critics * n_quantiles * jnp.sum(keep)
-    return delta, weight, count
+    # Both sums over the atoms in one variadic reduce: one loop over the pairs with the elementwise math fused
+    # into it. (Two jnp.sum calls go to XLA:CPU's library reductions, which take materialized inputs: three
+    # (n_target, n_critics, batch, n_quantiles) arrays written and read back each step.) The target's sum is
+    # dropped unused in training.
+    loss_terms, slope_sum = jax.lax.reduce(
+        (weight * huber, slope), (jnp.zeros((), delta.dtype),) * 2, lambda a, b: (a[0] + b[0], a[1] + b[1]), (0,)
+    )
+    return jnp.sum(loss_terms) / count, -slope_sum, jnp.sum(slope, axis=(1, 3)).T, count
 
 
 @jax.custom_vjp
 def _quantile_huber(quantiles: jax.Array, target: jax.Array, keep: jax.Array) -> jax.Array:
-    delta, weight, count = _quantile_huber_terms(quantiles, target, keep)
-    abs_delta = jnp.abs(delta)
-    huber = jnp.where(abs_delta > 1.0, abs_delta - 0.5, 0.5 * delta**2)
-    return jnp.sum(weight * huber) / count
+    return _quantile_huber_sums(quantiles, target, keep)[0]
 
 
 def _quantile_huber_fwd(quantiles: jax.Array, target: jax.Array, keep: jax.Array) -> tuple[jax.Array, tuple]:
-    return _quantile_huber(quantiles, target, keep), (quantiles, target, keep)
+    # The slopes come out of the forward pass's own loop over the pairs: XLA's autodiff of the forward would
+    # materialize the pairwise intermediates (~5x slower on a CPU), and a backward pass that recomputes delta
+    # and weight is a second loop. Layout, variadic reduce and this fusion: TQC's gradient steps/s at UTD 20 on
+    # this CPU 164 -> 185 -> 190 (in-process A/B), 1.05x -> 1.11x SBX's (bench/family_speed.py).
+    loss, d_quantiles, d_target, count = _quantile_huber_sums(quantiles, target, keep)
+    return loss, (d_quantiles / count, d_target / count, keep)
 
 
 def _quantile_huber_bwd(residuals: tuple, g: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    # d huber / d delta = clip(delta, -1, 1); the weight's indicator has no gradient (sb3-contrib detaches it).
-    # Written out, the backward pass is one fused reduction; XLA's autodiff of the forward materializes the
-    # (n_critics, batch, n_quantiles, n_target) intermediates and takes ~5x longer on a CPU.
-    quantiles, target, keep = residuals
-    delta, weight, count = _quantile_huber_terms(quantiles, target, keep)
-    slope = weight * jnp.clip(delta, -1.0, 1.0) * (g / count)
-    return -jnp.sum(slope, axis=-1), jnp.sum(slope, axis=(0, 2)), jnp.zeros_like(keep)
+    d_quantiles, d_target, keep = residuals
+    return d_quantiles * g, d_target * g, jnp.zeros_like(keep)
 
 
 _quantile_huber.defvjp(_quantile_huber_fwd, _quantile_huber_bwd)
