@@ -111,7 +111,7 @@ def _quantile_huber_fwd(quantiles: jax.Array, target: jax.Array, keep: jax.Array
     # The slopes come out of the forward pass's own loop over the pairs: XLA's autodiff of the forward would
     # materialize the pairwise intermediates (~5x slower on a CPU), and a backward pass that recomputes delta
     # and weight is a second loop. Layout, variadic reduce and this fusion: TQC's gradient steps/s at UTD 20 on
-    # this CPU 164 -> 185 -> 190 (in-process A/B), 1.05x -> 1.11x SBX's (bench/family_speed.py).
+    # this CPU 164 -> 185 -> 190 (in-process A/B); vs SBX 1.05x -> 1.14x at UTD 20, 1.12x -> 1.26x at UTD 1.
     loss, d_quantiles, d_target, count = _quantile_huber_sums(quantiles, target, keep)
     return loss, (d_quantiles / count, d_target / count, keep)
 
