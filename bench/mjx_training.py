@@ -500,13 +500,21 @@ def ppo_sbx_fast(cfg: dict[str, Any]) -> dict[str, Any]:
     return record
 
 
-def _brax_progress() -> tuple[list[tuple[int, float]], Callable[[int, Any], None]]:
-    """A progress_fn keeping (env steps, training/sps) of each training epoch (evaluation-only calls skipped)."""
+def _brax_progress(
+    epoch_hook: Callable[[int], None] | None = None,
+) -> tuple[list[tuple[int, float]], Callable[[int, Any], None]]:
+    """A progress_fn keeping (env steps, training/sps) of each training epoch (evaluation-only calls skipped).
+
+    :param epoch_hook: called with the number of epochs done after each one (bench/ppo_mjx_trace.py starts and
+        stops a profiler trace there).
+    """
     epochs: list[tuple[int, float]] = []
 
     def progress(step: int, metrics: Any) -> None:
         if "training/sps" in metrics:
             epochs.append((int(step), float(metrics["training/sps"])))
+            if epoch_hook is not None:
+                epoch_hook(len(epochs))
 
     return epochs, progress
 
@@ -528,15 +536,18 @@ def _brax_train_and_evaluate(
     kwargs: dict[str, Any],
     steps_per_epoch: int,
     cfg: dict[str, Any],
+    epoch_hook: Callable[[int], None] | None = None,
 ) -> tuple[dict[str, Any], list[tuple[int, float]], float]:
     """Run a Brax agent's ``train`` on our env (its own evaluator pointed at a zero-cost stand-in), time its
     epochs, and evaluate the trained deterministic policy with the evaluation both libraries share.
+
+    :param epoch_hook: passed to :func:`_brax_progress`.
 
     :return: (the phase record with its "eval" entry, Brax's epochs as (steps, sps), train() wall seconds).
     """
     import jax
 
-    epochs, progress = _brax_progress()
+    epochs, progress = _brax_progress(epoch_hook)
     start = time.perf_counter()
     make_policy, params, _ = train(
         brax_view(env),
@@ -554,8 +565,8 @@ def _brax_train_and_evaluate(
     return record, epochs, train_wall
 
 
-def ppo_brax(cfg: dict[str, Any]) -> dict[str, Any]:
-    """Brax's ppo.train on the same env, matched hyperparameters."""
+def ppo_brax(cfg: dict[str, Any], epoch_hook: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Brax's ppo.train on the same env, matched hyperparameters (``epoch_hook``: see :func:`_brax_progress`)."""
     shim = install_jax_compat()
     import functools
 
@@ -611,7 +622,7 @@ def ppo_brax(cfg: dict[str, Any]) -> dict[str, Any]:
         seed=cfg["seed"],
     )
     record, epochs, train_wall = _brax_train_and_evaluate(
-        ppo.train, env, BraxView, NullEnv, network_factory, kwargs, sizes["per_phase"] * sizes["rollout"], cfg
+        ppo.train, env, BraxView, NullEnv, network_factory, kwargs, sizes["per_phase"] * sizes["rollout"], cfg, epoch_hook
     )
     network = dict(hidden=arch, activation="tanh", distribution="normal, log std 0", init="orthogonal sqrt2 / 0.01")
     record.update(
