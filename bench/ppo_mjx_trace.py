@@ -3,15 +3,16 @@
 driver and of Brax's ``ppo.train``, with the hyperparameters and sizes of ``bench/mjx_training.py`` (its ``gpu``
 preset unless ``--quick``), each library in its own subprocess.
 
-The window: after a first phase that compiles and a second one untraced (``per_phase`` iterations each), the next
-``per_phase`` iterations (Brax: its third training epoch, from the progress callback after epoch 2 to the one after
-epoch 3; sbx_fast: a third ``learn(per_phase * rollout, reset_num_timesteps=False)`` up to ``block_until_ready``).
+Training runs 4 phases of ``--window`` iterations (the same for both libraries; Brax's epoch is one phase). The
+window: after a first phase that compiles and a second one untraced, the next ``--window`` iterations (Brax: its
+third training epoch, from the progress callback after epoch 2 to the one after epoch 3; sbx_fast: a third
+``learn(per_phase * rollout, reset_num_timesteps=False)`` up to ``block_until_ready``).
 For each trace it prints the window's wall time and, per device stream and host thread, the number of events, their
 summed time and the time any event was running (the union of their intervals), then the largest device ops. A
 device stream's busy fraction (union / window) tells launch gaps and host synchronizations from device work; the
 event counts per iteration tell how many kernels each library launches.
 
-    JAX_PLATFORMS=cuda python bench/ppo_mjx_trace.py --out $OUT/ppo_mjx_trace.md     # one GPU, ~3 minutes
+    JAX_PLATFORMS=cuda python bench/ppo_mjx_trace.py --out $OUT/ppo_mjx_trace.md     # one GPU, ~2 minutes
     python bench/ppo_mjx_trace.py --quick                                           # harness check on a CPU
 """
 
@@ -188,11 +189,14 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="the small CPU preset of mjx_training.py")
     p.add_argument("--libs", default="sbx_fast,brax")
     p.add_argument("--top", type=int, default=25, help="threads and ops listed")
-    p.add_argument("--timeout", type=float, default=240, help="seconds per library")
+    p.add_argument("--window", type=int, default=2, help="iterations per phase, the traced window (a small trace)")
+    p.add_argument("--timeout", type=float, default=300, help="seconds per library")
     p.add_argument("--out", default=None, help="markdown report (and .jsonl of the records)")
     p.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = p.parse_args()
     cfg = dict(mt.PRESETS["quick" if args.quick else "gpu"], seed=0, eval_worlds=4, eval_seed=1234)
+    # 4 phases of --window iterations: the trace (and its conversion, slow for ~10^5 kernels) stays small
+    cfg.update(phases=4, ppo_timesteps=4 * args.window * cfg["ppo_n_envs"] * cfg["ppo_n_steps"])
     if args.worker:
         worker(args.worker[0], json.loads(args.worker[1]), args.top)
         return
