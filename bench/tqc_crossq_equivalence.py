@@ -223,13 +223,14 @@ def sbx_fast_update(
 ) -> dict[str, float]:
     """One sbx_fast update with the given noise.
 
-    ``by_role`` (CrossQ): the next-action sample (drawn in crossq.py) gets noise["next"], the policy-step
+    ``by_role`` (CrossQ): the next-action sample (drawn first in crossq.py) gets noise["next"], the policy-step
     sample (drawn by sac.sample_actions, inside a lax.cond whose both branches are traced) gets noise["pi"].
     Otherwise (TQC, no delay: no branch) the draws take the noise in call order, pi then next, as SB3's SAC.
+    Every draw of the SAC family goes through ``sac.squashed_gaussian_sample`` (``SACFunctions.policy_sample``),
+    which is replaced for the update's tracing.
     """
     import jax.numpy as jnp
 
-    import sbx_fast.agents.crossq as crossq_module
     import sbx_fast.agents.sac as sac_module
     from sbx_fast.common.buffers import Transitions
     from sbx_fast.nets import distributions
@@ -242,13 +243,9 @@ def sbx_fast_update(
 
         return sample_with_given_noise
 
-    queue = [noise["pi"], noise["next"]]
-    originals = (sac_module.squashed_gaussian_sample, crossq_module.squashed_gaussian_sample)
-    if by_role:
-        sac_module.squashed_gaussian_sample = sampler(lambda: noise["pi"])
-        crossq_module.squashed_gaussian_sample = sampler(lambda: noise["next"])
-    else:
-        sac_module.squashed_gaussian_sample = sampler(lambda: queue.pop(0))
+    queue = [noise["next"], noise["pi"]] if by_role else [noise["pi"], noise["next"]]
+    original = sac_module.squashed_gaussian_sample
+    sac_module.squashed_gaussian_sample = sampler(lambda: queue.pop(0))
     transitions = Transitions(
         observations=jnp.asarray(batch["observations"]),
         actions=jnp.asarray(batch["actions"]),
@@ -261,9 +258,8 @@ def sbx_fast_update(
         lr = jnp.asarray(model.lr_schedule(1.0), jnp.float32)
         model.state, metrics = model._fns.update(model.state, transitions, model.state.key, lr, jnp.asarray(step))
     finally:
-        sac_module.squashed_gaussian_sample, crossq_module.squashed_gaussian_sample = originals
-    if not by_role:
-        assert not queue, "sbx_fast's update drew the actor's noise an unexpected number of times"
+        sac_module.squashed_gaussian_sample = original
+    assert not queue, "sbx_fast's update drew the actor's noise an unexpected number of times"
     out = {"critic_loss": float(metrics["critic_loss"]), "ent_coef": float(metrics["ent_coef"])}
     if float(metrics["policy_update"]) > 0:
         out.update(actor_loss=float(metrics["actor_loss"]), ent_coef_loss=float(metrics["ent_coef_loss"]))

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sbx_fast.nets.batch_renorm import BatchRenorm, BRNQEnsemble
+from sbx_fast.nets.batch_renorm import BatchRenorm, BRNQEnsemble, batch_renorm_statistics, renorm_train
 
 EPS, MOMENTUM = 1e-3, 0.99  # decay 0.99 = sb3-contrib's momentum 0.01
 
@@ -130,6 +130,44 @@ def test_gradients_flow_through_batch_statistics_and_stay_finite(warmup_steps):
         lambda p: jnp.sum(module.apply({**variables, "params": p}, x, use_running_average=False, mutable=["batch_stats"])[0])
     )(variables["params"])
     assert all(np.all(np.isfinite(g)) for g in jax.tree_util.tree_leaves(param_grads))
+
+
+@pytest.mark.parametrize("warmed_up", [False, True])
+def test_hand_written_backward_equals_autodiff(warmed_up):
+    """renorm_train's backward pass (two batch sums, one elementwise pass) against automatic differentiation of the
+    plain formula through batch_renorm_statistics, for the input, scale and bias, in both regimes, with a constant
+    feature (variance 0) and under vmap (the critic ensemble's layout)."""
+    rng = np.random.default_rng(3)
+    x = np.stack([_batches(1, seed=s)[0] for s in (7, 8)])  # (2 members, 16 rows, 4 features)
+    x[:, :, 2] = 1.5
+    scale = jnp.asarray(rng.uniform(0.5, 2.0, (2, 4)), jnp.float32)
+    bias = jnp.asarray(rng.normal(size=(2, 4)), jnp.float32)
+    running_mean = jnp.asarray(rng.normal(size=(2, 4)), jnp.float32)
+    running_var = jnp.asarray(rng.uniform(0.3, 3.0, (2, 4)), jnp.float32)
+    weights = jnp.asarray(rng.normal(size=x.shape), jnp.float32)
+    steps = jnp.int32(5 if warmed_up else 0)
+
+    def reference(x, scale, bias, running_mean, running_var):
+        mean, var, _, _ = batch_renorm_statistics(x, running_mean, running_var, steps, MOMENTUM, EPS, 2)
+        return (x - mean) / jnp.sqrt(var + EPS) * scale + bias
+
+    def hand_written(x, scale, bias, running_mean, running_var):
+        return renorm_train(x, scale, bias, running_mean, running_var, steps > 2, EPS, 3.0, 5.0)[0]
+
+    grads = {}
+    for name, fn in (("reference", reference), ("hand_written", hand_written)):
+        batched = jax.vmap(fn)
+
+        def loss(x, scale, bias, batched=batched):
+            return jnp.sum(jnp.tanh(batched(x, scale, bias, running_mean, running_var)) * weights)
+
+        grads[name] = jax.grad(loss, argnums=(0, 1, 2))(jnp.asarray(x), scale, bias)
+        np.testing.assert_allclose(batched(jnp.asarray(x), scale, bias, running_mean, running_var),
+                                   jax.vmap(reference)(jnp.asarray(x), scale, bias, running_mean, running_var),
+                                   rtol=1e-5, atol=1e-5)  # fmt: skip
+    for got, want in zip(grads["hand_written"], grads["reference"], strict=True):
+        assert np.all(np.isfinite(got))
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
 
 
 def test_ensemble_members_keep_their_own_statistics():

@@ -22,6 +22,7 @@ call 1 - momentum their momentum (0.01). The running statistics (``mean``, ``var
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import partial
 
 import flax.linen as nn
 import jax
@@ -34,6 +35,31 @@ from sbx_fast.nets.policies import GSDEHead
 # The smallest variance whose square root is differentiated: a feature constant over the batch (a dead
 # ReLU unit) has variance 0, where d sqrt / d var is infinite.
 _SQRT_FLOOR = 1e-30
+
+
+def _renorm_terms(
+    x: jax.Array,
+    running_mean: jax.Array,
+    running_var: jax.Array,
+    warmed_up: jax.Array,
+    epsilon: float,
+    r_max: float,
+    d_max: float,
+) -> tuple[jax.Array, ...]:
+    """Batch mean and unbiased variance, the corrections r and d, and the mean and variance to normalize with."""
+    n = x.shape[0]
+    batch_mean = jnp.mean(x, axis=0)
+    batch_var = jnp.sum((x - batch_mean) ** 2, axis=0) / max(n - 1, 1)  # unbiased, as torch's var()
+    running_std = jnp.sqrt(running_var + epsilon)
+    r = jax.lax.stop_gradient(jnp.sqrt(batch_var + epsilon) / running_std)
+    r = jnp.clip(r, 1.0 / r_max, r_max)
+    d = jax.lax.stop_gradient((batch_mean - running_mean) / running_std)
+    d = jnp.clip(d, -d_max, d_max)
+    renorm_mean = batch_mean - d * jnp.sqrt(jnp.maximum(batch_var, _SQRT_FLOOR)) / r
+    renorm_var = batch_var / r**2
+    mean = jnp.where(warmed_up, renorm_mean, batch_mean)
+    var = jnp.where(warmed_up, renorm_var, batch_var)
+    return batch_mean, batch_var, r, d, mean, var
 
 
 def batch_renorm_statistics(
@@ -60,23 +86,104 @@ def batch_renorm_statistics(
     :param d_max: bound of the shift correction d.
     :return: (mean and variance to normalize with, new running mean, new running variance).
     """
-    n = x.shape[0]
-    batch_mean = jnp.mean(x, axis=0)
-    batch_var = jnp.sum((x - batch_mean) ** 2, axis=0) / max(n - 1, 1)  # unbiased, as torch's var()
-    running_std = jnp.sqrt(running_var + epsilon)
-    r = jax.lax.stop_gradient(jnp.sqrt(batch_var + epsilon) / running_std)
-    r = jnp.clip(r, 1.0 / r_max, r_max)
-    d = jax.lax.stop_gradient((batch_mean - running_mean) / running_std)
-    d = jnp.clip(d, -d_max, d_max)
-    renorm_mean = batch_mean - d * jnp.sqrt(jnp.maximum(batch_var, _SQRT_FLOOR)) / r
-    renorm_var = batch_var / r**2
-    warmed_up = steps > warmup_steps
-    mean = jnp.where(warmed_up, renorm_mean, batch_mean)
-    var = jnp.where(warmed_up, renorm_var, batch_var)
+    batch_mean, batch_var, _, _, mean, var = _renorm_terms(
+        x, running_mean, running_var, steps > warmup_steps, epsilon, r_max, d_max
+    )
+    new_mean, new_var = _running_update(running_mean, running_var, batch_mean, batch_var, momentum)
+    return mean, var, new_mean, new_var
+
+
+def _running_update(
+    running_mean: jax.Array, running_var: jax.Array, batch_mean: jax.Array, batch_var: jax.Array, momentum: float
+) -> tuple[jax.Array, jax.Array]:
     decay = 1.0 - momentum
     new_mean = running_mean + decay * (jax.lax.stop_gradient(batch_mean) - running_mean)
     new_var = running_var + decay * (jax.lax.stop_gradient(batch_var) - running_var)
-    return mean, var, new_mean, new_var
+    return new_mean, new_var
+
+
+def _normalize(x: jax.Array, mean: jax.Array, var: jax.Array, scale: jax.Array, bias: jax.Array, epsilon: float) -> jax.Array:
+    # (x - mean) / sqrt(var + eps) * scale + bias, as a per-feature multiply-add. The shift by the batch's first row
+    # (a constant that cancels) keeps large-offset inputs (raw observations) from losing digits in x * a - mean * a.
+    shift = jax.lax.stop_gradient(x[:1])
+    multiplier = scale * jax.lax.rsqrt(var + epsilon)
+    return (x - shift) * multiplier + (bias - (mean - shift[0]) * multiplier)
+
+
+@partial(jax.custom_vjp, nondiff_argnums=(6, 7, 8))
+def renorm_train(
+    x: jax.Array,
+    scale: jax.Array,
+    bias: jax.Array,
+    running_mean: jax.Array,
+    running_var: jax.Array,
+    warmed_up: jax.Array,
+    epsilon: float,
+    r_max: float,
+    d_max: float,
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Batch Renormalization's training forward (pure), with a hand-written backward pass.
+
+    The output equals normalizing with :func:`batch_renorm_statistics`' mean and variance, and its gradient equals
+    automatic differentiation's (through the batch mean and variance; r and d without gradient). The backward pass
+    needs only two sums over the batch (of the output's cotangent, and of it times the centered input) and one
+    elementwise pass, where autodiff's has more reductions and batch-sized intermediates: CrossQ's critic update
+    (three of these layers over 512 rows) ~7% faster on a CPU (``bench/crossq_critic_cost.py``). (One variadic
+    ``lax.reduce`` for the two sums, as in TQC's loss, was slower here than XLA:CPU's library reductions.)
+
+    :param x: inputs, shape (batch, features).
+    :param scale: per-feature scale.
+    :param bias: per-feature shift.
+    :param running_mean: running mean (no gradient).
+    :param running_var: running variance (no gradient).
+    :param warmed_up: traced bool, renormalize (True) or use the plain batch statistics (warm-up).
+    :param epsilon: added to variances before square roots.
+    :param r_max: bound of the scale correction r.
+    :param d_max: bound of the shift correction d.
+    :return: (output, batch mean, batch variance); the two statistics are for the running averages (no gradient).
+    """
+    batch_mean, batch_var, _, _, mean, var = _renorm_terms(x, running_mean, running_var, warmed_up, epsilon, r_max, d_max)
+    return _normalize(x, mean, var, scale, bias, epsilon), batch_mean, batch_var
+
+
+def _renorm_train_fwd(
+    x: jax.Array,
+    scale: jax.Array,
+    bias: jax.Array,
+    running_mean: jax.Array,
+    running_var: jax.Array,
+    warmed_up: jax.Array,
+    epsilon: float,
+    r_max: float,
+    d_max: float,
+) -> tuple[tuple[jax.Array, jax.Array, jax.Array], tuple[jax.Array, ...]]:
+    batch_mean, batch_var, r, d, mean, var = _renorm_terms(x, running_mean, running_var, warmed_up, epsilon, r_max, d_max)
+    y = _normalize(x, mean, var, scale, bias, epsilon)
+    return (y, batch_mean, batch_var), (x, scale, batch_mean, batch_var, r, d, mean, var, warmed_up)
+
+
+def _renorm_train_bwd(
+    epsilon: float, r_max: float, d_max: float, residuals: tuple[jax.Array, ...], cotangents: tuple[jax.Array, ...]
+) -> tuple[jax.Array | None, ...]:
+    x, scale, batch_mean, batch_var, r, d, mean, var, warmed_up = residuals
+    dy = cotangents[0]  # the statistics' cotangents are zero: they only feed the running averages
+    n = x.shape[0]
+    centered = x - batch_mean
+    sum_dy, sum_dy_centered = jnp.sum(dy, axis=0), jnp.sum(dy * centered, axis=0)
+    inv_std = jax.lax.rsqrt(var + epsilon)
+    multiplier = scale * inv_std
+    sum_dy_dev = sum_dy_centered + (batch_mean - mean) * sum_dy  # sum of dy * (x - mean)
+    grad_mean = -multiplier * sum_dy  # d loss / d (the mean normalized with)
+    grad_var = -0.5 * multiplier * sum_dy_dev / (var + epsilon)  # d loss / d (the variance normalized with)
+    # Back to the batch statistics. Renormalized: mean = mu - d sqrt(max(v, floor)) / r, var = v / r^2.
+    safe_var = jnp.maximum(batch_var, _SQRT_FLOOR)
+    dmean_dvar = jnp.where(batch_var > _SQRT_FLOOR, -0.5 * d / r * jax.lax.rsqrt(safe_var), 0.0)
+    grad_batch_var = jnp.where(warmed_up, grad_mean * dmean_dvar + grad_var / r**2, grad_var)
+    dx = multiplier * dy + grad_mean / n + (2.0 / max(n - 1, 1)) * grad_batch_var * centered
+    return dx, inv_std * sum_dy_dev, sum_dy, None, None, None
+
+
+renorm_train.defvjp(_renorm_train_fwd, _renorm_train_bwd)
 
 
 class BatchRenorm(nn.Module):
@@ -113,28 +220,17 @@ class BatchRenorm(nn.Module):
         bias = self.param("bias", nn.initializers.zeros, (features,), jnp.float32)
         x = x.astype(jnp.float32)
         if use_running_average:
-            mean, var = running_mean.value, running_var.value
-        else:
-            mean, var, new_mean, new_var = batch_renorm_statistics(
-                x,
-                running_mean.value,
-                running_var.value,
-                steps.value,
-                self.momentum,
-                self.epsilon,
-                self.warmup_steps,
-                self.r_max,
-                self.d_max,
+            return _normalize(x, running_mean.value, running_var.value, scale, bias, self.epsilon)
+        warmed_up = steps.value > self.warmup_steps
+        y, batch_mean, batch_var = renorm_train(
+            x, scale, bias, running_mean.value, running_var.value, warmed_up, self.epsilon, self.r_max, self.d_max
+        )
+        if not self.is_initializing():
+            running_mean.value, running_var.value = _running_update(
+                running_mean.value, running_var.value, batch_mean, batch_var, self.momentum
             )
-            if not self.is_initializing():
-                running_mean.value, running_var.value = new_mean, new_var
-                steps.value = steps.value + 1
-        # (x - mean) / sqrt(var + eps) * scale + bias, as a per-feature multiply-add: its backward pass has fewer
-        # batch-sized operations (CrossQ's step ~10% faster on a CPU). The shift by the batch's first row (a
-        # constant that cancels) keeps large-offset inputs (raw observations) from losing digits in x * a - mean * a.
-        shift = jax.lax.stop_gradient(x[:1])
-        multiplier = scale * jax.lax.rsqrt(var + self.epsilon)
-        return (x - shift) * multiplier + (bias - (mean - shift[0]) * multiplier)
+            steps.value = steps.value + 1
+        return y
 
 
 def _maybe_brn(enabled: bool, momentum: float, epsilon: float, warmup_steps: int, x: jax.Array, train: bool) -> jax.Array:
