@@ -5,8 +5,8 @@ place of the current one while the first model's programs are traced and compile
 net_arch [256, 256] for actor and critic, learning_starts 1000, same seed) are then timed in alternating ``learn()``
 chunks, so that only the BatchRenorm layer differs:
 
-    python bench/batch_renorm_ab.py --base 4d5ab3d                     # UTD 1, 7 chunks of 300 env steps each
-    python bench/batch_renorm_ab.py --base 4d5ab3d --gradient-steps 20 --chunk 60
+    python bench/batch_renorm_ab.py --base 329c72c                     # UTD 1, 7 chunks of 300 env steps each
+    python bench/batch_renorm_ab.py --base 329c72c --gradient-steps 20 --chunk 40 --chunks 9
 """
 
 from __future__ import annotations
