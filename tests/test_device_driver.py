@@ -340,3 +340,49 @@ def test_device_ppo_launched_ahead_iteration_obeys_callbacks():
     one.learn(n, reset_num_timesteps=False)
     for a, b in zip(leaves(stopped), leaves(one), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_device_ppo_chunk_of_iterations_equals_one_at_a_time():
+    """device_chunk_iterations = 3 compiles three iterations into one call (each with the hyperparameters of its
+    own progress: a linear learning-rate schedule here); the parameters after six iterations equal those of six
+    calls of one iteration, and the callbacks still see every step, every rollout and every iteration's log."""
+    from sbx_fast import PPO
+
+    n = PPO_KWARGS["n_steps"]
+    kwargs = dict(PPO_KWARGS, learning_rate=lambda progress: 1e-3 * progress)
+    one = PPO("MlpPolicy", ToyJax(), seed=5, **kwargs).learn(6 * n)
+    chunked = PPO("MlpPolicy", ToyJax(), seed=5, **kwargs)
+    chunked.device_chunk_iterations = 3
+    counter = _CountCalls()
+    chunked.learn(6 * n, callback=counter)
+    assert chunked.num_timesteps == one.num_timesteps == 6 * n
+    assert (counter.steps, counter.rollouts) == (6 * n, 6)
+    assert chunked._n_updates == one._n_updates == 6 * PPO_KWARGS["n_epochs"]
+    for a, b in zip(leaves(chunked), leaves(one), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    # A stop inside a chunk stops training at the chunk's end: the model is the chunk's (three iterations, as
+    # one-at-a-time training stopped in its third), the step count the stop's.
+    stopped = PPO("MlpPolicy", ToyJax(), seed=5, **kwargs)
+    stopped.device_chunk_iterations = 3
+    stopped.learn(6 * n, callback=_StopAfter(n))
+    three = PPO("MlpPolicy", ToyJax(), seed=5, **kwargs).learn(6 * n, callback=_StopAfter(3 * n))
+    assert (stopped.num_timesteps, three.num_timesteps) == (n, 3 * n)
+    for a, b in zip(leaves(stopped), leaves(three), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    with pytest.raises(SbxFastInputError, match="device_chunk_iterations"):
+        bad = PPO("MlpPolicy", ToyJax(), seed=5, **kwargs)
+        bad.device_chunk_iterations = 0
+        bad.learn(n)
+
+
+class _CountCalls(BaseCallback):
+    def __init__(self):
+        super().__init__()
+        self.steps = self.rollouts = 0
+
+    def _on_step(self) -> bool:
+        self.steps += 1
+        return True
+
+    def _on_rollout_end(self) -> None:
+        self.rollouts += 1

@@ -16,6 +16,11 @@ while the host copies the records, runs the callbacks and logs (1.12x on the CPU
 iteration launched ahead is dropped when a callback stops training, and launched again when a callback
 replaced the parameters (``set_parameters``) or changed a hyperparameter's value.
 
+``model.device_chunk_iterations`` (default 1) compiles that many iterations into one call (a ``lax.scan``
+over iterations, each with its own hyperparameters from the host, as Brax's training epoch does). With more
+than one, callbacks and the logger see the model as it is at the end of its chunk, and a callback that stops
+training stops it at the end of the chunk, as with the off-policy device driver's ``device_chunk_steps``.
+
 Not supported here yet: gSDE (``use_sde``) and many seeds at once (``train_seeds`` is off-policy only).
 """
 
@@ -37,7 +42,7 @@ from sbx_fast.common.type_aliases import MaybeCallback
 from sbx_fast.envs.batched import BatchedJaxEnv
 from sbx_fast.envs.jax_env import State
 
-__all__ = ["OnPolicyCarry", "learn_on_policy", "ppo_iteration"]
+__all__ = ["OnPolicyCarry", "learn_on_policy", "ppo_chunk", "ppo_iteration"]
 
 
 class OnPolicyCarry(struct.PyTreeNode):
@@ -112,25 +117,75 @@ def ppo_iteration(spec: OnPolicySpec, carry: OnPolicyCarry, hp: Any) -> tuple[On
     return carry.replace(algo=algo), records, metrics
 
 
+def ppo_chunk(spec: OnPolicySpec, carry: OnPolicyCarry, hps: Any) -> tuple[OnPolicyCarry, ChunkRecord, dict]:
+    """K PPO iterations on the device, one after the other (pure; K = the leading axis of ``hps``).
+
+    :param spec: the static description.
+    :param carry: the carried state.
+    :param hps: the K iterations' hyperparameters (``PPOHyperparams`` of arrays with a leading axis K).
+    :return: (carry, per-step records (K, n_steps, n_envs), the updates' metrics (K,)).
+    """
+
+    def one(c: OnPolicyCarry, hp: Any) -> tuple[OnPolicyCarry, tuple[ChunkRecord, dict]]:
+        c, records, metrics = ppo_iteration(spec, c, hp)
+        return c, (records, metrics)
+
+    carry, (records, metrics) = jax.lax.scan(one, carry, hps)  # XLA removes the loop when K is 1
+    return carry, records, metrics
+
+
 @dataclass(frozen=True)
 class _Launched:
-    """An iteration handed to the accelerator: its hyperparameters and its (not yet computed) outputs
-    ``(carry, records, metrics)``."""
+    """A chunk of iterations handed to the accelerator: each iteration's hyperparameters and the chunk's (not
+    yet computed) outputs ``(carry, records, metrics)``."""
 
-    hp: Any
+    hps: list[Any]
     outputs: tuple[OnPolicyCarry, ChunkRecord, dict]
 
 
-def _stale(model: Any, launched: _Launched, carry: OnPolicyCarry, reached: int, total_timesteps: int) -> bool:
-    """Whether the callbacks changed what an iteration launched ahead of them should have started from: the
-    parameters (``set_parameters``, a new ``model.state``) or a hyperparameter (its value at ``reached``)."""
+def _chunk_hyperparams(model: Any, start: int, per_iteration: int, count: int, total_timesteps: int) -> list[Any]:
+    """The hyperparameters of ``count`` iterations from ``start``: each from the progress its rollout will reach."""
+    now = model._current_progress_remaining
+    hps = []
+    for i in range(count):
+        model._update_current_progress_remaining(start + (i + 1) * per_iteration, total_timesteps)
+        hps.append(model._hyperparams())
+    model._current_progress_remaining = now
+    return hps
+
+
+def _stale(model: Any, launched: _Launched, carry: OnPolicyCarry, start: int, per_iteration: int, total: int) -> bool:
+    """Whether the callbacks changed what a chunk launched ahead of them (at ``start``) should have started from:
+    the parameters (``set_parameters``, a new ``model.state``) or a hyperparameter's value."""
     if model.state is not carry.algo:
         return True
-    now = model._current_progress_remaining
-    model._update_current_progress_remaining(reached, total_timesteps)
-    hp = model._hyperparams()
-    model._current_progress_remaining = now
-    return any(not np.array_equal(a, b) for a, b in zip(hp, launched.hp, strict=True))
+    hps = _chunk_hyperparams(model, start, per_iteration, len(launched.hps), total)
+    pairs = zip(hps, launched.hps, strict=True)
+    return any(not np.array_equal(a, b) for new, old in pairs for a, b in zip(new, old, strict=True))
+
+
+def _chunk_iterations(model: Any, remaining: int) -> int:
+    chosen = getattr(model, "device_chunk_iterations", None)
+    if chosen is None:
+        return 1
+    if not isinstance(chosen, (int, np.integer)) or isinstance(chosen, bool) or chosen < 1:
+        raise SbxFastInputError(f"device_chunk_iterations must be an int >= 1, got {chosen!r}")
+    return int(min(chosen, max(remaining, 1)))
+
+
+def _record_update(model: Any, hp: Any, metrics: dict[str, Any]) -> None:
+    """Log one iteration's update as the host driver's ``PPO.train`` does."""
+    from sbx_fast.agents.ppo import _METRIC_KEYS
+
+    model.logger.record("train/learning_rate", float(hp.learning_rate))
+    epochs_run = model.n_epochs if model.target_kl is None else int(metrics["n_epochs_run"])
+    model._n_updates += epochs_run
+    for name in _METRIC_KEYS:
+        model.logger.record(f"train/{name}", metrics[name])
+    if "std" in metrics:
+        model.logger.record("train/std", metrics["std"])
+    model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
+    model.logger.record("train/clip_range", float(hp.clip_range))
 
 
 def _spec(model: Any) -> OnPolicySpec:
@@ -155,13 +210,11 @@ def learn_on_policy(
 
     :return: the model.
     """
-    from sbx_fast.agents.ppo import _METRIC_KEYS
-
     run = getattr(model, "_jit_device", None)
     if run is None or run["spec"].fns is not model._fns or run["spec"].env is not model.env:
         spec = _spec(model)
-        # No donation: the next iteration is launched while the host still reads this one's carry (below).
-        run = {"spec": spec, "iteration": jax.jit(partial(ppo_iteration, spec)), "carry": None}
+        # No donation: the next chunk is launched while the host still reads this one's carry (below).
+        run = {"spec": spec, "chunk": jax.jit(partial(ppo_chunk, spec)), "carry": None}
         model._jit_device = run  # the _jit prefix keeps it out of saved files
     fresh_env = reset_num_timesteps or model._last_obs is None
     total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
@@ -181,45 +234,43 @@ def learn_on_policy(
     per_iteration = model.n_steps * n_envs
 
     def launch(carry: OnPolicyCarry, start: int) -> _Launched:
-        # The host computes the update's hyperparameters from the progress the rollout will reach.
-        model._update_current_progress_remaining(start + per_iteration, total_timesteps)
-        hp = model._hyperparams()
-        return _Launched(hp, run["iteration"](carry, hp))
+        count = _chunk_iterations(model, -(-(total_timesteps - start) // per_iteration))
+        hps = _chunk_hyperparams(model, start, per_iteration, count, total_timesteps)
+        stacked = jax.tree_util.tree_map(lambda *values: np.stack(values), *hps)
+        return _Launched(hps, run["chunk"](carry, stacked))
 
     iteration = 0
     launched = launch(run["carry"], model.num_timesteps) if model.num_timesteps < total_timesteps else None
     while launched is not None:
         start = model.num_timesteps
-        callback.on_rollout_start()
         carry, records, metrics = launched.outputs
-        # Launch the next iteration before the host reads this one: the accelerator runs it while the host
+        end = start + len(launched.hps) * per_iteration
+        # Launch the next chunk before the host reads this one: the accelerator runs it while the host
         # copies the records, replays them to the callbacks and logs (JAX dispatches asynchronously).
-        following = launch(carry, start + per_iteration) if start + per_iteration < total_timesteps else None
+        following = launch(carry, end) if end < total_timesteps else None
         records, metrics = jax.device_get((records, metrics))
         run["carry"] = carry
         model.state = carry.algo
-        continue_training = _replay(model, callback, records, start, model.n_steps, n_envs, None)
-        model.num_timesteps = start + per_iteration
-        callback.on_rollout_end()
-        iteration += 1
-        model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
-        hp = launched.hp
-        if log_interval is not None and iteration % log_interval == 0:
-            model.dump_logs(iteration)
-        model.logger.record("train/learning_rate", float(hp.learning_rate))
-        epochs_run = model.n_epochs if model.target_kl is None else int(metrics["n_epochs_run"])
-        model._n_updates += epochs_run
-        for name in _METRIC_KEYS:
-            model.logger.record(f"train/{name}", metrics[name])
-        if "std" in metrics:
-            model.logger.record("train/std", metrics["std"])
-        model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
-        model.logger.record("train/clip_range", float(hp.clip_range))
+        continue_training = True
+        for k, hp in enumerate(launched.hps):
+            callback.on_rollout_start()
+            at = start + k * per_iteration
+            step_records = jax.tree_util.tree_map(lambda x, k=k: x[k], records)
+            continue_training = _replay(model, callback, step_records, at, model.n_steps, n_envs, None)
+            model.num_timesteps = at + per_iteration
+            callback.on_rollout_end()
+            iteration += 1
+            model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
+            if log_interval is not None and iteration % log_interval == 0:
+                model.dump_logs(iteration)
+            _record_update(model, hp, {name: value[k] for name, value in metrics.items()})
+            if not continue_training:
+                break
         if not continue_training:
-            break  # the launched next iteration is dropped: the carry stays this iteration's
-        if following is not None and _stale(model, following, carry, start + 2 * per_iteration, total_timesteps):
-            # A callback replaced the parameters or changed a hyperparameter: run the next iteration again from them.
-            following = launch(carry.replace(algo=model.state), start + per_iteration)
+            break  # the launched next chunk is dropped: the carry stays this chunk's
+        if following is not None and _stale(model, following, carry, end, per_iteration, total_timesteps):
+            # A callback replaced the parameters or changed a hyperparameter: run the next chunk again from them.
+            following = launch(carry.replace(algo=model.state), end)
         launched = following
     env.states = run["carry"].env
     model._last_obs = np.asarray(run["carry"].env.obs)
