@@ -85,12 +85,14 @@ PART_JOBS = {"ppo": ("ppo_sbx_fast", "ppo_brax"), "sac": ("sac_sbx_fast", "sac_b
 PRESETS: dict[str, dict[str, Any]] = {
     "gpu": dict(
         ppo_n_envs=512, ppo_n_steps=16, ppo_batch_size=2048, ppo_epochs=4, ppo_net="128,128", ppo_timesteps=491_520,
+        ppo_chunk_iterations=1,
         sac_n_envs=128, sac_timesteps=20_480, sac_utd=1.0, sac_batch_size=256, sac_net="256,256", sac_learning_starts=0,
         seeds_n_envs=16, seeds_timesteps=8_000, seeds_chunks=5, seeds_n=16,
         phases=4, eval_worlds=16, timeout_ppo=90, timeout_sac=110, timeout_seeds=90, budget_s=340,
     ),
     "quick": dict(
         ppo_n_envs=16, ppo_n_steps=16, ppo_batch_size=64, ppo_epochs=2, ppo_net="16,16", ppo_timesteps=2048,
+        ppo_chunk_iterations=1,
         sac_n_envs=8, sac_timesteps=320, sac_utd=1.0, sac_batch_size=64, sac_net="32,32", sac_learning_starts=0,
         seeds_n_envs=4, seeds_timesteps=120, seeds_chunks=3, seeds_n=16,
         phases=4, eval_worlds=4, timeout_ppo=400, timeout_sac=400, timeout_seeds=400, budget_s=0,
@@ -491,11 +493,13 @@ def ppo_sbx_fast(cfg: dict[str, Any]) -> dict[str, Any]:
     sizes, kwargs = ppo_sizes(cfg), ppo_common(cfg)
     start = time.perf_counter()
     model = PPO("MlpPolicy", ElasticQuadrupedMJX(), n_envs=cfg["ppo_n_envs"], seed=cfg["seed"], **kwargs)
+    # iterations per compiled call (Brax: one call per epoch of per_phase iterations)
+    model.device_chunk_iterations = cfg.get("ppo_chunk_iterations", 1)
     built = time.perf_counter() - start
     first = sizes["per_phase"] * sizes["rollout"]
     record = _sbx_train_and_evaluate(model, first, sizes["timesteps"], lambda m: m.state.policy.params, start, built, cfg)
     record.update(
-        received=dict(n_envs=cfg["ppo_n_envs"], **kwargs),
+        received=dict(n_envs=cfg["ppo_n_envs"], device_chunk_iterations=model.device_chunk_iterations, **kwargs),
     )
     return record
 
@@ -840,6 +844,7 @@ def setup_text(name: str, cfg: dict[str, Any]) -> str:
         return (
             f"{cfg['ppo_n_envs']} envs x {cfg['ppo_n_steps']} steps, {s['iterations']} iterations, "
             f"batch {cfg['ppo_batch_size']}, {cfg['ppo_epochs']} epochs, net {cfg['ppo_net']}"
+            + (f", {cfg['ppo_chunk_iterations']} iterations per call" if name == "ppo_sbx_fast" else "")
         )
     if part == "sac":
         n = cfg["sac_n_envs"]

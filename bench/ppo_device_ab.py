@@ -6,6 +6,7 @@ alternation after a compiling warm-up, so that only the driver loop differs:
 
     python bench/ppo_device_ab.py --base 74b155e                 # 64 worlds x 16 steps, 60 iterations per run
     python bench/ppo_device_ab.py --base 74b155e --n-envs 512 --iterations 20
+    python bench/ppo_device_ab.py --base HEAD --chunk-iterations 15   # the current driver, 15 iterations per call
 """
 
 from __future__ import annotations
@@ -47,6 +48,9 @@ def main() -> None:
     p.add_argument("--epochs", type=int, default=4)
     p.add_argument("--iterations", type=int, default=60, help="PPO iterations per timed learn()")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument(
+        "--chunk-iterations", type=int, default=None, help="the current driver's device_chunk_iterations (default: 1)"
+    )
     args = p.parse_args()
 
     base = load_module_at(args.base, "sbx_fast/agents/device_ppo.py", "base_device_ppo")
@@ -58,7 +62,9 @@ def main() -> None:
             "MlpPolicy", Pendulum(), n_envs=args.n_envs, n_steps=args.n_steps, batch_size=per_iteration // 4,
             n_epochs=args.epochs, seed=0,
         )  # fmt: skip
-        module.learn_on_policy(model, 2 * per_iteration)  # compiles
+        if name == "current" and args.chunk_iterations:
+            model.device_chunk_iterations = args.chunk_iterations
+        module.learn_on_policy(model, max(2, args.chunk_iterations or 1) * per_iteration)  # compiles
         models[name] = (model, module)
     rates: dict[str, list[float]] = {name: [] for name in drivers}
     for r in range(args.repeats):
