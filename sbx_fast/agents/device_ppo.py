@@ -19,7 +19,8 @@ replaced the parameters (``set_parameters``) or changed a hyperparameter's value
 ``model.device_chunk_iterations`` (default 1) compiles that many iterations into one call (a ``lax.scan``
 over iterations, each with its own hyperparameters from the host, as Brax's training epoch does). With more
 than one, callbacks and the logger see the model as it is at the end of its chunk, and a callback that stops
-training stops it at the end of the chunk, as with the off-policy device driver's ``device_chunk_steps``.
+training stops it at the end of the chunk, as with the off-policy device driver's ``device_chunk_steps``. A run
+whose iterations are not a multiple of K ends with a shorter chunk (one more compile, once).
 
 Not supported here yet: gSDE (``use_sde``) and many seeds at once (``train_seeds`` is off-policy only).
 """
