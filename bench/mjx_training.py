@@ -116,6 +116,8 @@ DIFFERENCES = {
         "(`bootstrap_on_timeout=False`, its default) zeroes that step's TD error and advantage.",
         "Auto-reset: sbx_fast draws a new random start for every episode; Brax's AutoResetWrapper restarts each "
         "world from that world's first start (reset noise 0.05 rad, no randomization, no observation noise here).",
+        "Compiled calls: Brax runs one per training epoch (its iterations in a scan); sbx_fast one per "
+        "`device_chunk_iterations` iterations (`--ppo-chunk-iterations`, default 1; the setup column says which).",
     ],
     "sac": [
         "Matched: tanh-squashed Gaussian policy, 2 critics, ReLU, batch, tau, gamma, learning rate (Brax's "

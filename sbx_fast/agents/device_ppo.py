@@ -166,6 +166,7 @@ def _stale(model: Any, launched: _Launched, carry: OnPolicyCarry, start: int, pe
 
 
 def _chunk_iterations(model: Any, remaining: int) -> int:
+    """Iterations of the next chunk: ``model.device_chunk_iterations`` (default 1), at most ``remaining``."""
     chosen = getattr(model, "device_chunk_iterations", None)
     if chosen is None:
         return 1
