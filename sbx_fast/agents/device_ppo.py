@@ -175,21 +175,6 @@ def _chunk_iterations(model: Any, remaining: int) -> int:
     return int(min(chosen, max(remaining, 1)))
 
 
-def _record_update(model: Any, hp: Any, metrics: dict[str, Any]) -> None:
-    """Log one iteration's update as the host driver's ``PPO.train`` does."""
-    from sbx_fast.agents.ppo import _METRIC_KEYS
-
-    model.logger.record("train/learning_rate", float(hp.learning_rate))
-    epochs_run = model.n_epochs if model.target_kl is None else int(metrics["n_epochs_run"])
-    model._n_updates += epochs_run
-    for name in _METRIC_KEYS:
-        model.logger.record(f"train/{name}", metrics[name])
-    if "std" in metrics:
-        model.logger.record("train/std", metrics["std"])
-    model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
-    model.logger.record("train/clip_range", float(hp.clip_range))
-
-
 def _spec(model: Any) -> OnPolicySpec:
     if model.use_sde:
         raise SbxFastInputError("gSDE (use_sde=True) is not supported with a JAX env (device driver) yet: use use_sde=False")
@@ -265,7 +250,7 @@ def learn_on_policy(
             model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
             if log_interval is not None and iteration % log_interval == 0:
                 model.dump_logs(iteration)
-            _record_update(model, hp, {name: value[k] for name, value in metrics.items()})
+            model._record_update(hp, {name: value[k] for name, value in metrics.items()})
             if not continue_training:
                 break
         if not continue_training:

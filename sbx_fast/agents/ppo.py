@@ -330,10 +330,18 @@ class PPO(OnPolicyAlgorithm):
     def train(self) -> None:
         """Update the policy on the collected rollout: GAE and all epochs x minibatches in one compiled call."""
         hp = self._hyperparams()
-        self.logger.record("train/learning_rate", float(hp.learning_rate))
         last_obs, _ = batch_observation(self._last_obs, self.observation_space)
         last_dones = np.asarray(self._last_episode_starts, np.float32)
         self.state, metrics = self._jit_train(self.state, self.rollout_buffer.data(), last_obs, last_dones, hp)
+        self._record_update(hp, metrics)
+
+    def _record_update(self, hp: PPOHyperparams, metrics: dict[str, Any]) -> None:
+        """Count and log one update as SB3's ``PPO.train`` does (the host driver and the device driver).
+
+        :param hp: the update's hyperparameters.
+        :param metrics: its metrics (host or device arrays; ``n_epochs_run`` read only with a target_kl).
+        """
+        self.logger.record("train/learning_rate", float(hp.learning_rate))
         if self.target_kl is None:
             epochs_run = self.n_epochs  # known on the host: no device sync
         else:

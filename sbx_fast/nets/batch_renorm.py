@@ -142,8 +142,7 @@ def renorm_train(
     :param d_max: bound of the shift correction d.
     :return: (output, batch mean, batch variance); the two statistics are for the running averages (no gradient).
     """
-    batch_mean, batch_var, _, _, mean, var = _renorm_terms(x, running_mean, running_var, warmed_up, epsilon, r_max, d_max)
-    return _normalize(x, mean, var, scale, bias, epsilon), batch_mean, batch_var
+    return _renorm_train_fwd(x, scale, bias, running_mean, running_var, warmed_up, epsilon, r_max, d_max)[0]
 
 
 def _renorm_train_fwd(
