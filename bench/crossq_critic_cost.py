@@ -76,6 +76,11 @@ def main() -> None:
         rate = flops / us / 1e3
         print(f"hidden {args.width} x {args.width} layer of both critics, {name}: {us:,.0f} us ({rate:,.0f} GFLOP/s)")
     print(f"the three products of the hidden layer together: {total:,.0f} us")
+    # The weight gradient with the activations' transpose materialized first (the barrier keeps XLA from folding
+    # the transpose back into the product): what a layout change would cost.
+    transposed = jax.jit(lambda x, d: jnp.einsum("cib,cbo->cio", jax.lax.optimization_barrier(jnp.swapaxes(x, 1, 2)), d))
+    us = best_us(transposed, x, x, calls=500)
+    print(f"the weight gradient after a materialized transpose of the activations: {us:,.0f} us")
 
 
 if __name__ == "__main__":
