@@ -504,6 +504,8 @@ class BaseAlgorithm(ABC):
             "_logger",
             "_custom_logger",
             "state",
+            "_state",
+            "_state_updates",
             "_fns",
             "policy",
             "_last_obs",

@@ -31,6 +31,7 @@ from sbx_fast.common.buffers import (
     sample_transitions,
 )
 from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.flat_state import FlatSpec, StateHolder, flatten, unflatten
 from sbx_fast.common.host_transfer import (
     PackedLayout,
     compute_platform,
@@ -101,7 +102,7 @@ def train_phase(
 
     def one_step(step: jax.Array, carry: tuple[Any, dict[str, jax.Array]]):
         state, sums = carry
-        key, sample_key, update_key = jax.random.split(state.key, 3)
+        key, sample_key, update_key = update_keys(state.key)
         batch = sample_transitions(data, sample_key, batch_size, pos, full, gamma, n_steps, stats)
         state, metrics = fns.update(state.replace(key=key), batch, update_key, learning_rate, step)
         return state, jax.tree_util.tree_map(jnp.add, sums, metrics)
@@ -128,6 +129,29 @@ def train_phase(
         sde_noise = fns.sample_exploration_noise(actor_variables, noise_key, sde_noise.shape[0])
         actions = fns.act(actor_variables, next_obs, act_key, False, matrices_for_batch(sde_noise, next_obs))
     return state.replace(key=key), data, means, actions, sde_noise
+
+
+def update_keys(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """One gradient step's keys: (the state's next key, the minibatch's, the update's). The updates never change
+    the state's key otherwise, so the key after n steps depends on n alone (see :func:`act_after_updates`)."""
+    key, sample_key, update_key = jax.random.split(key, 3)
+    return key, sample_key, update_key
+
+
+def act_after_updates(fns: Any, actor_variables: Any, key: jax.Array, gradient_steps: jax.Array, next_obs: Any) -> jax.Array:
+    """The exploration action :func:`train_phase` draws after ``gradient_steps`` updates that leave the actor as it
+    is (critic-only steps between policy steps), computed without them: same actor, same key, same values (pure).
+
+    :param fns: the algorithm's functions.
+    :param actor_variables: the actor's variables before (and so after) those updates.
+    :param key: the state's key before them.
+    :param gradient_steps: their number (traced).
+    :param next_obs: the envs' current observations.
+    :return: actions in [-1, 1].
+    """
+    key = jax.lax.fori_loop(0, gradient_steps, lambda _, k: update_keys(k)[0], key)
+    _, act_key = jax.random.split(key)
+    return fns.act(actor_variables, next_obs, act_key, False)
 
 
 def train_phase_packed(
@@ -220,6 +244,18 @@ class OffPolicyAlgorithm(BaseAlgorithm):
     """
 
     _metric_keys: ClassVar[dict[str, str]] = {}
+
+    @property
+    def state(self) -> Any:
+        """The algorithm state (parameters, optimizer states, running statistics, counters, PRNG key) as a pytree.
+        Between training calls the driver holds it as flat buffers (:mod:`sbx_fast.common.flat_state`); reading
+        this property then builds the pytree once."""
+        return self._state.tree
+
+    @state.setter
+    def state(self, value: Any) -> None:
+        self._state = StateHolder(value)
+        self._state_updates: int | None = None  # the state's update counter, read from it when next needed
 
     def __init__(
         self,
@@ -436,21 +472,41 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         buffer = self.replay_buffer
         batch_size, gamma, n_steps = int(self.batch_size), float(self.gamma), int(getattr(buffer, "n_steps", 1))
 
-        def train(layout: Any, static_steps: int | None, state: Any, data: Any, host_inputs: jax.Array, sde_noise: Any):
+        def train(
+            layout: Any,
+            static_steps: int | None,
+            spec: FlatSpec,
+            flat_state: tuple[jax.Array, ...],
+            data: Any,
+            host_inputs: jax.Array,
+            sde_noise: Any,
+        ):
+            state = unflatten(flat_state, spec)
             state, data, metrics, actions, sde_noise = train_phase_packed(
                 fns, batch_size, gamma, n_steps, layout, state, data, host_inputs, sde_noise, static_steps
             )
+            flat_state = flatten(state, spec)
             # The metrics go to host memory too: the logger holds one phase's metrics while the next call runs,
             # so fresh device outputs would alternate between two addresses and XLA would re-record the whole
             # program's CUDA graph before every launch (bench/command_buffer_log.py counts it). State and storage
             # are donated and keep their addresses.
-            return state, data, to_host_result(metrics, host), to_host_result(actions, host), sde_noise
+            return flat_state, data, to_host_result(metrics, host), to_host_result(actions, host), sde_noise
 
+        def act_ahead(spec: FlatSpec, flat_state: tuple[jax.Array, ...], next_obs: Any, gradient_steps: jax.Array):
+            state = unflatten(flat_state, spec)
+            actions = act_after_updates(fns, fns.actor_variables(state), state.key, gradient_steps, next_obs)
+            return to_host_result(actions, host)
+
+        self._jit_act_ahead = jax.jit(act_ahead, static_argnums=0)
         self._jit_act_deterministic = jax.jit(act_deterministic)
         self._jit_act_stochastic = jax.jit(act_stochastic)
         self._jit_act_sde = jax.jit(act_sde)
-        self._jit_train = jax.jit(train, static_argnums=(0, 1), donate_argnums=(2, 3))
+        self._jit_train = jax.jit(train, static_argnums=(0, 1, 2), donate_argnums=(3, 4))
         self._static_steps = self._static_loop_length()
+        # Drawing the next action ahead of a critic-only phase (see train()): on the CPU, where the host's work
+        # between two training calls is a sizeable part of an env step at UTD 1; with gSDE the phase also draws
+        # the next rollout's exploration matrices, so it keeps the action drawn at its end.
+        self._act_ahead = compute_platform() == "cpu" and not self.use_sde
 
     def _static_loop_length(self) -> int | None:
         """The number of gradient steps to compile as a constant, or None: every phase then runs a loop whose
@@ -530,21 +586,37 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             (chunk, counters, np.float32(learning_rate), norm_stats_from_env(self._vec_normalize_env), next_obs)
         )
         static_steps = gradient_steps if gradient_steps == self._static_steps else None
-        self.state, buffer.data, metrics, actions, sde_noise = self._jit_train(
-            layout, static_steps, self.state, buffer.data, host_inputs, self._sde_noise
+        # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
+        # no device sync); a phase without one logs no actor or entropy loss, as SB3's delayed algorithms.
+        delay = int(getattr(self._fns.config, "policy_delay", 1))
+        policy_steps = (self._n_updates + gradient_steps) // delay - self._n_updates // delay
+        flat_state, spec = self._state.flat()
+        ahead = None
+        if self._act_ahead and not self._actor_changes(gradient_steps, delay):
+            # The actor leaves this phase as it enters it: draw the next action from it now, so the next env step
+            # need not wait for the updates and the host's work overlaps them (see act_after_updates).
+            ahead = self._jit_act_ahead(spec, flat_state, next_obs, np.int32(gradient_steps))
+        flat_state, buffer.data, metrics, actions, sde_noise = self._jit_train(
+            layout, static_steps, spec, flat_state, buffer.data, host_inputs, self._sde_noise
         )
+        self._state.set_flat(flat_state, spec)
+        actions = actions if ahead is None else ahead
         start_host_copy(actions)  # the next env step reads it: start its copy as soon as it is computed
         if self.use_sde:
             self._sde_noise, self._sde_resample, self._sde_noise_fresh = sde_noise, False, True
         # Valid only while the envs still show this observation (checked by identity in _sample_action).
         self._prefetched_action = (self._last_obs, actions)
-        # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
-        # no device sync); a phase without one logs no actor or entropy loss, as SB3's delayed algorithms.
-        delay = int(getattr(self._fns.config, "policy_delay", 1))
-        policy_steps = (self._n_updates + gradient_steps) // delay - self._n_updates // delay
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self._record_train_metrics(metrics, policy_steps > 0)
+
+    def _actor_changes(self, gradient_steps: int, delay: int) -> bool:
+        """Whether the next ``gradient_steps`` updates include a policy step (the only steps that change the actor),
+        counted on the state's own update counter (read once after the state is replaced, then kept on the host)."""
+        if self._state_updates is None:
+            self._state_updates = int(self.state.n_updates)
+        done, self._state_updates = self._state_updates, self._state_updates + gradient_steps
+        return (done + gradient_steps) // delay - done // delay > 0
 
     def _record_train_metrics(self, metrics: dict[str, jax.Array], policy_updated: bool = True) -> None:
         for name, value in metrics.items():

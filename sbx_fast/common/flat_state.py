@@ -1,0 +1,167 @@
+"""The algorithm state as a few flat buffers between the host driver's training calls.
+
+A compiled call pays for every argument and result buffer on the host (checking, donating, recording events,
+allocating): about 1-1.5 us each on the 2-core CPU of bench/RESULTS.md. An off-policy state has over a hundred
+leaves (parameters, the Adam moments and injected hyperparameters of three optimizers, running statistics,
+counters), so a training call at UTD 1 spent ~0.5 ms of a ~5 ms env step handing them over; with the state as
+one buffer per dtype the same call takes ~0.7 ms less (``bench/flat_state_ab.py``). Inside the call the buffers are
+sliced back into the pytree (:func:`unflatten`) and the new state is written back (:func:`flatten`); XLA fuses
+both into their neighbours.
+
+:class:`StateHolder` keeps the state as a pytree, as flat buffers, or both, and makes one from the other only
+when asked: the training loop passes the flat form from call to call and never builds the pytree, while
+``predict()``, ``save()`` or a callback that reads ``model.state`` gets the pytree (one compiled call to build it).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+class FlatLeaf(NamedTuple):
+    """Where one leaf lies: the index of its buffer, its offset in it, its shape."""
+
+    buffer: int
+    offset: int
+    shape: tuple[int, ...]
+
+
+class FlatSpec:
+    """The layout of a flattened pytree (a static argument of compiled calls): its structure and each leaf's
+    place. Hashed once at construction, since a jitted call hashes its static arguments on every call."""
+
+    def __init__(self, treedef: Any, leaves: tuple[FlatLeaf, ...], buffer_dtypes: tuple[Any, ...]) -> None:
+        self.treedef = treedef
+        self.leaves = leaves
+        self.buffer_dtypes = buffer_dtypes
+        self._key = (treedef, leaves, tuple(str(d) for d in buffer_dtypes))
+        self._hash = hash(self._key)
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        return self is other or (isinstance(other, FlatSpec) and self._hash == other._hash and self._key == other._key)
+
+    def __repr__(self) -> str:
+        return f"FlatSpec({len(self.leaves)} leaves in {len(self.buffer_dtypes)} buffers)"
+
+
+def _concatenable(dtype: Any) -> bool:
+    # Typed PRNG keys (extended dtypes) cannot be reshaped into a shared buffer: each keeps a buffer of its own.
+    return not jax.dtypes.issubdtype(dtype, jax.dtypes.extended)
+
+
+def flat_spec(tree: Any) -> FlatSpec:
+    """The layout that :func:`flatten` gives ``tree``: one buffer per dtype, leaves in pytree order.
+
+    :param tree: a pytree of arrays (its values are not read).
+    :return: the layout.
+    """
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    buffer_of: dict[Any, int] = {}
+    sizes: list[int] = []
+    dtypes: list[Any] = []
+    placed = []
+    for leaf in leaves:
+        dtype, shape = jnp.result_type(leaf), tuple(np.shape(leaf))
+        if _concatenable(dtype) and dtype in buffer_of:
+            index = buffer_of[dtype]
+        else:
+            index = len(sizes)
+            sizes.append(0)
+            dtypes.append(dtype)
+            if _concatenable(dtype):
+                buffer_of[dtype] = index
+        placed.append(FlatLeaf(index, sizes[index], shape))
+        sizes[index] += int(np.prod(shape, dtype=np.int64))
+    return FlatSpec(treedef, tuple(placed), tuple(dtypes))
+
+
+def flatten(tree: Any, spec: FlatSpec) -> tuple[jax.Array, ...]:
+    """The leaves of ``tree`` as the buffers of ``spec`` (pure; also inside compiled calls).
+
+    :param tree: a pytree with the structure, shapes and dtypes ``spec`` was made from.
+    :param spec: its layout (:func:`flat_spec`).
+    :return: one 1-D array per buffer (a typed-key leaf is its own buffer, unchanged).
+    """
+    leaves = jax.tree_util.tree_leaves(tree)
+    parts: list[list[jax.Array]] = [[] for _ in spec.buffer_dtypes]
+    for leaf, place in zip(leaves, spec.leaves, strict=True):
+        dtype = spec.buffer_dtypes[place.buffer]
+        parts[place.buffer].append(jnp.reshape(leaf, (-1,)) if _concatenable(dtype) else leaf)
+    return tuple(
+        (jnp.concatenate(p) if len(p) > 1 else p[0]) if _concatenable(d) else p[0]
+        for p, d in zip(parts, spec.buffer_dtypes, strict=True)
+    )
+
+
+def unflatten(buffers: tuple[jax.Array, ...], spec: FlatSpec) -> Any:
+    """The pytree that :func:`flatten` flattened (pure; also inside compiled calls).
+
+    :param buffers: the buffers.
+    :param spec: their layout.
+    :return: the pytree.
+    """
+    leaves = []
+    for place in spec.leaves:
+        buffer = buffers[place.buffer]
+        if not _concatenable(spec.buffer_dtypes[place.buffer]):
+            leaves.append(buffer)
+            continue
+        size = int(np.prod(place.shape, dtype=np.int64))
+        leaves.append(jnp.reshape(jax.lax.slice(buffer, (place.offset,), (place.offset + size,)), place.shape))
+    return jax.tree_util.tree_unflatten(spec.treedef, leaves)
+
+
+_jit_flatten = jax.jit(flatten, static_argnums=1)
+_jit_unflatten = jax.jit(unflatten, static_argnums=1)
+
+
+class StateHolder:
+    """An algorithm state held as a pytree, as flat buffers (:func:`flatten`), or both; each form is built from
+    the other on first use after a change."""
+
+    def __init__(self, tree: Any) -> None:
+        """:param tree: the state as a pytree."""
+        self._tree: Any = tree
+        self._flat: tuple[jax.Array, ...] | None = None
+        self._spec: FlatSpec | None = None
+
+    @property
+    def tree(self) -> Any:
+        """The state as a pytree (built from the flat buffers if they are newer)."""
+        if self._tree is None:
+            self._tree = _jit_unflatten(self._flat, self._spec)
+        return self._tree
+
+    def set_tree(self, tree: Any) -> None:
+        """Replace the state; the flat buffers are rebuilt when next asked for.
+
+        :param tree: the new state.
+        """
+        self._tree, self._flat = tree, None
+
+    def flat(self) -> tuple[tuple[jax.Array, ...], FlatSpec]:
+        """The state as flat buffers and their layout (built from the pytree if it is newer).
+
+        :return: (buffers, layout).
+        """
+        if self._flat is None:
+            spec = flat_spec(self._tree)
+            if spec != self._spec:
+                self._spec = spec
+            self._flat = _jit_flatten(self._tree, self._spec)
+        return self._flat, self._spec
+
+    def set_flat(self, buffers: tuple[jax.Array, ...], spec: FlatSpec) -> None:
+        """Replace the state by flat buffers (a training call's result); the pytree is rebuilt when next asked for.
+
+        :param buffers: the buffers.
+        :param spec: their layout.
+        """
+        self._flat, self._spec, self._tree = buffers, spec, None
