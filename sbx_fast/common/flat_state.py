@@ -1,12 +1,12 @@
 """The algorithm state as a few flat buffers between the host driver's training calls.
 
 A compiled call pays for every argument and result buffer on the host (checking, donating, recording events,
-allocating): about 1-1.5 us each on the 2-core CPU of bench/RESULTS.md. An off-policy state has over a hundred
-leaves (parameters, the Adam moments and injected hyperparameters of three optimizers, running statistics,
-counters), so a training call at UTD 1 spent ~0.5 ms of a ~5 ms env step handing them over; with the state as
-one buffer per dtype the same call takes ~0.7 ms less (``bench/flat_state_ab.py``). Inside the call the buffers are
-sliced back into the pytree (:func:`unflatten`) and the new state is written back (:func:`flatten`); XLA fuses
-both into their neighbours.
+allocating): a jitted ``x + 1`` over 122 donated arrays costs 162 us per call on the 2-core CPU of bench/RESULTS.md,
+over 3 arrays 9 us (``bench/dispatch_args.py``). An off-policy state has over a hundred leaves (parameters, the Adam
+moments and injected hyperparameters of three optimizers, running statistics, counters), paid on every env step at
+UTD 1; with the state as one buffer per dtype CrossQ's UTD-1 ``learn()`` runs 1.06x faster
+(``bench/train_call_ab.py``). Inside the call the buffers are sliced back into the pytree (:func:`unflatten`) and
+the new state is written back (:func:`flatten`); XLA fuses both into their neighbours.
 
 :class:`StateHolder` keeps the state as a pytree, as flat buffers, or both, and makes one from the other only
 when asked: the training loop passes the flat form from call to call and never builds the pytree, while
