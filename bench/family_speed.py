@@ -27,6 +27,9 @@ SAC, SAC with policy_delay 20, DroQ without dropout and layer norm, + layer norm
     python bench/family_speed.py --algos droq --utds 20 --chunks 9
     python bench/family_speed.py --variants --utds 20
 
+The table's ratios are of the medians; below it, the median over rounds of the ratio of the two chunks each round
+timed back to back (steadier when the machine's speed drifts during a run).
+
 Needs the bench extra (sbx-rl, stable-baselines3, sb3-contrib) for the SBX and SB3 columns (SB3: its SAC, sb3-contrib's
 TQC and CrossQ; no DroQ row, SB3's critics have no dropout). JAX_PLATFORMS chooses JAX's device (cpu unless set),
 TORCH_DEVICE torch's (cpu unless set). ``--threads`` (default 1) bounds both libraries' CPU threads alike
@@ -233,6 +236,17 @@ def main(argv: list[str] | None = None) -> int:
                     f"{cell(sbx, 'env_steps_per_s')} | {cell(sbx, 'grad_steps_per_s')} | {cell(sb3, 'env_steps_per_s')} | "
                     f"{ratio(ours, sbx)} | {ratio(ours, sb3)} |"
                 )
+        # Alternating chunks of one round ran back to back, under about the same load: the median of the per-round
+        # ratios is steadier than the ratio of the medians when the machine's speed drifts during a run.
+        paired = []
+        for algo in args.algos.split(","):
+            for utd in utds:
+                ours, sbx = by_key.get(("sbx_fast", algo, utd)), by_key.get(("sbx", algo, utd))
+                if ours and sbx:
+                    per_round = [a / b for a, b in zip(ours["all_env_steps_per_s"], sbx["all_env_steps_per_s"], strict=True)]
+                    paired.append(f"{algo} UTD {utd} {statistics.median(per_round):.2f}x")
+        if paired:
+            lines += ["", "Median of the per-round ratios sbx_fast / SBX: " + ", ".join(paired) + "."]
     table = "\n".join(lines)
     print("\n" + table)
     if args.out:
