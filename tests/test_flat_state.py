@@ -42,6 +42,18 @@ def test_flatten_groups_by_dtype_and_round_trips_bitwise() -> None:
     np.testing.assert_array_equal(np.asarray(back["nested"][0]), np.asarray(tree["nested"][0]))
 
 
+def test_large_leaves_keep_a_buffer_of_their_own() -> None:
+    tree = {"kernel": jnp.arange(12.0).reshape(3, 4), "bias": jnp.ones((4,)), "count": jnp.int32(2)}
+    spec = flat_spec(tree, min_own_size=12)
+    buffers = flatten(tree, spec)
+    shapes = sorted(b.shape for b in buffers)
+    assert shapes == [(1,), (3, 4), (4,)]  # count, the kernel as it is, bias
+    back = unflatten(buffers, spec)
+    for name in tree:
+        np.testing.assert_array_equal(np.asarray(back[name]), np.asarray(tree[name]))
+    assert len(flatten(tree, flat_spec(tree))) == 2  # default threshold: float32 shared, int32 shared
+
+
 def test_spec_is_equal_for_equal_layouts_and_differs_otherwise() -> None:
     a, b = flat_spec(_tree()), flat_spec(_tree())
     assert a == b and hash(a) == hash(b)

@@ -1,10 +1,11 @@
-"""The algorithm state as a few flat buffers between the host driver's training calls.
+"""The algorithm state as a few buffers between the host driver's training calls.
 
 A compiled call pays for every argument and result buffer on the host (checking, donating, recording events,
 allocating): a jitted ``x + 1`` over 122 donated arrays costs 162 us per call on the 2-core CPU of bench/RESULTS.md,
 over 3 arrays 9 us (``bench/dispatch_args.py``). An off-policy state has over a hundred leaves (parameters, the Adam
 moments and injected hyperparameters of three optimizers, running statistics, counters), paid on every env step at
-UTD 1; with the state as one buffer per dtype CrossQ's UTD-1 ``learn()`` runs 1.06x faster
+UTD 1. The driver hands them over as a few buffers instead: the small leaves of each dtype concatenated into one,
+each large leaf (a kernel, its Adam moments) as it is; CrossQ's UTD-1 ``learn()`` runs 1.11x faster, TQC's 1.06x
 (``bench/train_call_ab.py``). Inside the call the buffers are sliced back into the pytree (:func:`unflatten`) and
 the new state is written back (:func:`flatten`); XLA fuses both into their neighbours.
 
@@ -21,9 +22,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+# Leaves of at least this many elements keep a buffer of their own: handing one over costs as little as a small
+# leaf, while copying it into a shared buffer after every update costs its size (SAC's and TQC's kernels and their
+# Adam moments are ~3 MB; concatenating them made TQC's UTD-1 training call ~4% slower instead of faster).
+OWN_BUFFER_MIN_SIZE = 4096
+
 
 class FlatLeaf(NamedTuple):
-    """Where one leaf lies: the index of its buffer, its offset in it, its shape."""
+    """Where one leaf lies: the index of its buffer, its offset in it (-1: the buffer is the leaf itself), its shape."""
 
     buffer: int
     offset: int
@@ -34,11 +40,11 @@ class FlatSpec:
     """The layout of a flattened pytree (a static argument of compiled calls): its structure and each leaf's
     place. Hashed once at construction, since a jitted call hashes its static arguments on every call."""
 
-    def __init__(self, treedef: Any, leaves: tuple[FlatLeaf, ...], buffer_dtypes: tuple[Any, ...]) -> None:
+    def __init__(self, treedef: Any, leaves: tuple[FlatLeaf, ...], n_buffers: int) -> None:
         self.treedef = treedef
         self.leaves = leaves
-        self.buffer_dtypes = buffer_dtypes
-        self._key = (treedef, leaves, tuple(str(d) for d in buffer_dtypes))
+        self.n_buffers = n_buffers
+        self._key = (treedef, leaves, n_buffers)
         self._hash = hash(self._key)
 
     def __hash__(self) -> int:
@@ -48,38 +54,40 @@ class FlatSpec:
         return self is other or (isinstance(other, FlatSpec) and self._hash == other._hash and self._key == other._key)
 
     def __repr__(self) -> str:
-        return f"FlatSpec({len(self.leaves)} leaves in {len(self.buffer_dtypes)} buffers)"
+        return f"FlatSpec({len(self.leaves)} leaves in {self.n_buffers} buffers)"
 
 
-def _concatenable(dtype: Any) -> bool:
-    # Typed PRNG keys (extended dtypes) cannot be reshaped into a shared buffer: each keeps a buffer of its own.
-    return not jax.dtypes.issubdtype(dtype, jax.dtypes.extended)
+def _shares_buffer(dtype: Any, size: int, min_own_size: int) -> bool:
+    # Typed PRNG keys (extended dtypes) cannot be reshaped into a shared buffer; large leaves are cheaper alone.
+    return size < min_own_size and not jax.dtypes.issubdtype(dtype, jax.dtypes.extended)
 
 
-def flat_spec(tree: Any) -> FlatSpec:
-    """The layout that :func:`flatten` gives ``tree``: one buffer per dtype, leaves in pytree order.
+def flat_spec(tree: Any, min_own_size: int = OWN_BUFFER_MIN_SIZE) -> FlatSpec:
+    """The layout that :func:`flatten` gives ``tree``: the small leaves of each dtype in one shared 1-D buffer (in
+    pytree order), each large leaf (``min_own_size`` elements or more) and each typed key as a buffer of its own.
 
     :param tree: a pytree of arrays (its values are not read).
+    :param min_own_size: the size from which a leaf keeps its own buffer.
     :return: the layout.
     """
     leaves, treedef = jax.tree_util.tree_flatten(tree)
-    buffer_of: dict[Any, int] = {}
-    sizes: list[int] = []
-    dtypes: list[Any] = []
-    placed = []
+    shared: dict[Any, int] = {}  # dtype -> index of its shared buffer
+    fill: dict[int, int] = {}  # shared buffer -> elements placed so far
+    placed, n_buffers = [], 0
     for leaf in leaves:
         dtype, shape = jnp.result_type(leaf), tuple(np.shape(leaf))
-        if _concatenable(dtype) and dtype in buffer_of:
-            index = buffer_of[dtype]
-        else:
-            index = len(sizes)
-            sizes.append(0)
-            dtypes.append(dtype)
-            if _concatenable(dtype):
-                buffer_of[dtype] = index
-        placed.append(FlatLeaf(index, sizes[index], shape))
-        sizes[index] += int(np.prod(shape, dtype=np.int64))
-    return FlatSpec(treedef, tuple(placed), tuple(dtypes))
+        size = int(np.prod(shape, dtype=np.int64))
+        if not _shares_buffer(dtype, size, min_own_size):
+            placed.append(FlatLeaf(n_buffers, -1, shape))
+            n_buffers += 1
+            continue
+        if dtype not in shared:
+            shared[dtype], fill[n_buffers] = n_buffers, 0
+            n_buffers += 1
+        index = shared[dtype]
+        placed.append(FlatLeaf(index, fill[index], shape))
+        fill[index] += size
+    return FlatSpec(treedef, tuple(placed), n_buffers)
 
 
 def flatten(tree: Any, spec: FlatSpec) -> tuple[jax.Array, ...]:
@@ -87,17 +95,13 @@ def flatten(tree: Any, spec: FlatSpec) -> tuple[jax.Array, ...]:
 
     :param tree: a pytree with the structure, shapes and dtypes ``spec`` was made from.
     :param spec: its layout (:func:`flat_spec`).
-    :return: one 1-D array per buffer (a typed-key leaf is its own buffer, unchanged).
+    :return: the buffers: shared ones 1-D, a leaf with a buffer of its own unchanged.
     """
     leaves = jax.tree_util.tree_leaves(tree)
-    parts: list[list[jax.Array]] = [[] for _ in spec.buffer_dtypes]
+    parts: list[list[jax.Array]] = [[] for _ in range(spec.n_buffers)]
     for leaf, place in zip(leaves, spec.leaves, strict=True):
-        dtype = spec.buffer_dtypes[place.buffer]
-        parts[place.buffer].append(jnp.reshape(leaf, (-1,)) if _concatenable(dtype) else leaf)
-    return tuple(
-        (jnp.concatenate(p) if len(p) > 1 else p[0]) if _concatenable(d) else p[0]
-        for p, d in zip(parts, spec.buffer_dtypes, strict=True)
-    )
+        parts[place.buffer].append(leaf if place.offset < 0 else jnp.reshape(leaf, (-1,)))
+    return tuple(p[0] if len(p) == 1 else jnp.concatenate(p) for p in parts)
 
 
 def unflatten(buffers: tuple[jax.Array, ...], spec: FlatSpec) -> Any:
@@ -110,7 +114,7 @@ def unflatten(buffers: tuple[jax.Array, ...], spec: FlatSpec) -> Any:
     leaves = []
     for place in spec.leaves:
         buffer = buffers[place.buffer]
-        if not _concatenable(spec.buffer_dtypes[place.buffer]):
+        if place.offset < 0:
             leaves.append(buffer)
             continue
         size = int(np.prod(place.shape, dtype=np.int64))
