@@ -131,6 +131,12 @@ def train_phase(
     return state.replace(key=key), data, means, actions, sde_noise
 
 
+def policy_steps_in(done: int, steps: int, delay: int) -> int:
+    """How many of the updates ``done + 1 .. done + steps`` are policy steps: those whose 1-based index is a
+    multiple of ``policy_delay`` (as the SAC family's ``update`` decides on the device)."""
+    return (done + steps) // delay - done // delay
+
+
 def update_keys(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     """One gradient step's keys: (the state's next key, the minibatch's, the update's). The updates never change
     the state's key otherwise, so the key after n steps depends on n alone (see :func:`act_after_updates`)."""
@@ -589,7 +595,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
         # no device sync); a phase without one logs no actor or entropy loss, as SB3's delayed algorithms.
         delay = int(getattr(self._fns.config, "policy_delay", 1))
-        policy_steps = (self._n_updates + gradient_steps) // delay - self._n_updates // delay
+        policy_steps = policy_steps_in(self._n_updates, gradient_steps, delay)
         flat_state, spec = self._state.flat()
         ahead = None
         if self._act_ahead and not self._actor_changes(gradient_steps, delay):
@@ -616,7 +622,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         if self._state_updates is None:
             self._state_updates = int(self.state.n_updates)
         done, self._state_updates = self._state_updates, self._state_updates + gradient_steps
-        return (done + gradient_steps) // delay - done // delay > 0
+        return policy_steps_in(done, gradient_steps, delay) > 0
 
     def _record_train_metrics(self, metrics: dict[str, jax.Array], policy_updated: bool = True) -> None:
         for name, value in metrics.items():
