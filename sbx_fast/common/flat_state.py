@@ -24,7 +24,7 @@ import numpy as np
 
 # Leaves of at least this many elements keep a buffer of their own: handing one over costs as little as a small
 # leaf, while copying it into a shared buffer after every update costs its size (SAC's and TQC's kernels and their
-# Adam moments are ~3 MB; concatenating them made TQC's UTD-1 training call ~4% slower instead of faster).
+# Adam moments are ~3 MB; with them concatenated TQC's UTD-1 learn() gained nothing, bench/RESULTS.md).
 OWN_BUFFER_MIN_SIZE = 4096
 
 
