@@ -12,13 +12,14 @@ chunks, so that only the BatchRenorm layer differs:
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import statistics
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ppo_device_ab import load_module_at  # noqa: E402  (bench/ is not a package)
+from ab_timing import alternating_rates  # noqa: E402  (bench/ is not a package)
+from ppo_device_ab import load_module_at  # noqa: E402
 
 import sbx_fast.nets.batch_renorm as current  # noqa: E402
 from sbx_fast import CrossQ  # noqa: E402
@@ -51,12 +52,8 @@ def main() -> None:
         finally:
             current.BatchRenorm = shipped
         models[name] = model
-    rates: dict[str, list[float]] = {name: [] for name in models}
-    for r in range(args.chunks):
-        for name in list(models) if r % 2 == 0 else list(reversed(models)):
-            start = time.perf_counter()
-            models[name].learn(args.chunk, reset_num_timesteps=False)
-            rates[name].append(args.chunk * args.gradient_steps / (time.perf_counter() - start))
+    runs = {name: functools.partial(model.learn, args.chunk, reset_num_timesteps=False) for name, model in models.items()}
+    rates = alternating_rates(runs, args.chunks, work=args.chunk * args.gradient_steps)
     for name, values in rates.items():
         print(f"{name:>20}: median {statistics.median(values):7.1f} gradient steps/s  {[round(v) for v in values]}")
     names = list(rates)

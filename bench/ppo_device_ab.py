@@ -12,18 +12,22 @@ alternation after a compiling warm-up, so that only the driver loop differs:
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib.util
+import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-import sbx_fast.agents.device_ppo as current
-from sbx_fast import PPO
-from sbx_fast.envs.pendulum import Pendulum
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from ab_timing import alternating_rates  # noqa: E402  (bench/ is not a package)
+
+import sbx_fast.agents.device_ppo as current  # noqa: E402
+from sbx_fast import PPO  # noqa: E402
+from sbx_fast.envs.pendulum import Pendulum  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,14 +70,9 @@ def main() -> None:
             model.device_chunk_iterations = args.chunk_iterations
         module.learn_on_policy(model, max(2, args.chunk_iterations or 1) * per_iteration)  # compiles
         models[name] = (model, module)
-    rates: dict[str, list[float]] = {name: [] for name in drivers}
-    for r in range(args.repeats):
-        order = list(drivers) if r % 2 == 0 else list(reversed(drivers))
-        for name in order:
-            model, module = models[name]
-            start = time.perf_counter()
-            module.learn_on_policy(model, per_iteration * args.iterations)
-            rates[name].append(per_iteration * args.iterations / (time.perf_counter() - start))
+    work = per_iteration * args.iterations
+    runs = {name: functools.partial(module.learn_on_policy, model, work) for name, (model, module) in models.items()}
+    rates = alternating_rates(runs, args.repeats, work=work)
     print(f"PPO device driver, JAX Pendulum, {args.n_envs} worlds x {args.n_steps} steps, {args.epochs} epochs, "
           f"{args.iterations} iterations per run, {args.repeats} runs each (alternating)")  # fmt: skip
     for name, values in rates.items():

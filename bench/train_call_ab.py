@@ -5,7 +5,8 @@ same seed):
 
   before        the state handed to the compiled call as a pytree (over a hundred arguments and results), every
                 action drawn at the end of its training phase
-  flat          the state as one buffer per dtype (sbx_fast/common/flat_state.py)
+  flat          the state as a few buffers: the small leaves of each dtype concatenated, each large leaf (kernels,
+                their Adam moments) a buffer of its own (sbx_fast/common/flat_state.py)
   flat+ahead    the shipped driver: also the next action drawn ahead of critic-only phases (act_after_updates in
                 sbx_fast/agents/off_policy.py), so the host's work overlaps the updates
 
@@ -20,16 +21,21 @@ included, is the shipped code. Reported: median env steps/s over the alternating
 from __future__ import annotations
 
 import argparse
+import functools
+import os
 import statistics
-import time
+import sys
 from typing import Any
 
 import jax
 
-import sbx_fast
-from sbx_fast.agents.off_policy import train_phase_packed
-from sbx_fast.common.flat_state import StateHolder
-from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from ab_timing import alternating_rates  # noqa: E402  (bench/ is not a package)
+
+import sbx_fast  # noqa: E402
+from sbx_fast.agents.off_policy import train_phase_packed  # noqa: E402
+from sbx_fast.common.flat_state import StateHolder  # noqa: E402
+from sbx_fast.common.host_transfer import host_result_sharding, to_host_result  # noqa: E402
 
 
 class _TreeHolder(StateHolder):
@@ -90,12 +96,8 @@ def main() -> None:
         model._act_ahead = model._act_ahead and ahead  # (set by _compile: the CPU, no gSDE)
         model.learn(1000 + 2 * args.chunk + 50)  # fills the buffer, compiles
         built[name] = model
-    rates: dict[str, list[float]] = {name: [] for name in built}
-    for r in range(args.chunks):
-        for name in list(built) if r % 2 == 0 else list(reversed(built)):
-            start = time.perf_counter()
-            built[name].learn(args.chunk, reset_num_timesteps=False)
-            rates[name].append(args.chunk / (time.perf_counter() - start))
+    runs = {name: functools.partial(model.learn, args.chunk, reset_num_timesteps=False) for name, model in built.items()}
+    rates = alternating_rates(runs, args.chunks, work=args.chunk)
     print(f"{cls.__name__}, UTD {args.gradient_steps}, {args.chunks} chunks of {args.chunk} env steps, {jax.devices()[0]}")
     for name, values in rates.items():
         print(f"{name:>12}: median {statistics.median(values):7.1f} env steps/s  {[round(v) for v in values]}")
