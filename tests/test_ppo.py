@@ -180,7 +180,10 @@ def _cartpole_model(seed: int) -> PPO:
 
 
 def test_learns_cartpole():
-    model = _cartpole_model(seed=0).learn(total_timesteps=20_000)
+    # 30k steps: at 20k the return still swings with the seed and the machine's float rounding (seeds 0-3 gave
+    # 112-472 on a 2-core AMD EPYC without AVX-512, seed 0 just under 150, which had passed on CI before); at 30k
+    # the same seeds gave 418-500 there.
+    model = _cartpole_model(seed=0).learn(total_timesteps=30_000)
     mean_return, _ = evaluate_policy(model, make_vec_env("CartPole-v1", n_envs=1, seed=100), n_eval_episodes=10)
     assert mean_return > 150, mean_return
 
