@@ -342,6 +342,31 @@ def test_device_ppo_launched_ahead_iteration_obeys_callbacks():
         np.testing.assert_array_equal(a, b)
 
 
+class _SetTargetKlAfterFirstIteration(BaseCallback):
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.model.num_timesteps == PPO_KWARGS["n_steps"]:
+            self.model.target_kl = 1e-6
+
+
+def test_device_ppo_obeys_a_target_kl_set_by_a_callback():
+    """Setting target_kl rebuilds PPO's update with the early stop (target_kl None compiles none); the iteration
+    the device driver launched ahead with the old program must run again with the new one."""
+    from sbx_fast import PPO
+
+    n = PPO_KWARGS["n_steps"]
+    kwargs = dict(PPO_KWARGS, n_epochs=5, learning_rate=0.05)
+    changed = PPO("MlpPolicy", ToyJax(), seed=5, **kwargs).learn(3 * n, callback=_SetTargetKlAfterFirstIteration())
+    by_hand = PPO("MlpPolicy", ToyJax(), seed=5, **kwargs).learn(n)
+    by_hand.target_kl = 1e-6
+    by_hand.learn(2 * n, reset_num_timesteps=False)
+    assert changed._n_updates == by_hand._n_updates < 3 * 5, "the early stop did not apply after the callback set it"
+    for a, b in zip(leaves(changed), leaves(by_hand), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_device_ppo_chunk_of_iterations_equals_one_at_a_time():
     """device_chunk_iterations = 3 compiles three iterations into one call (each with the hyperparameters of its
     own progress: a linear learning-rate schedule here); the parameters after six iterations equal those of six

@@ -99,6 +99,23 @@ def test_target_kl_stops_epochs_early(make_env):
     assert model.logger.name_to_value["train/n_updates"] == model._n_updates
 
 
+def test_target_kl_set_or_cleared_after_construction_is_obeyed(make_env):
+    """target_kl None compiles no early stop; setting it later rebuilds the update with one (and clearing it
+    rebuilds it without), as SB3 reads self.target_kl at every update."""
+    kwargs = dict(TINY, n_epochs=10, batch_size=4, learning_rate=0.05)
+    model = PPO("MlpPolicy", _vec_env(make_env, 1), seed=0, **kwargs)
+    model.learn(total_timesteps=16)
+    assert model._n_updates == 10
+    model.target_kl = 1e-6
+    model.learn(total_timesteps=16, reset_num_timesteps=False)
+    assert model._fns.config.early_stop
+    assert 10 < model._n_updates < 20, "the limit set after construction did not stop the epochs"
+    model.target_kl = None
+    before = model._n_updates
+    model.learn(total_timesteps=16, reset_num_timesteps=False)
+    assert not model._fns.config.early_stop and model._n_updates == before + 10
+
+
 def test_compiles_once(make_env):
     model = PPO(
         "MlpPolicy",

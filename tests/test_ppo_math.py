@@ -147,7 +147,11 @@ def test_discrete_distributions_match_numpy(space):
 
 
 def _tiny_functions(
-    action_space: gym.Space, n_epochs: int = 3, batch_size: int = 8, branch_early_stop: bool = True
+    action_space: gym.Space,
+    n_epochs: int = 3,
+    batch_size: int = 8,
+    branch_early_stop: bool = True,
+    early_stop: bool = True,
 ) -> PPOFunctions:
     obs_space = spaces.Box(-1, 1, (3,), np.float32)
     dist = make_action_distribution(action_space)
@@ -155,7 +159,7 @@ def _tiny_functions(
     import optax
 
     tx = make_ppo_optimizer(optax.adam, {"eps": 1e-5}, 3e-3, 0.5)
-    config = PPOConfig(n_epochs=n_epochs, batch_size=batch_size, branch_early_stop=branch_early_stop)
+    config = PPOConfig(n_epochs=n_epochs, batch_size=batch_size, early_stop=early_stop, branch_early_stop=branch_early_stop)
     return PPOFunctions(obs_space, True, network, dist, tx, config)
 
 
@@ -224,3 +228,22 @@ def test_fused_epochs_equal_sb3_loop_with_early_stop(target_kl, branch_early_sto
         assert 0 < steps < 4 * 4, f"the KL limit should stop this run after some steps, stopped after {steps}"
     for a, b in zip(jax.tree_util.tree_leaves(new_state.policy.params), jax.tree_util.tree_leaves(policy.params), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("branch_early_stop", [True, False], ids=["cond", "select"])
+def test_program_without_early_stop_equals_one_with_no_limit(branch_early_stop):
+    """target_kl None compiles no early stop at all: the same state and metrics as the early stop with an
+    infinite limit (to float rounding: XLA fuses the two programs differently)."""
+    space = spaces.Box(-1, 1, (1,), np.float32)
+    results = []
+    for early_stop in (True, False):
+        fns = _tiny_functions(space, n_epochs=4, batch_size=8, branch_early_stop=branch_early_stop, early_stop=early_stop)
+        state = fns.init(jax.random.PRNGKey(0), np.zeros((1, 3), np.float32))
+        results.append(jax.jit(fns.train_epochs)(state, _random_batch(fns, state, 30), _hp(np.inf)))
+    (with_stop, with_metrics), (without, without_metrics) = results
+    assert int(without_metrics["n_epochs_run"]) == 4
+    for a, b in zip(jax.tree_util.tree_leaves(with_stop), jax.tree_util.tree_leaves(without), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
+    assert with_metrics.keys() == without_metrics.keys()
+    for name in with_metrics:
+        np.testing.assert_allclose(np.asarray(with_metrics[name]), np.asarray(without_metrics[name]), rtol=1e-5, err_msg=name)

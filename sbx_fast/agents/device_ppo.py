@@ -184,6 +184,23 @@ def _spec(model: Any) -> OnPolicySpec:
     return OnPolicySpec(fns=model._fns, env=model.env, n_steps=int(model.n_steps), low=low, high=high)
 
 
+def _compiled_run(model: Any) -> dict[str, Any]:
+    """The model's compiled chunk program and the carry between its calls (``model._jit_device``: the _jit prefix
+    keeps it out of saved files). A new env starts a new one; new functions (PPO rebuilds them when target_kl is
+    set or cleared) recompile the program in place, keeping the carry.
+
+    :return: ``{"spec", "chunk", "carry"}``.
+    """
+    run = getattr(model, "_jit_device", None)
+    if run is None or run["spec"].env is not model.env:
+        run = model._jit_device = {"spec": None, "chunk": None, "carry": None}
+    if run["spec"] is None or run["spec"].fns is not model._fns:
+        spec = _spec(model)
+        # No donation: the next chunk is launched while the host still reads this one's carry (learn_on_policy).
+        run.update(spec=spec, chunk=jax.jit(partial(ppo_chunk, spec)))
+    return run
+
+
 def learn_on_policy(
     model: Any,
     total_timesteps: int,
@@ -197,12 +214,7 @@ def learn_on_policy(
 
     :return: the model.
     """
-    run = getattr(model, "_jit_device", None)
-    if run is None or run["spec"].fns is not model._fns or run["spec"].env is not model.env:
-        spec = _spec(model)
-        # No donation: the next chunk is launched while the host still reads this one's carry (below).
-        run = {"spec": spec, "chunk": jax.jit(partial(ppo_chunk, spec)), "carry": None}
-        model._jit_device = run  # the _jit prefix keeps it out of saved files
+    run = _compiled_run(model)
     fresh_env = reset_num_timesteps or model._last_obs is None
     total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
     env: BatchedJaxEnv = model.env
@@ -224,7 +236,8 @@ def learn_on_policy(
         count = _chunk_iterations(model, -(-(total_timesteps - start) // per_iteration))
         hps = _chunk_hyperparams(model, start, per_iteration, count, total_timesteps)
         stacked = jax.tree_util.tree_map(lambda *values: np.stack(values), *hps)
-        return _Launched(hps, run["chunk"](carry, stacked))
+        # A callback that sets or clears target_kl makes the model rebuild its functions (PPO._hyperparams).
+        return _Launched(hps, _compiled_run(model)["chunk"](carry, stacked))
 
     iteration = 0
     launched = launch(run["carry"], model.num_timesteps) if model.num_timesteps < total_timesteps else None

@@ -256,6 +256,7 @@ class PPO(OnPolicyAlgorithm):
             gae_lambda=float(self.gae_lambda),
             normalize_advantage=bool(self.normalize_advantage),
             clip_vf=self.clip_range_vf is not None,
+            early_stop=self.target_kl is not None,
             branch_early_stop=compute_platform() == "cpu",
         )
         return PPOFunctions(self.observation_space, spec.normalize_images, network, dist, tx, config, gsde_config)
@@ -310,6 +311,10 @@ class PPO(OnPolicyAlgorithm):
 
     # -- training --------------------------------------------------------------------------------
     def _hyperparams(self) -> PPOHyperparams:
+        if (self.target_kl is not None) != self._fns.config.early_stop:
+            # target_kl was set or cleared after the programs were built: rebuild them with (or without) the early stop.
+            self._fns = self._build_functions()
+            self._compile()
         progress = self._current_progress_remaining
         clip_vf = self.clip_range_vf(progress) if self.clip_range_vf is not None else 0.0
         target_kl = np.inf if self.target_kl is None else float(self.target_kl)

@@ -84,6 +84,8 @@ class PPOConfig:
     :param gae_lambda: GAE lambda.
     :param normalize_advantage: normalize advantages per minibatch.
     :param clip_vf: clip the value function (``clip_range_vf`` is not None).
+    :param early_stop: whether the program has SB3's target_kl early stop at all (a target_kl is set). False
+        (target_kl None) compiles every minibatch as a plain update: no per-minibatch test, branch or select.
     :param branch_early_stop: how the minibatches after a target_kl early stop are skipped. True: a ``lax.cond``
         per minibatch runs nothing after the stop (the CPU's choice: a branch is free there). False: every
         minibatch is computed and its result kept only while training is active (a select), for accelerators,
@@ -97,6 +99,7 @@ class PPOConfig:
     gae_lambda: float = 0.95
     normalize_advantage: bool = True
     clip_vf: bool = False
+    early_stop: bool = True
     branch_early_stop: bool = True
 
 
@@ -446,11 +449,13 @@ class PPOFunctions:
         :return: (policy, metrics of this minibatch, whether the early stop triggered).
         """
         (_, metrics), grads = jax.value_and_grad(self.loss, has_aux=True)(policy.params, batch, mask, hp)
-        stop = metrics["approx_kl"] > 1.5 * hp.target_kl
         clip_state, opt_state = policy.opt_state
         opt_state = set_learning_rate(opt_state, hp.learning_rate)
         updates, new_opt_state = self.tx.update(grads, (clip_state, opt_state), policy.params)
         stepped = Trainable(params=optax.apply_updates(policy.params, updates), opt_state=new_opt_state)
+        if not self.config.early_stop:
+            return stepped, metrics, jnp.array(False)
+        stop = metrics["approx_kl"] > 1.5 * hp.target_kl
         policy = jax.tree_util.tree_map(lambda old, new: jnp.where(stop, old, new), policy, stepped)
         return policy, metrics, stop
 
@@ -460,7 +465,8 @@ class PPOFunctions:
         Each epoch draws a permutation from ``state.key``; a rollout whose size is not a multiple of
         ``batch_size`` ends each epoch with SB3's truncated minibatch (padded, with a mask). After SB3's
         target_kl early stop every remaining minibatch is a no-op (``lax.cond``, or a select with
-        ``config.branch_early_stop`` False: see :class:`PPOConfig`), so the result equals SB3's ``break``.
+        ``config.branch_early_stop`` False: see :class:`PPOConfig`; none of it without ``config.early_stop``), so
+        the result equals SB3's ``break``.
         Metrics follow SB3's logging: losses and clip fraction averaged over the minibatches whose loss was
         computed (the stopping one included), approx_kl over those of the last epoch that ran, loss of the last
         computed minibatch, and ``n_epochs_run`` (what SB3 adds to n_updates).
@@ -506,6 +512,8 @@ class PPOFunctions:
                     "epochs": carry["epochs"],
                 }
 
+            if not cfg.early_stop:
+                return step(carry), None
             if cfg.branch_early_stop:
                 return jax.lax.cond(carry["active"], step, lambda c: c, carry), None
             stepped = step(carry)
