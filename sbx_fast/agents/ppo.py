@@ -98,7 +98,8 @@ class PPO(OnPolicyAlgorithm):
         observation space if None.
     :param rollout_buffer_kwargs: keyword arguments for the rollout buffer.
     :param target_kl: limit of the KL divergence between updates: an epoch loop stops (SB3's early stop) once a
-        minibatch's approx_kl exceeds 1.5 * target_kl; None for no limit.
+        minibatch's approx_kl exceeds 1.5 * target_kl; None for no limit (the update then has no early stop
+        compiled in; setting ``model.target_kl`` later rebuilds it with one).
     :param stats_window_size: number of episodes averaged for the rollout/* statistics.
     :param tensorboard_log: folder for tensorboard logs (needs tensorboardX), or None.
     :param policy_kwargs: network options: net_arch (list, or dict(pi=..., vf=...)), activation_fn (default tanh),
