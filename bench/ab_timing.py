@@ -3,6 +3,7 @@ reversed every other round, so that a drift of the machine's speed falls on all 
 
 from __future__ import annotations
 
+import statistics
 import time
 from collections.abc import Callable
 
@@ -22,3 +23,21 @@ def alternating_rates(runs: dict[str, Callable[[], None]], rounds: int, work: fl
             runs[name]()
             rates[name].append(work / (time.perf_counter() - start))
     return rates
+
+
+def print_rates(rates: dict[str, list[float]], unit: str, baseline: str | None = None) -> None:
+    """Print each variant's median rate and its runs, then every other variant's median over the baseline's.
+
+    :param rates: what :func:`alternating_rates` returned.
+    :param unit: the rate's unit, e.g. ``"env steps/s"``.
+    :param baseline: the variant the others are divided by (default: the first).
+    """
+    baseline = baseline or next(iter(rates))
+    width = max(len(name) for name in rates)
+    for name, values in rates.items():
+        print(f"  {name:>{width}}: median {statistics.median(values):,.1f} {unit}  ({', '.join(f'{v:,.0f}' for v in values)})")
+    base = statistics.median(rates[baseline])
+    print(
+        "  "
+        + ", ".join(f"{name} / {baseline}: {statistics.median(v) / base:.3f}" for name, v in rates.items() if name != baseline)
+    )

@@ -14,11 +14,10 @@ from __future__ import annotations
 import argparse
 import functools
 import os
-import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ab_timing import alternating_rates  # noqa: E402  (bench/ is not a package)
+from ab_timing import alternating_rates, print_rates  # noqa: E402  (bench/ is not a package)
 from ppo_device_ab import load_module_at  # noqa: E402
 
 import sbx_fast.nets.batch_renorm as current  # noqa: E402
@@ -54,10 +53,7 @@ def main() -> None:
         models[name] = model
     runs = {name: functools.partial(model.learn, args.chunk, reset_num_timesteps=False) for name, model in models.items()}
     rates = alternating_rates(runs, args.chunks, work=args.chunk * args.gradient_steps)
-    for name, values in rates.items():
-        print(f"{name:>20}: median {statistics.median(values):7.1f} gradient steps/s  {[round(v) for v in values]}")
-    names = list(rates)
-    print(f"current / base: {statistics.median(rates[names[1]]) / statistics.median(rates[names[0]]):.3f}")
+    print_rates(rates, "gradient steps/s")
 
 
 if __name__ == "__main__":

@@ -20,10 +20,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ab_timing import alternating_rates  # noqa: E402  (bench/ is not a package)
+from ab_timing import alternating_rates, print_rates  # noqa: E402  (bench/ is not a package)
 
 import sbx_fast.agents.device_ppo as current  # noqa: E402
 from sbx_fast import PPO  # noqa: E402
@@ -75,10 +73,7 @@ def main() -> None:
     rates = alternating_rates(runs, args.repeats, work=work)
     print(f"PPO device driver, JAX Pendulum, {args.n_envs} worlds x {args.n_steps} steps, {args.epochs} epochs, "
           f"{args.iterations} iterations per run, {args.repeats} runs each (alternating)")  # fmt: skip
-    for name, values in rates.items():
-        print(f"  {name:>20}: median {np.median(values):,.0f} env steps/s  ({', '.join(f'{v:,.0f}' for v in values)})")
-    base_rate, current_rate = (np.median(v) for v in rates.values())
-    print(f"  current / base: {current_rate / base_rate:.3f}")
+    print_rates(rates, "env steps/s")
 
 
 if __name__ == "__main__":

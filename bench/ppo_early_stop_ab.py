@@ -17,10 +17,8 @@ import functools
 import os
 import sys
 
-import numpy as np
-
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ab_timing import alternating_rates  # noqa: E402  (bench/ is not a package)
+from ab_timing import alternating_rates, print_rates  # noqa: E402  (bench/ is not a package)
 
 from sbx_fast import PPO  # noqa: E402
 from sbx_fast.agents.device_ppo import learn_on_policy  # noqa: E402
@@ -55,10 +53,7 @@ def main() -> None:
     rates = alternating_rates(runs, args.repeats, work=work)
     print(f"PPO device driver, JAX Pendulum, {args.n_envs} worlds x {args.n_steps} steps, {args.epochs} epochs, net {net}, "
           f"{args.iterations} iterations per run, {args.repeats} runs each (alternating)")  # fmt: skip
-    for name, values in rates.items():
-        print(f"  {name:>40}: median {np.median(values):,.0f} env steps/s  ({', '.join(f'{v:,.0f}' for v in values)})")
-    with_stop, without = (np.median(v) for v in rates.values())
-    print(f"  target_kl None / early stop compiled in: {without / with_stop:.3f}")
+    print_rates(rates, "env steps/s")
 
 
 if __name__ == "__main__":

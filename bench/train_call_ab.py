@@ -23,14 +23,13 @@ from __future__ import annotations
 import argparse
 import functools
 import os
-import statistics
 import sys
 from typing import Any
 
 import jax
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ab_timing import alternating_rates  # noqa: E402  (bench/ is not a package)
+from ab_timing import alternating_rates, print_rates  # noqa: E402  (bench/ is not a package)
 
 import sbx_fast  # noqa: E402
 from sbx_fast.agents.off_policy import train_phase_packed  # noqa: E402
@@ -99,10 +98,7 @@ def main() -> None:
     runs = {name: functools.partial(model.learn, args.chunk, reset_num_timesteps=False) for name, model in built.items()}
     rates = alternating_rates(runs, args.chunks, work=args.chunk)
     print(f"{cls.__name__}, UTD {args.gradient_steps}, {args.chunks} chunks of {args.chunk} env steps, {jax.devices()[0]}")
-    for name, values in rates.items():
-        print(f"{name:>12}: median {statistics.median(values):7.1f} env steps/s  {[round(v) for v in values]}")
-    base = statistics.median(rates["before"])
-    print(", ".join(f"{name} / before: {statistics.median(rates[name]) / base:.3f}" for name in ("flat", "flat+ahead")))
+    print_rates(rates, "env steps/s", baseline="before")
 
 
 if __name__ == "__main__":
