@@ -21,6 +21,9 @@ over iterations, each with its own hyperparameters from the host, as Brax's trai
 than one, callbacks and the logger see the model as it is at the end of its chunk, and a callback that stops
 training stops it at the end of the chunk, as with the off-policy device driver's ``device_chunk_steps``. A run
 whose iterations are not a multiple of K ends with a shorter chunk (one more compile, once).
+On an H100 with the MJX quadruped (512 worlds x 16 steps), K = 15 gave 1.06x Brax PPO's env steps/s
+and K = 1 0.98x: one launch and one host turn per iteration cost ~12 ms of its ~170 ms (bench/RESULTS.md,
+"H100, calls 23-24").
 
 Not supported here yet: gSDE (``use_sde``) and many seeds at once (``train_seeds`` is off-policy only).
 """
