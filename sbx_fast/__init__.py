@@ -25,16 +25,16 @@ _ALGORITHMS = {
 }
 
 # Public functions -> their module (imported on first access too).
-_FUNCTIONS = {"train_seeds": "sbx_fast.agents.seeds"}
+_FUNCTIONS = {"train_seeds": "sbx_fast.drivers.seeds"}
 
 __all__ = [*_ALGORITHMS, *_FUNCTIONS, "__version__"]
 
 if TYPE_CHECKING:
-    from sbx_fast.agents.crossq import CrossQ  # noqa: F401 (re-exported lazily by __getattr__)
-    from sbx_fast.agents.droq import DroQ  # noqa: F401 (re-exported lazily by __getattr__)
-    from sbx_fast.agents.ppo import PPO  # noqa: F401 (re-exported lazily by __getattr__)
-    from sbx_fast.agents.sac import SAC  # noqa: F401 (re-exported lazily by __getattr__)
-    from sbx_fast.agents.tqc import TQC  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.crossq.model import CrossQ  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.droq.model import DroQ  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.ppo.model import PPO  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.sac.model import SAC  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.tqc.model import TQC  # noqa: F401 (re-exported lazily by __getattr__)
 
 
 def __getattr__(name: str) -> Any:

@@ -62,7 +62,7 @@ def test_counter_sees_compilations():
 def test_predict_compiles_once_per_shape(make_env, tiny_kwargs, deterministic):
     env = make_env("float64")  # float64 observations: cast once on the host, never a new compile
     model = SAC("MlpPolicy", env, seed=0, **tiny_kwargs)
-    act = model._jit_act_deterministic if deterministic else model._jit_act_stochastic
+    act = model._driver.jit_act_deterministic if deterministic else model._driver.jit_act_stochastic
     rng = np.random.default_rng(0)
 
     with count_compiles() as first:
@@ -95,7 +95,7 @@ def test_predict_multi_input_compiles_once(make_env, tiny_kwargs):
         for _ in range(5):
             model.predict(env.observation_space.sample(), deterministic=True)
     assert sum(counter.values()) == 0, dict(counter)
-    assert cache_size(model._jit_act_deterministic) == 1
+    assert cache_size(model._driver.jit_act_deterministic) == 1
 
 
 def test_schedule_and_varying_gradient_steps_do_not_recompile(make_env, tiny_kwargs):
@@ -120,12 +120,12 @@ def test_schedule_and_varying_gradient_steps_do_not_recompile(make_env, tiny_kwa
 
     model.train = recording_train
     model.learn(total_timesteps=60)  # warm-up: compiles everything once
-    assert cache_size(model._jit_train) == 1
+    assert cache_size(model._driver.jit_train) == 1
 
     with count_compiles() as counter:
         model.learn(total_timesteps=120, reset_num_timesteps=False)
     assert sum(counter.values()) == 0, f"steady-state learn() compiled: {dict(counter)}"
-    assert cache_size(model._jit_train) == 1
+    assert cache_size(model._driver.jit_train) == 1
     # The test exercised what it claims: several step counts and learning rates.
     assert len({steps for steps, _ in phases}) >= 3
     assert len({lr for _, lr in phases}) >= 5
@@ -133,12 +133,12 @@ def test_schedule_and_varying_gradient_steps_do_not_recompile(make_env, tiny_kwa
 
 def test_manual_train_calls_do_not_recompile(make_env, tiny_kwargs):
     model = SAC("MlpPolicy", make_env("box"), seed=0, **tiny_kwargs).learn(total_timesteps=40)
-    size = cache_size(model._jit_train)
+    size = cache_size(model._driver.jit_train)
     with count_compiles() as counter:
         for steps in (1, 3, 7, 20, 2):
             model.train(gradient_steps=steps, batch_size=tiny_kwargs["batch_size"])
     assert sum(counter.values()) == 0, dict(counter)
-    assert cache_size(model._jit_train) == size == 1
+    assert cache_size(model._driver.jit_train) == size == 1
 
 
 def test_vec_normalize_statistics_do_not_recompile(make_env, tiny_kwargs):
@@ -147,7 +147,7 @@ def test_vec_normalize_statistics_do_not_recompile(make_env, tiny_kwargs):
     with count_compiles() as counter:
         model.learn(total_timesteps=30, reset_num_timesteps=False)
     assert sum(counter.values()) == 0, dict(counter)
-    assert cache_size(model._jit_train) == 1
+    assert cache_size(model._driver.jit_train) == 1
 
 
 def test_n_envs_and_step_train_freq_steady_state(tiny_kwargs):
@@ -182,16 +182,16 @@ def test_replay_buffer_compiles_its_insert_ahead():
 def test_static_loop_length_is_the_phase_count_on_accelerators(make_env, tiny_kwargs, monkeypatch):
     """On a GPU the driver compiles the usual number of gradient steps per phase as a constant loop length; on the
     CPU it keeps the traced loop alone; episodic training has no usual count."""
-    import sbx_fast.agents.off_policy as off_policy
+    import sbx_fast.drivers.host_off_policy as off_policy
 
-    assert SAC("MlpPolicy", make_env("box"), gradient_steps=4, seed=0, **tiny_kwargs)._static_steps is None
+    assert SAC("MlpPolicy", make_env("box"), gradient_steps=4, seed=0, **tiny_kwargs)._driver.static_steps is None
     monkeypatch.setattr(off_policy, "compute_platform", lambda: "gpu")
-    assert SAC("MlpPolicy", make_env("box"), gradient_steps=4, seed=0, **tiny_kwargs)._static_steps == 4
+    assert SAC("MlpPolicy", make_env("box"), gradient_steps=4, seed=0, **tiny_kwargs)._driver.static_steps == 4
     env = make_vec_env("Pendulum-v1", n_envs=2, seed=0)
     model = SAC("MlpPolicy", env, gradient_steps=-1, train_freq=3, seed=0, **tiny_kwargs)
-    assert model._static_steps == 6
+    assert model._driver.static_steps == 6
     model = SAC("MlpPolicy", make_env("box"), gradient_steps=-1, train_freq=(1, "episode"), seed=0, **tiny_kwargs)
-    assert model._static_steps is None
+    assert model._driver.static_steps is None
 
 
 def test_static_loop_length_gives_the_same_updates(make_env, tiny_kwargs):
@@ -201,13 +201,13 @@ def test_static_loop_length_gives_the_same_updates(make_env, tiny_kwargs):
     def run(static: bool) -> SAC:
         model = SAC("MlpPolicy", make_env("box"), gradient_steps=3, seed=0, **tiny_kwargs)
         if static:
-            model._static_steps = 3
+            model._driver.static_steps = 3
         model.learn(total_timesteps=40)
         for steps in (2, 3, 5):
             model.train(gradient_steps=steps, batch_size=tiny_kwargs["batch_size"])
         return model
 
     traced, static = run(False), run(True)
-    assert cache_size(traced._jit_train) == 1 and cache_size(static._jit_train) == 2
+    assert cache_size(traced._driver.jit_train) == 1 and cache_size(static._driver.jit_train) == 2
     for a, b in zip(jax.tree_util.tree_leaves(traced.state), jax.tree_util.tree_leaves(static.state), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)

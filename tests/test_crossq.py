@@ -166,7 +166,7 @@ def test_compiles_once_for_every_policy_delay_phase(make_env):
             model.train(gradient_steps=gradient_steps, batch_size=model.batch_size)
         model.learn(total_timesteps=3, reset_num_timesteps=False)  # and through learn()
         model.predict(np.zeros(3, np.float32), deterministic=True)
-    assert model._jit_train._cache_size() == 1
+    assert model._driver.jit_train._cache_size() == 1
     assert sum(counter.values()) >= 1, "the listener saw no compilation (predict's first call compiles)"
     train_compiles = {name: n for name, n in counter.items() if "train" in name}
     assert not train_compiles, f"the training call recompiled: {dict(counter)}"

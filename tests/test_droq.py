@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sbx_fast import DroQ
-from sbx_fast.agents.sac import actor_loss_fn
+from sbx_fast.agents.sac.core import actor_loss_fn
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.evaluation import evaluate_policy
 from sbx_fast.nets.mlp import MLP, Dropout, hashed_keep_mask

@@ -117,11 +117,11 @@ def test_action_drawn_ahead_of_critic_only_phases_is_the_one_the_phase_draws(cls
             policy_kwargs=dict(net_arch=[16, 16]),
             seed=1,
         )
-        model._act_ahead = ahead
+        model._driver.act_ahead = ahead
         calls = []
         if ahead:
-            jitted = model._jit_act_ahead
-            model._jit_act_ahead = lambda *a: calls.append(1) or jitted(*a)
+            jitted = model._driver.jit_act_ahead
+            model._driver.jit_act_ahead = lambda *a: calls.append(1) or jitted(*a)
         model.learn(90)
         return model, len(calls)
 

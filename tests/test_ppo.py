@@ -127,8 +127,8 @@ def test_compiles_once(make_env):
     )
     model.learn(total_timesteps=64)
     model.learn(total_timesteps=64, reset_num_timesteps=False)
-    assert model._jit_train._cache_size() == 1
-    assert model._jit_collect._cache_size() == 1
+    assert model._driver.jit_train._cache_size() == 1
+    assert model._driver.jit_collect._cache_size() == 1
 
 
 def test_save_load_round_trip(make_env, tmp_path):
@@ -237,13 +237,13 @@ def test_gsde_resamples_at_rollout_start_and_every_n_steps(make_env, sde_sample_
         **TINY,
     )
     calls: list[tuple[int, int]] = []
-    collect = model._jit_collect
+    collect = model._driver.jit_collect
 
     def recording(params, obs, rollout_key, step, noise_index):
         calls.append((int(step), int(noise_index), tuple(np.asarray(jax.random.key_data(rollout_key)).ravel())))
         return collect(params, obs, rollout_key, step, noise_index)
 
-    model._jit_collect = recording
+    model._driver.jit_collect = recording
     model.learn(total_timesteps=64)  # two rollouts of 16 steps
     steps = np.arange(16)
     expected = steps // 4 if sde_sample_freq == 4 else np.zeros(16, int)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from sbx_fast.agents.ppo_core import (
+from sbx_fast.agents.ppo.core import (
     PPOBatch,
     PPOConfig,
     PPOFunctions,

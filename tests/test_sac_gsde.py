@@ -41,7 +41,7 @@ class RecordNoise(BaseCallback):
         self.rollout_of_step.append(self.n_rollouts)
         obs = model._last_obs
         # The rollout's own compiled call, told not to resample: the action as a function of the given matrices.
-        expected, _, _ = model._jit_act_sde(model._actor_params(), obs, model.state.key, model._sde_noise, np.bool_(False))
+        expected, _, _ = model._driver.jit_act_sde(model._actor_params(), obs, model.state.key, model._sde_noise, np.bool_(False))
         taken = self.locals["buffer_actions"]
         self.max_action_error = max(self.max_action_error, float(np.max(np.abs(np.asarray(expected) - taken))))
         return True
@@ -60,7 +60,7 @@ def test_family_runs_with_gsde(algo, make_env, tiny_kwargs):
     assert log_std0.shape == (32, 1)  # (last hidden layer, action_dim), full_std
     model.learn(60)
     model.learn(30, reset_num_timesteps=False)
-    assert model._jit_train._cache_size() == 1 and model._jit_act_sde._cache_size() == 1
+    assert model._driver.jit_train._cache_size() == 1 and model._driver.jit_act_sde._cache_size() == 1
     log_std = np.asarray(gsde_log_std(model._actor_params()))
     assert np.all(np.isfinite(log_std)) and not np.allclose(log_std, -3.0)  # the gradient reaches log_std
     obs = np.zeros((1, 3), np.float32)  # the rollout's batch shape: no new compilation

@@ -6,7 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sbx_fast.agents.sac import actor_loss_fn, critic_loss_fn, ent_coef_loss_fn, parse_ent_coef, soft_td_target
+from sbx_fast.agents.sac.core import actor_loss_fn, critic_loss_fn, ent_coef_loss_fn, soft_td_target
+from sbx_fast.agents.sac.model import parse_ent_coef
 from sbx_fast.agents.state import soft_update
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.nets.distributions import (

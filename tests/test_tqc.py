@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sbx_fast import TQC
-from sbx_fast.agents.tqc import quantile_huber_loss, tqc_actor_loss, truncated_quantile_target
+from sbx_fast.agents.tqc.core import quantile_huber_loss, tqc_actor_loss, truncated_quantile_target
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.evaluation import evaluate_policy
 

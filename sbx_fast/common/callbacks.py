@@ -21,7 +21,7 @@ from sbx_fast.common.logger import Logger
 from sbx_fast.common.vec_env import DummyVecEnv, VecEnv, is_vec_env_like, sync_envs_normalization
 
 if TYPE_CHECKING:
-    from sbx_fast.agents.base import BaseAlgorithm
+    from sbx_fast.common.base_class import BaseAlgorithm
 
 
 class BaseCallback(ABC):

@@ -1,7 +1,7 @@
 """Proximal Policy Optimization (Schulman et al. 2017, https://arxiv.org/abs/1707.06347), clip version.
 
 Same constructor, defaults and behaviour as ``stable_baselines3.PPO``; the math lives in pure functions
-(:mod:`sbx_fast.agents.ppo_core`) that any driver can call. Their API, for a driver other than the host
+(:mod:`sbx_fast.agents.ppo.core`) that any driver can call. Their API, for a driver other than the host
 driver below (``fns = model._fns``, a :class:`PPOFunctions`; all arguments are arrays or pytrees):
 
 - ``state = fns.init(key, sample_obs)``: a :class:`PPOState` (``policy``: params + optimizer state; ``key``).
@@ -29,12 +29,10 @@ from __future__ import annotations
 import warnings
 from typing import Any, ClassVar
 
-import jax
 import numpy as np
 from gymnasium import spaces
 
-from sbx_fast.agents.on_policy import OnPolicyAlgorithm
-from sbx_fast.agents.ppo_core import (
+from sbx_fast.agents.ppo.core import (
     PPOBatch,
     PPOConfig,
     PPOFunctions,
@@ -45,25 +43,17 @@ from sbx_fast.agents.ppo_core import (
     make_ppo_optimizer,
 )
 from sbx_fast.common.errors import SbxFastInputError, check
-from sbx_fast.common.host_transfer import compute_platform, host_result_sharding, to_host_result
-from sbx_fast.common.preprocessing import batch_observation, flat_obs_dim
+from sbx_fast.common.host_transfer import compute_platform
+from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
+from sbx_fast.common.preprocessing import flat_obs_dim
 from sbx_fast.common.rollout_buffer import RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import get_schedule_fn
+from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import ActorCritic, make_action_distribution, parse_on_policy_kwargs
 from sbx_fast.nets.gsde import GSDEConfig
 
 __all__ = ["PPO", "PPOBatch", "PPOFunctions", "PPOHyperparams", "PPOState", "bootstrap_timeouts", "compute_gae"]
-
-_METRIC_KEYS = (
-    "entropy_loss",
-    "policy_gradient_loss",
-    "value_loss",
-    "approx_kl",
-    "clip_fraction",
-    "loss",
-    "explained_variance",
-)
 
 
 def _is_int(value: Any) -> bool:
@@ -109,7 +99,7 @@ class PPO(OnPolicyAlgorithm):
     :param seed: seed of the PRNG keys and the environment.
     :param device: accepted for compatibility; JAX runs on its default device (set JAX_PLATFORMS to choose).
     :param n_envs: number of worlds stepped together when ``env`` is a JAX env (a ``sbx_fast.envs.jax_env.JaxEnv``,
-        trained by the device driver, :mod:`sbx_fast.agents.device_ppo`); None means 1. Only valid with a JAX env.
+        trained by the device driver, :mod:`sbx_fast.drivers.device_on_policy`); None means 1. Only valid with a JAX env.
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
@@ -262,53 +252,8 @@ class PPO(OnPolicyAlgorithm):
         )
         return PPOFunctions(self.observation_space, spec.normalize_images, network, dist, tx, config, gsde_config)
 
-    def _compile(self) -> None:
-        fns = self._fns
-        host = host_result_sharding()  # predict()'s actions leave the call in host memory on a GPU
-
-        def act_deterministic(params: Any, obs: Any) -> jax.Array:
-            return to_host_result(fns.act(params, obs, None, True), host)
-
-        def act_stochastic(params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-            key, sub = jax.random.split(key)
-            return to_host_result(fns.act(params, obs, sub, False), host), key
-
-        def collect(params: Any, obs: Any, rollout_key: jax.Array, step: jax.Array, noise_index: jax.Array) -> jax.Array:
-            step_key, sde_key = jax.random.split(rollout_key)
-            mats = None
-            if fns.gsde is not None:
-                # The same matrices until noise_index changes: SB3's reset_noise at rollout start / every sde_sample_freq.
-                n_envs = jax.tree_util.tree_leaves(obs)[0].shape[0]
-                mats = fns.exploration_matrices(params, jax.random.fold_in(sde_key, noise_index), n_envs)
-            return to_host_result(fns.act(params, obs, jax.random.fold_in(step_key, step), False, mats), host)
-
-        self._jit_act_deterministic = jax.jit(act_deterministic)
-        self._jit_act_stochastic = jax.jit(act_stochastic)
-        self._jit_collect = jax.jit(collect)
-        self._jit_train = jax.jit(fns.train_on_rollout, donate_argnums=(0,))
-        self._rollout_key: jax.Array | None = None
-
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_rollout_key"]
-
-    # -- acting ----------------------------------------------------------------------------------
-    def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
-        params = self.state.policy.params
-        if deterministic:
-            return np.asarray(self._jit_act_deterministic(params, obs))
-        actions, key = self._jit_act_stochastic(params, obs, self.state.key)
-        self.state = self.state.replace(key=key)
-        return np.asarray(actions)
-
-    def _on_rollout_start(self) -> None:
-        key, self._rollout_key = jax.random.split(self.state.key)
-        self.state = self.state.replace(key=key)
-
-    def _collect_actions(self, obs: Any, step: int) -> np.ndarray:
-        noise_index = step // self.sde_sample_freq if self.use_sde and self.sde_sample_freq > 0 else 0
-        return np.asarray(
-            self._jit_collect(self.state.policy.params, obs, self._rollout_key, np.int32(step), np.int32(noise_index))
-        )
 
     # -- training --------------------------------------------------------------------------------
     def _hyperparams(self) -> PPOHyperparams:
@@ -333,14 +278,6 @@ class PPO(OnPolicyAlgorithm):
             )
         )
 
-    def train(self) -> None:
-        """Update the policy on the collected rollout: GAE and all epochs x minibatches in one compiled call."""
-        hp = self._hyperparams()
-        last_obs, _ = batch_observation(self._last_obs, self.observation_space)
-        last_dones = np.asarray(self._last_episode_starts, np.float32)
-        self.state, metrics = self._jit_train(self.state, self.rollout_buffer.data(), last_obs, last_dones, hp)
-        self._record_update(hp, metrics)
-
     def _record_update(self, hp: PPOHyperparams, metrics: dict[str, Any]) -> None:
         """Count and log one update as SB3's ``PPO.train`` does (the host driver and the device driver).
 
@@ -355,10 +292,7 @@ class PPO(OnPolicyAlgorithm):
             if epochs_run < self.n_epochs and self.verbose >= 1:
                 print(f"Early stopping at step {epochs_run - 1} due to reaching max kl: {float(metrics['approx_kl']):.2f}")
         self._n_updates += epochs_run
-        for name in _METRIC_KEYS:
-            self.logger.record(f"train/{name}", metrics[name])
-        if "std" in metrics:
-            self.logger.record("train/std", metrics["std"])
+        record_train_metrics(self.logger, self._fns.metrics, metrics)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/clip_range", float(hp.clip_range))
         if self.clip_range_vf is not None:

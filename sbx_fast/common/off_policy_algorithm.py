@@ -19,205 +19,20 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
 
-from sbx_fast.agents.base import BaseAlgorithm, Policy
+from sbx_fast.common.base_class import BaseAlgorithm, Policy
 from sbx_fast.common.buffers import (
     DictReplayBuffer,
-    NormStats,
     NStepReplayBuffer,
     ReplayBuffer,
-    ReplayData,
-    insert_chunk,
-    norm_stats_from_env,
-    sample_transitions,
 )
 from sbx_fast.common.errors import SbxFastInputError, check
-from sbx_fast.common.flat_state import FlatSpec, StateHolder, flatten, unflatten
-from sbx_fast.common.host_transfer import (
-    PackedLayout,
-    compute_platform,
-    host_result_sharding,
-    pack,
-    start_host_copy,
-    to_host_result,
-    unpack,
-)
+from sbx_fast.common.flat_state import StateHolder
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
-from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
+from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
 from sbx_fast.common.save_util import load_pickle, save_pickle
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
-from sbx_fast.envs.batched import BatchedJaxEnv
-
-
-def train_phase(
-    fns: Any,
-    batch_size: int,
-    gamma: float,
-    n_steps: int,
-    state: Any,
-    data: ReplayData,
-    chunk: ReplayData,
-    chunk_count: jax.Array,
-    chunk_pos: jax.Array,
-    pos: jax.Array,
-    full: jax.Array,
-    gradient_steps: jax.Array,
-    learning_rate: jax.Array,
-    stats: NormStats | None,
-    next_obs: Any,
-    sde_noise: jax.Array | None = None,
-    static_steps: int | None = None,
-) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
-    """Insert the staged transitions, run ``gradient_steps`` updates, then draw the exploration action for
-    the envs' current observations with the new actor (pure; compiled by the driver).
-
-    Drawing that action here saves the rollout's next ``predict()`` call, a separate device dispatch
-    that would otherwise wait for these updates anyway. With gSDE that action is the first of the next rollout,
-    which starts with fresh exploration matrices (SB3's ``reset_noise`` at the start of ``collect_rollouts``): they
-    are drawn here, from the updated log_std, and returned for the driver to hold.
-
-    :param fns: the algorithm's functions (``update(state, batch, key, learning_rate, step)``).
-    :param batch_size: minibatch size (static).
-    :param gamma: discount (static).
-    :param n_steps: n-step return length (static).
-    :param state: the algorithm state; its ``key`` drives sampling and updates.
-    :param data: the replay storage.
-    :param chunk: staged transitions to write first.
-    :param chunk_count: valid rows of the chunk.
-    :param chunk_pos: ring position of the chunk's first row.
-    :param pos: ring write position after the chunk.
-    :param full: whether the ring has wrapped.
-    :param gradient_steps: number of updates (traced).
-    :param learning_rate: learning rate (traced).
-    :param stats: VecNormalize statistics or None.
-    :param next_obs: the envs' current observations (as ``predict`` sees them).
-    :param sde_noise: gSDE only: the matrices held now, shape (n_envs, latent_dim, action_dim) (only their shape
-        is used); None without gSDE.
-    :param static_steps: None, or ``gradient_steps`` known at compile time (the caller guarantees they are equal):
-        the loop then has a fixed trip count (see :meth:`OffPolicyAlgorithm._static_loop_length`).
-    :return: (state, storage, metrics averaged over the updates, actions in [-1, 1] for ``next_obs``, the fresh
-        gSDE matrices or None).
-    """
-    data = insert_chunk(data, chunk, chunk_count, chunk_pos)
-
-    def one_step(step: jax.Array, carry: tuple[Any, dict[str, jax.Array]]):
-        state, sums = carry
-        key, sample_key, update_key = update_keys(state.key)
-        batch = sample_transitions(data, sample_key, batch_size, pos, full, gamma, n_steps, stats)
-        state, metrics = fns.update(state.replace(key=key), batch, update_key, learning_rate, step)
-        return state, jax.tree_util.tree_map(jnp.add, sums, metrics)
-
-    metric_shapes = jax.eval_shape(
-        lambda s: fns.update(
-            s, sample_transitions(data, s.key, batch_size, pos, full, gamma, n_steps, stats), s.key, learning_rate, 0
-        )[1],
-        state,
-    )
-    zeros = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
-    trip_count = gradient_steps if static_steps is None else static_steps
-    state, sums = jax.lax.fori_loop(0, trip_count, one_step, (state, zeros))
-    # Means over the steps that computed each value: actor and alpha losses exist on policy steps only.
-    n_steps_done = jnp.maximum(gradient_steps, 1).astype(jnp.float32)
-    n_policy = jnp.maximum(sums.pop("policy_update", n_steps_done), 1.0)
-    means = {name: value / (n_policy if name in POLICY_METRICS else n_steps_done) for name, value in sums.items()}
-    key, act_key = jax.random.split(state.key)
-    actor_variables = fns.actor_variables(state)
-    if sde_noise is None:
-        actions = fns.act(actor_variables, next_obs, act_key, False)
-    else:
-        key, noise_key = jax.random.split(key)
-        sde_noise = fns.sample_exploration_noise(actor_variables, noise_key, sde_noise.shape[0])
-        actions = fns.act(actor_variables, next_obs, act_key, False, matrices_for_batch(sde_noise, next_obs))
-    return state.replace(key=key), data, means, actions, sde_noise
-
-
-def policy_steps_in(done: int, steps: int, delay: int) -> int:
-    """How many of the updates ``done + 1 .. done + steps`` are policy steps: those whose 1-based index is a
-    multiple of ``policy_delay`` (as the SAC family's ``update`` decides on the device)."""
-    return (done + steps) // delay - done // delay
-
-
-def update_keys(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """One gradient step's keys: (the state's next key, the minibatch's, the update's). The updates never change
-    the state's key otherwise, so the key after n steps depends on n alone (see :func:`act_after_updates`)."""
-    key, sample_key, update_key = jax.random.split(key, 3)
-    return key, sample_key, update_key
-
-
-def act_after_updates(fns: Any, actor_variables: Any, key: jax.Array, gradient_steps: jax.Array, next_obs: Any) -> jax.Array:
-    """The exploration action :func:`train_phase` draws after ``gradient_steps`` updates that leave the actor as it
-    is (critic-only steps between policy steps), computed without them: same actor, same key, same values (pure).
-
-    :param fns: the algorithm's functions.
-    :param actor_variables: the actor's variables before (and so after) those updates.
-    :param key: the state's key before them.
-    :param gradient_steps: their number (traced).
-    :param next_obs: the envs' current observations.
-    :return: actions in [-1, 1].
-    """
-    key = jax.lax.fori_loop(0, gradient_steps, lambda _, k: update_keys(k)[0], key)
-    _, act_key = jax.random.split(key)
-    return fns.act(actor_variables, next_obs, act_key, False)
-
-
-def train_phase_packed(
-    fns: Any,
-    batch_size: int,
-    gamma: float,
-    n_steps: int,
-    layout: PackedLayout,
-    state: Any,
-    data: ReplayData,
-    host_inputs: jax.Array,
-    sde_noise: jax.Array | None = None,
-    static_steps: int | None = None,
-) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
-    """:func:`train_phase` with every host input in one buffer (one host->device copy per call, see
-    :mod:`sbx_fast.common.host_transfer`).
-
-    :param layout: the buffer's layout (static): it packs (chunk, counters, learning_rate, stats, next_obs),
-        counters being int32 [chunk_count, chunk_pos, pos, full, gradient_steps].
-    :param host_inputs: the packed buffer.
-    :param static_steps: as in :func:`train_phase`.
-    :return: as :func:`train_phase`.
-    """
-    chunk, counters, learning_rate, stats, next_obs = unpack(host_inputs, layout)
-    chunk_count, chunk_pos, pos, full, gradient_steps = (counters[i] for i in range(5))
-    return train_phase(
-        fns,
-        batch_size,
-        gamma,
-        n_steps,
-        state,
-        data,
-        chunk,
-        chunk_count,
-        chunk_pos,
-        pos,
-        full != 0,
-        gradient_steps,
-        learning_rate,
-        stats,
-        next_obs,
-        sde_noise,
-        static_steps,
-    )
-
-
-def matrices_for_batch(sde_noise: jax.Array, obs: Any) -> jax.Array:
-    """One gSDE matrix per observation when the batch has one row per env; otherwise the first env's matrix for
-    all rows (SB3 uses its single ``exploration_mat`` when the batch size differs from the number of matrices).
-
-    :param sde_noise: matrices, shape (n_envs, latent_dim, action_dim).
-    :param obs: a batch of observations (array or dict of arrays).
-    :return: (batch, latent_dim, action_dim) or (latent_dim, action_dim).
-    """
-    batch = jax.tree_util.tree_leaves(obs)[0].shape[0]
-    return sde_noise if batch == sde_noise.shape[0] else sde_noise[0]
-
-
-# Metrics that only policy steps produce (averaged over those when policy_delay > 1).
-POLICY_METRICS = frozenset({"actor_loss", "ent_coef_loss"})
+from sbx_fast.drivers import select_driver
 
 
 class BoundNetwork:
@@ -249,7 +64,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
     Arguments are those of :class:`sbx_fast.SAC` (see there), with SB3's meaning and defaults.
     """
 
-    _metric_keys: ClassVar[dict[str, str]] = {}
+    driver_family: ClassVar[str] = "off_policy"
 
     @property
     def state(self) -> Any:
@@ -456,99 +271,12 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             self._sde_noise = jnp.zeros(shape.shape, shape.dtype)
 
     def _compile(self) -> None:
-        fns = self._fns
-        host = host_result_sharding()  # actions leave each call in host memory on a GPU (see host_transfer)
-
-        def act_deterministic(actor_params: Any, obs: Any) -> jax.Array:
-            return to_host_result(fns.act(actor_params, obs, None, True), host)
-
-        def act_stochastic(actor_params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-            key, sub = jax.random.split(key)
-            return to_host_result(fns.act(actor_params, obs, sub, False), host), key
-
-        def act_sde(
-            actor_params: Any, obs: Any, key: jax.Array, sde_noise: jax.Array, resample: jax.Array
-        ) -> tuple[jax.Array, jax.Array, jax.Array]:
-            key, noise_key, act_key = jax.random.split(key, 3)
-            fresh = fns.sample_exploration_noise(actor_params, noise_key, sde_noise.shape[0])
-            sde_noise = jnp.where(resample, fresh, sde_noise)
-            actions = fns.act(actor_params, obs, act_key, False, matrices_for_batch(sde_noise, obs))
-            return to_host_result(actions, host), sde_noise, key
-
-        buffer = self.replay_buffer
-        batch_size, gamma, n_steps = int(self.batch_size), float(self.gamma), int(getattr(buffer, "n_steps", 1))
-
-        def train(
-            layout: Any,
-            static_steps: int | None,
-            spec: FlatSpec,
-            flat_state: tuple[jax.Array, ...],
-            data: Any,
-            host_inputs: jax.Array,
-            sde_noise: Any,
-        ):
-            state = unflatten(flat_state, spec)
-            state, data, metrics, actions, sde_noise = train_phase_packed(
-                fns, batch_size, gamma, n_steps, layout, state, data, host_inputs, sde_noise, static_steps
-            )
-            flat_state = flatten(state, spec)
-            # The metrics go to host memory too: the logger holds one phase's metrics while the next call runs,
-            # so fresh device outputs would alternate between two addresses and XLA would re-record the whole
-            # program's CUDA graph before every launch (bench/command_buffer_log.py counts it). State and storage
-            # are donated and keep their addresses.
-            return flat_state, data, to_host_result(metrics, host), to_host_result(actions, host), sde_noise
-
-        def act_ahead(spec: FlatSpec, flat_state: tuple[jax.Array, ...], next_obs: Any, gradient_steps: jax.Array):
-            state = unflatten(flat_state, spec)
-            actions = act_after_updates(fns, fns.actor_variables(state), state.key, gradient_steps, next_obs)
-            return to_host_result(actions, host)
-
-        self._jit_act_ahead = jax.jit(act_ahead, static_argnums=0)
-        self._jit_act_deterministic = jax.jit(act_deterministic)
-        self._jit_act_stochastic = jax.jit(act_stochastic)
-        self._jit_act_sde = jax.jit(act_sde)
-        self._jit_train = jax.jit(train, static_argnums=(0, 1, 2), donate_argnums=(3, 4))
-        self._static_steps = self._static_loop_length()
-        # Drawing the next action ahead of a critic-only phase (see train()): on the CPU, where the host's work
-        # between two training calls is a sizeable part of an env step at UTD 1; with gSDE the phase also draws
-        # the next rollout's exploration matrices, so it keeps the action drawn at its end.
-        self._act_ahead = compute_platform() == "cpu" and not self.use_sde
-
-    def _static_loop_length(self) -> int | None:
-        """The number of gradient steps to compile as a constant, or None: every phase then runs a loop whose
-        trip count is an input (one compile for any count).
-
-        On a GPU, without XLA's loop command buffers (JAX's default flags), a loop with a traced trip count runs
-        from the host: before each iteration the device evaluates the condition and the host waits for it. A
-        constant trip count needs no such round trip (and a trip count of 1 is no loop at all): the training call
-        back to back went from 999 to 641 us on an H200 (``bench/step_overhead.py``, variant ``dynamic_steps``);
-        inside ``learn()`` the launch's host work hides most of it. The constant is the count a phase normally has;
-        other counts (the last phase of ``learn()``, episodic training, manual ``train()`` calls) take the
-        traced loop, so at most two programs are compiled. On the CPU the whole program, loop condition included,
-        runs on the host with no such wait, so the traced loop alone is kept (one compile).
-        """
-        if compute_platform() == "cpu":
-            return None
-        if self.gradient_steps > 0:
-            return int(self.gradient_steps)
-        if self.train_freq.unit == TrainFrequencyUnit.STEP:
-            return int(self.train_freq.frequency) * int(self.n_envs)
-        return None
+        """Choose the driver for this env and compile its calls (again after ``set_env`` to another kind of env)."""
+        self._driver = select_driver(self)
 
     # -- acting --------------------------------------------------------------------------------
     def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
-        if deterministic:
-            return np.asarray(self._jit_act_deterministic(self._actor_params(), obs))
-        if self.use_sde:
-            actions, self._sde_noise, key = self._jit_act_sde(
-                self._actor_params(), obs, self.state.key, self._sde_noise, np.bool_(self._sde_resample)
-            )
-            self._sde_resample = False
-            self.state = self.state.replace(key=key)
-            return np.asarray(actions)
-        actions, key = self._jit_act_stochastic(self._actor_params(), obs, self.state.key)
-        self.state = self.state.replace(key=key)
-        return np.asarray(actions)
+        return self._driver.predict_scaled(self, obs, deterministic)
 
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
@@ -574,6 +302,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         return self.policy.unscale_action(scaled_action), buffer_action
 
     # -- training ------------------------------------------------------------------------------
+    # -- training ------------------------------------------------------------------------------
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         """Run one training phase: ``gradient_steps`` updates in one compiled call.
 
@@ -582,56 +311,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         """
         if batch_size != self.batch_size:
             raise SbxFastInputError(f"batch_size is fixed at construction ({self.batch_size}); got {batch_size}")
-        learning_rate = float(self.lr_schedule(self._current_progress_remaining))
-        self.logger.record("train/learning_rate", learning_rate)
-        buffer = self.replay_buffer
-        chunk, count, chunk_pos = buffer.take_chunk()
-        next_obs, _ = batch_observation(self._last_obs, self.observation_space)
-        counters = np.array([count, chunk_pos, buffer.pos, buffer.full, gradient_steps], np.int32)
-        host_inputs, layout = pack(
-            (chunk, counters, np.float32(learning_rate), norm_stats_from_env(self._vec_normalize_env), next_obs)
-        )
-        static_steps = gradient_steps if gradient_steps == self._static_steps else None
-        # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
-        # no device sync); a phase without one logs no actor or entropy loss, as SB3's delayed algorithms.
-        delay = int(getattr(self._fns.config, "policy_delay", 1))
-        policy_steps = policy_steps_in(self._n_updates, gradient_steps, delay)
-        flat_state, spec = self._state.flat()
-        ahead = None
-        if self._act_ahead and not self._actor_changes(gradient_steps, delay):
-            # The actor leaves this phase as it enters it: draw the next action from it now, so the next env step
-            # need not wait for the updates and the host's work overlaps them (see act_after_updates).
-            ahead = self._jit_act_ahead(spec, flat_state, next_obs, np.int32(gradient_steps))
-        flat_state, buffer.data, metrics, actions, sde_noise = self._jit_train(
-            layout, static_steps, spec, flat_state, buffer.data, host_inputs, self._sde_noise
-        )
-        self._state.set_flat(flat_state, spec)
-        actions = actions if ahead is None else ahead
-        start_host_copy(actions)  # the next env step reads it: start its copy as soon as it is computed
-        if self.use_sde:
-            self._sde_noise, self._sde_resample, self._sde_noise_fresh = sde_noise, False, True
-        # Valid only while the envs still show this observation (checked by identity in _sample_action).
-        self._prefetched_action = (self._last_obs, actions)
-        self._n_updates += gradient_steps
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self._record_train_metrics(metrics, policy_steps > 0)
-
-    def _actor_changes(self, gradient_steps: int, delay: int) -> bool:
-        """Whether the next ``gradient_steps`` updates include a policy step (the only steps that change the actor),
-        counted on the state's own update counter (read once after the state is replaced, then kept on the host)."""
-        if self._state_updates is None:
-            self._state_updates = int(self.state.n_updates)
-        done, self._state_updates = self._state_updates, self._state_updates + gradient_steps
-        return policy_steps_in(done, gradient_steps, delay) > 0
-
-    def _record_train_metrics(self, metrics: dict[str, jax.Array], policy_updated: bool = True) -> None:
-        for name, value in metrics.items():
-            key = self._metric_keys.get(name)
-            if key is None or (name == "ent_coef_loss" and not self._fns.config.learn_ent_coef):
-                continue
-            if name in POLICY_METRICS and not policy_updated:
-                continue
-            self.logger.record(key, value)
+        self._driver.train(self, gradient_steps)
 
     def _on_step(self) -> None:
         """Hook called after each vec-env step."""
@@ -768,34 +448,9 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         :param progress_bar: show a progress bar.
         :return: self.
         """
-        if isinstance(self.env, BatchedJaxEnv):
-            from sbx_fast.agents.device import learn_off_policy  # a JAX env: the whole loop runs compiled
-
-            return learn_off_policy(
-                self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
-            )
-        total_timesteps, callback = self._setup_learn(
-            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        return self._driver.learn(
+            self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
         )
-        callback.on_training_start(locals(), globals())
-        while self.num_timesteps < total_timesteps:
-            rollout = self.collect_rollouts(
-                self.env,
-                train_freq=self.train_freq,
-                action_noise=self.action_noise,
-                callback=callback,
-                learning_starts=self.learning_starts,
-                replay_buffer=self.replay_buffer,
-                log_interval=log_interval,
-            )
-            if not rollout.continue_training:
-                break
-            if self.num_timesteps > 0 and self.num_timesteps > self.learning_starts:
-                gradient_steps = self.gradient_steps if self.gradient_steps >= 0 else rollout.episode_timesteps
-                if gradient_steps > 0:
-                    self.train(batch_size=self.batch_size, gradient_steps=gradient_steps)
-        callback.on_training_end()
-        return self
 
     # -- replay buffer files -------------------------------------------------------------------
     def save_replay_buffer(self, path: str | pathlib.Path) -> None:

@@ -20,6 +20,7 @@ from flax import struct
 from sbx_fast.agents.state import Trainable, create_trainable
 from sbx_fast.common.preprocessing import preprocess_obs
 from sbx_fast.common.rollout_buffer import RolloutData
+from sbx_fast.drivers.contract import MetricSpec
 from sbx_fast.nets import gsde
 from sbx_fast.nets.actor_critic import ActionDistribution, ActorCritic
 from sbx_fast.nets.policies import set_learning_rate
@@ -294,6 +295,12 @@ class PPOFunctions:
     tx: optax.GradientTransformation
     config: PPOConfig
     gsde: gsde.GSDEConfig | None = None
+
+    @property
+    def metrics(self) -> MetricSpec:
+        """SB3's PPO metrics (``std`` for Gaussian policies); ``n_epochs_run`` is counted, not logged."""
+        names = ("entropy_loss", "policy_gradient_loss", "value_loss", "approx_kl", "clip_fraction", "loss")
+        return MetricSpec({name: f"train/{name}" for name in (*names, "explained_variance", "std")}, policy_flag=None)
 
     def features(self, obs: Any) -> jax.Array:
         """Preprocessed float32 features (one-hot for discrete spaces, Dict entries concatenated)."""

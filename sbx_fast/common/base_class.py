@@ -29,6 +29,8 @@ from sbx_fast.common.preprocessing import batch_observation, check_observation_s
 from sbx_fast.common.save_util import load_from_zip_file, save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import check_learning_rate, get_schedule_fn, safe_mean, set_random_seed
+from sbx_fast.drivers import driver_matches
+from sbx_fast.drivers.schedule import progress_remaining
 from sbx_fast.envs.batched import BatchedJaxEnv, batch_jax_env, is_jax_env
 
 SelfBaseAlgorithm = TypeVar("SelfBaseAlgorithm", bound="BaseAlgorithm")
@@ -326,6 +328,8 @@ class BaseAlgorithm(ABC):
         self._vec_normalize_env = find_vec_normalize(env)
         if force_reset:
             self._last_obs = None
+        if getattr(self, "_driver", None) is not None and not driver_matches(self._driver, env):
+            self._compile()  # a JAX env after a gymnasium one (or back): the other driver
 
     def _check_n_envs(self, n_envs: int) -> None:
         """Hook: algorithms whose buffers depend on n_envs check it here."""
@@ -349,7 +353,7 @@ class BaseAlgorithm(ABC):
         self._custom_logger = True
 
     def _update_current_progress_remaining(self, num_timesteps: int, total_timesteps: int) -> None:
-        self._current_progress_remaining = 1.0 - float(num_timesteps) / float(max(total_timesteps, 1))
+        self._current_progress_remaining = progress_remaining(num_timesteps, total_timesteps)
 
     def _record_rollout_and_time(self) -> None:
         """Record the rollout/* and time/* statistics both host drivers log (SB3's keys), then dump the logger."""
@@ -519,6 +523,7 @@ class BaseAlgorithm(ABC):
             "lr_schedule",
             "_prefetched_action",
             "_sde_noise",
+            "_driver",
         ]
 
     def save(

@@ -5,13 +5,13 @@ When an algorithm is given a JAX env (``SAC("MlpPolicy", Pendulum(), n_envs=16)`
 one *chunk* of K vec-env steps as a ``lax.scan``: each step picks the action (uniform before
 ``learning_starts``, else the policy's), steps the N worlds, writes the transition into the device replay
 buffer and, every ``train_freq`` steps, runs ``gradient_steps`` updates through the very function the host
-driver compiles (:func:`sbx_fast.agents.off_policy.train_phase`), so both drivers apply the same updates to
+driver compiles (:func:`sbx_fast.drivers.train_call.train_phase`), so both drivers apply the same updates to
 the same transitions. Between chunks the host replays the chunk's per-step records to the callbacks (one
 ``on_step`` per vec-env step, as SB3 counts them), the episode statistics and the logger.
 
 What differs from the host loop, on purpose:
 
-- callbacks and the logger see the model as it is at the end of its chunk (``model.device_chunk_steps``,
+- callbacks and the logger see the model as it is at the end of its chunk (``model.devicechunk_steps_for``,
   default ``min(1000, steps / 4)`` vec-env steps, bounds that lag); a callback that stops training stops it
   at the end of the chunk;
 - the learning-rate schedule is evaluated on the host for every step of the chunk and passed in, so any
@@ -19,7 +19,7 @@ What differs from the host loop, on purpose:
 - ``train_freq`` must count steps (an episode count differs between worlds and seeds), and ``action_noise``
   is not supported.
 
-Many seeds (:func:`sbx_fast.agents.seeds.train_seeds`) vmap the same chunk over a leading seed axis. Everything that decides
+Many seeds (:func:`sbx_fast.drivers.seeds.train_seeds`) vmap the same chunk over a leading seed axis. Everything that decides
 control flow stays *outside* that axis: the step clock, the ring position, the "was there a training
 phase" flag and the algorithm's update counter ``n_updates`` (which times ``policy_delay``) are shared, so
 every ``lax.cond`` (warm-up, train every ``train_freq``, policy delay) stays a branch instead of becoming a
@@ -29,7 +29,6 @@ key alone; with several devices the seed axis is sharded across them.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
@@ -39,15 +38,20 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from sbx_fast.agents.off_policy import POLICY_METRICS, train_phase
 from sbx_fast.common.buffers import ReplayData, insert_chunk
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
+from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
+from sbx_fast.drivers.host_off_policy import HostOffPolicyDriver
+from sbx_fast.drivers.schedule import learning_rates_after
+from sbx_fast.drivers.train_call import train_phase
+from sbx_fast.drivers.train_log import phase_means, record_train_metrics
 from sbx_fast.envs.batched import BatchedJaxEnv
 from sbx_fast.envs.jax_env import State
 
 __all__ = [
     "ChunkRecord",
+    "DeviceOffPolicyDriver",
     "Clock",
     "OffPolicyCarry",
     "OffPolicySpec",
@@ -57,7 +61,7 @@ __all__ = [
 
 
 class OffPolicyCarry(struct.PyTreeNode):
-    """What one seed carries from step to step (vmapped over seeds by :func:`sbx_fast.agents.seeds.train_seeds`)."""
+    """What one seed carries from step to step (vmapped over seeds by :func:`sbx_fast.drivers.seeds.train_seeds`)."""
 
     algo: Any  # the algorithm's state; its n_updates is shared between seeds (see shared_axes)
     data: ReplayData  # replay storage, leading axes (buffer_size // n_envs, n_envs)
@@ -76,16 +80,6 @@ class Clock(struct.PyTreeNode):
     pos: jax.Array  # int32: ring write position of the replay buffer
     full: jax.Array  # bool: whether the ring has wrapped
     prefetched: jax.Array  # bool: the last step ended with a training phase, so carry.action is fresh
-
-
-class ChunkRecord(struct.PyTreeNode):
-    """Per-step records of one seed, leading axes (K, n_envs): what the host replays to callbacks and logs."""
-
-    rewards: jax.Array
-    dones: jax.Array
-    ep_returns: jax.Array  # return of the episode that ended at this step (0 where none did)
-    ep_lengths: jax.Array
-    metrics: dict[str, jax.Array]  # leading axis K: the training phase's means (0 on steps without one)
 
 
 @dataclass(frozen=True)
@@ -327,7 +321,7 @@ def _same_spec(a: OffPolicySpec, b: OffPolicySpec) -> bool:
     )
 
 
-def _run_for(model: Any) -> DeviceRun:
+def run_for(model: Any) -> DeviceRun:
     spec = make_spec(model)
     run = getattr(model, "_jit_device", None)
     if run is None or not _same_spec(run.spec, spec):
@@ -338,7 +332,7 @@ def _run_for(model: Any) -> DeviceRun:
     return run
 
 
-def _fresh_carry(model: Any, env_states: State, key: jax.Array) -> OffPolicyCarry:
+def fresh_carry(model: Any, env_states: State, key: jax.Array) -> OffPolicyCarry:
     n_envs = model.env.num_envs
     buffer = model.replay_buffer
     buffer.flush()
@@ -353,19 +347,13 @@ def _fresh_carry(model: Any, env_states: State, key: jax.Array) -> OffPolicyCarr
     )
 
 
-def _chunk_steps(model: Any, remaining_vec_steps: int) -> int:
-    chosen = getattr(model, "device_chunk_steps", None)
+def chunk_steps_for(model: Any, remaining_vec_steps: int) -> int:
+    chosen = getattr(model, "devicechunk_steps_for", None)
     if chosen is not None:
         if not isinstance(chosen, (int, np.integer)) or chosen < 1:
-            raise SbxFastInputError(f"device_chunk_steps must be an int >= 1, got {chosen!r}")
+            raise SbxFastInputError(f"devicechunk_steps_for must be an int >= 1, got {chosen!r}")
         return int(chosen)
     return int(min(1000, max(1, -(-remaining_vec_steps // 4))))
-
-
-def _learning_rates(model: Any, start: int, n_envs: int, count: int) -> np.ndarray:
-    """The host driver's rate at each step's training phase: the schedule at 1 - num_timesteps / total."""
-    total = max(model._total_timesteps, 1)
-    return np.array([model.lr_schedule(1.0 - (start + (i + 1) * n_envs) / total) for i in range(count)], np.float32)
 
 
 def learn_off_policy(
@@ -381,14 +369,14 @@ def learn_off_policy(
 
     :return: the model.
     """
-    run = _run_for(model)
+    run = run_for(model)
     fresh_env = reset_num_timesteps or model._last_obs is None
     total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
     env: BatchedJaxEnv = model.env
     n_envs = env.num_envs
     if fresh_env or run.carry is None:
         warm_key = jax.random.fold_in(model._key_from_seed(), 2)
-        run.carry = _fresh_carry(model, env.states, warm_key)
+        run.carry = fresh_carry(model, env.states, warm_key)
     else:
         run.carry = run.carry.replace(algo=model.state, data=model.replay_buffer.data)
     buffer = model.replay_buffer
@@ -401,13 +389,13 @@ def learn_off_policy(
     )
     callback.on_training_start(locals(), globals())
     remaining = -(-(total_timesteps - model.num_timesteps) // n_envs)
-    k = _chunk_steps(model, remaining)
-    delay = int(getattr(model._fns.config, "policy_delay", 1))
+    k = chunk_steps_for(model, remaining)
+    delay = model._fns.metrics.policy_delay
     spec = run.spec
     while model.num_timesteps < total_timesteps:
         n_active = min(k, -(-(total_timesteps - model.num_timesteps) // n_envs))
         start = model.num_timesteps
-        lrs = _learning_rates(model, start, n_envs, k)
+        lrs = learning_rates_after(model, start, n_envs, k)
         callback.on_rollout_start()
         carry, clock, records, trained = run.chunk(run.carry, run.clock, lrs, np.int32(n_active))
         run.carry, run.clock = carry, clock
@@ -417,7 +405,7 @@ def learn_off_policy(
         trained = np.asarray(trained)
         if trained.any():
             _record_train(model, records.metrics, trained, lrs, spec.gradient_steps, delay)
-        continue_training = _replay(model, callback, records, start, n_active, n_envs, log_interval)
+        continue_training = replay_chunk(model, callback, records, start, n_active, n_envs, log_interval)
         model.num_timesteps = start + n_active * n_envs
         model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
         callback.on_rollout_end()
@@ -430,54 +418,24 @@ def learn_off_policy(
 
 
 def _record_train(model: Any, metrics: dict, trained: np.ndarray, lrs: np.ndarray, gradient_steps: int, delay: int) -> None:
-    """Log the chunk's training as the host driver logs a phase, averaged over the chunk's phases (the actor's
-    and alpha's losses over the phases that had a policy step)."""
+    """Log the chunk's training as the host driver logs a phase, averaged over the chunk's phases (policy-step
+    metrics over the phases that had a policy step)."""
     phases = np.nonzero(trained)[0]
     before = model._n_updates + gradient_steps * np.arange(len(phases))
     had_policy = (before + gradient_steps) // delay > before // delay
     model._n_updates += gradient_steps * len(phases)
     model.logger.record("train/learning_rate", float(lrs[phases[-1]]))
     model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
-    for name, value in metrics.items():
-        key = model._metric_keys.get(name)
-        if key is None or (name == "ent_coef_loss" and not model._fns.config.learn_ent_coef):
-            continue
-        value = np.asarray(value)[phases]
-        if name in POLICY_METRICS:
-            if not had_policy.any():
-                continue
-            value = value[had_policy]
-        model.logger.record(key, float(np.mean(value)))
+    spec = model._fns.metrics
+    record_train_metrics(model.logger, spec, phase_means(spec, metrics, phases, had_policy), bool(had_policy.any()))
 
 
-def _replay(
-    model: Any, callback: Any, records: ChunkRecord, start: int, n_active: int, n_envs: int, log_interval: int | None
-) -> bool:
-    """Hand the chunk's steps to the callbacks and the episode statistics, one vec-env step at a time."""
-    rewards = np.asarray(records.rewards)
-    dones = np.asarray(records.dones) > 0
-    ep_returns, ep_lengths = np.asarray(records.ep_returns), np.asarray(records.ep_lengths)
-    no_infos: list[dict] = [{} for _ in range(n_envs)]
-    elapsed = round(time.time() - model.start_time / 1e9, 6)
-    continue_training = True
-    for i in range(n_active):
-        model.num_timesteps = start + (i + 1) * n_envs
-        infos = no_infos
-        ended = np.nonzero(dones[i])[0]
-        if len(ended):
-            infos = [{} for _ in range(n_envs)]
-            for j in ended:
-                episode = {"r": float(ep_returns[i, j]), "l": int(ep_lengths[i, j]), "t": elapsed}
-                infos[j] = {"episode": episode}
-                model.ep_info_buffer.append(episode)
-        if continue_training:
-            callback.update_locals({"rewards": rewards[i], "dones": dones[i], "infos": infos})
-            continue_training = bool(callback.on_step())
-        model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
-        for _ in ended:
-            model._episode_num += 1
-            if log_interval is not None and model._episode_num % log_interval == 0:
-                model._dump_logs()
-        if not continue_training:
-            break
-    return continue_training
+class DeviceOffPolicyDriver(HostOffPolicyDriver):
+    """The device driver of a replay-buffer model: ``learn()`` compiled on the device; ``predict()`` and a manual
+    ``train()`` are the host driver's (the same compiled calls)."""
+
+    on_device = True
+
+    def learn(self, model: Any, *args: Any) -> Any:
+        """As :func:`learn_off_policy` (arguments as ``model.learn``)."""
+        return learn_off_policy(model, *args)

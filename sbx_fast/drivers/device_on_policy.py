@@ -1,10 +1,10 @@
 """Device driver for PPO: rollout, time-out bootstrapping, GAE, epochs and minibatches in one compiled call.
 
-``PPO("MlpPolicy", Pendulum(), n_envs=N).learn()`` comes here (see :mod:`sbx_fast.agents.device` for the
+``PPO("MlpPolicy", Pendulum(), n_envs=N).learn()`` comes here (see :mod:`sbx_fast.drivers.device_off_policy` for the
 off-policy side and what the two share). Each call of the compiled iteration collects ``n_steps`` steps of
 the N worlds in a ``lax.scan``, with the keys the host driver uses (the rollout key split from
 ``state.key`` at the rollout's start, folded with the step index), then runs
-:meth:`~sbx_fast.agents.ppo_core.PPOFunctions.train_on_rollout`, the very function the host driver
+:meth:`~sbx_fast.agents.ppo.core.PPOFunctions.train_on_rollout`, the very function the host driver
 compiles. The hyperparameters of the update (learning rate, clip range: schedules) come from the host per
 iteration, so schedules never recompile. Callbacks then see each step of the rollout (``on_step`` per
 vec-env step) and the logger dumps every ``log_interval`` iterations, as on the host; a callback that
@@ -39,10 +39,11 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from sbx_fast.agents.device import ChunkRecord, _replay
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.rollout_buffer import RolloutData
 from sbx_fast.common.type_aliases import MaybeCallback
+from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
+from sbx_fast.drivers.host_on_policy import HostOnPolicyDriver
 from sbx_fast.envs.batched import BatchedJaxEnv
 from sbx_fast.envs.jax_env import State
 
@@ -259,7 +260,7 @@ def learn_on_policy(
             callback.on_rollout_start()
             at = start + k * per_iteration
             step_records = jax.tree_util.tree_map(lambda x, k=k: x[k], records)
-            continue_training = _replay(model, callback, step_records, at, model.n_steps, n_envs, None)
+            continue_training = replay_chunk(model, callback, step_records, at, model.n_steps, n_envs, None)
             model.num_timesteps = at + per_iteration
             callback.on_rollout_end()
             iteration += 1
@@ -280,3 +281,14 @@ def learn_on_policy(
     model._last_episode_starts = np.asarray(run["carry"].episode_starts) > 0
     callback.on_training_end()
     return model
+
+
+class DeviceOnPolicyDriver(HostOnPolicyDriver):
+    """The device driver of a rollout model: ``learn()`` compiled on the device (rollout and update in one
+    program); ``predict()`` is the host driver's."""
+
+    on_device = True
+
+    def learn(self, model: Any, *args: Any) -> Any:
+        """As :func:`learn_on_policy` (arguments as ``model.learn``)."""
+        return learn_on_policy(model, *args)

@@ -3,22 +3,22 @@
 The envs step on the host; each env step makes ONE compiled policy call (numpy observations in, numpy
 actions out: the values and log-probabilities are not needed until training and are recomputed there in
 one batched pass with the same parameters). Each training phase is ONE compiled call: GAE and all
-epochs x minibatches (see :meth:`sbx_fast.agents.ppo_core.PPOFunctions.train_on_rollout`).
+epochs x minibatches (see :meth:`sbx_fast.agents.ppo.core.PPOFunctions.train_on_rollout`).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
 
-from sbx_fast.agents.base import BaseAlgorithm, Policy
+from sbx_fast.common.base_class import BaseAlgorithm, Policy
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from sbx_fast.envs.batched import BatchedJaxEnv
+from sbx_fast.drivers import select_driver
 
 
 class OnPolicyPolicy(Policy):
@@ -40,6 +40,8 @@ class OnPolicyAlgorithm(BaseAlgorithm):
 
     Arguments are those of :class:`sbx_fast.PPO` (see there), with SB3's meaning and defaults.
     """
+
+    driver_family: ClassVar[str] = "on_policy"
 
     def __init__(
         self,
@@ -97,15 +99,28 @@ class OnPolicyAlgorithm(BaseAlgorithm):
     def _build_functions(self) -> Any:
         raise NotImplementedError
 
-    def _compile(self) -> None:
+    def _hyperparams(self) -> Any:
+        """The traced hyperparameters of the next update (learning rate and the algorithm's own)."""
         raise NotImplementedError
+
+    def _record_update(self, hp: Any, metrics: dict[str, Any]) -> None:
+        """Count and log one update (both drivers call it)."""
+        raise NotImplementedError
+
+    def _compile(self) -> None:
+        """Choose the driver for this env and compile its calls (again when the algorithm's functions change)."""
+        self._driver = select_driver(self)
+
+    def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
+        return self._driver.predict_scaled(self, obs, deterministic)
 
     def _collect_actions(self, obs: Any, step: int) -> np.ndarray:
         """Sampled actions for the vec-env observations ``obs`` (storage dtype) at rollout step ``step``."""
-        raise NotImplementedError
+        return self._driver.collect_actions(self, obs, step)
 
     def _on_rollout_start(self) -> None:
         """Hook: called before each rollout (draws its PRNG key and gSDE noise)."""
+        self._driver.on_rollout_start(self)
 
     # -- setup -----------------------------------------------------------------------------------
     def _sample_observation(self) -> Any:
@@ -213,8 +228,8 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         return True
 
     def train(self) -> None:
-        """Update the policy on the collected rollout (one compiled call)."""
-        raise NotImplementedError
+        """Update the policy on the collected rollout: advantages and every epoch and minibatch in one compiled call."""
+        self._driver.train(self)
 
     # -- logging and the loop --------------------------------------------------------------------
     def dump_logs(self, iteration: int = 0) -> None:
@@ -245,24 +260,6 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         :param progress_bar: show a progress bar.
         :return: self.
         """
-        if isinstance(self.env, BatchedJaxEnv):
-            from sbx_fast.agents.device_ppo import learn_on_policy  # a JAX env: rollout and update run compiled
-
-            return learn_on_policy(
-                self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
-            )
-        iteration = 0
-        total_timesteps, callback = self._setup_learn(
-            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        return self._driver.learn(
+            self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
         )
-        callback.on_training_start(locals(), globals())
-        while self.num_timesteps < total_timesteps:
-            if not self.collect_rollouts(self.env, callback, self.rollout_buffer, n_rollout_steps=self.n_steps):
-                break
-            iteration += 1
-            self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
-            if log_interval is not None and iteration % log_interval == 0:
-                self.dump_logs(iteration)
-            self.train()
-        callback.on_training_end()
-        return self

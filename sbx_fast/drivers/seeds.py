@@ -1,7 +1,7 @@
-"""Many seeds in one program: the device driver's chunk (:mod:`sbx_fast.agents.device`), vmapped over seeds.
+"""Many seeds in one program: the device driver's chunk (:mod:`sbx_fast.drivers.device_off_policy`), vmapped over seeds.
 
 Everything that decides control flow (the step clock, the ring position, the update counter) is shared by the
-seeds and never vmapped, so warm-up, train_freq and policy_delay stay real branches (see device.py's docstring);
+seeds and never vmapped, so warm-up, train_freq and policy_delay stay real branches (see device_off_policy.py's docstring);
 with several devices the seed axis is sharded across them.
 """
 
@@ -17,17 +17,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from sbx_fast.agents.device import (
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.drivers.device_off_policy import (
     Clock,
-    _chunk_steps,
-    _fresh_carry,
-    _learning_rates,
-    _run_for,
+    chunk_steps_for,
+    fresh_carry,
     make_spec,
     off_policy_chunk,
+    run_for,
     shared_axes,
 )
-from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.drivers.schedule import learning_rates_after
 from sbx_fast.envs.batched import BatchedJaxEnv
 
 __all__ = ["SeedsResult", "stack_seeds", "train_seeds", "unstack_seed"]
@@ -150,11 +150,11 @@ def train_seeds(
     env_states = jax.jit(jax.vmap(batched.reset_fn))(env_keys)
     carries = []
     for i, (model, seed) in enumerate(zip(models, seeds, strict=True)):
-        model.device_chunk_steps = chunk_steps
+        model.devicechunk_steps_for = chunk_steps
         model._total_timesteps = int(total_timesteps)
         model.start_time = time.time_ns()
         carries.append(
-            _fresh_carry(
+            fresh_carry(
                 model, jax.tree_util.tree_map(lambda x, i=i: x[i], env_states), jax.random.fold_in(jax.random.PRNGKey(seed), 2)
             )
         )
@@ -178,7 +178,7 @@ def train_seeds(
         donate_argnums=(0,),
     )
     n_envs = batched.num_envs
-    k = _chunk_steps(first, -(-int(total_timesteps) // n_envs))
+    k = chunk_steps_for(first, -(-int(total_timesteps) // n_envs))
     done_steps = 0
     episodes: list[list[np.ndarray]] = [[] for _ in seeds]
     n_phases = 0
@@ -186,7 +186,7 @@ def train_seeds(
     chunk_sizes: list[int] = []
     while done_steps * n_envs < total_timesteps:
         n_active = min(k, -(-(int(total_timesteps) - done_steps * n_envs) // n_envs))
-        lrs = _learning_rates(first, done_steps * n_envs, n_envs, k)
+        lrs = learning_rates_after(first, done_steps * n_envs, n_envs, k)
         chunk_start = time.perf_counter()
         carry, clock, records, trained = chunk(carry, clock, lrs, np.int32(n_active))
         n_phases += int(np.asarray(trained).sum())
@@ -225,7 +225,7 @@ def train_seeds(
         )
         model._episode_num = len(curve["ep_returns"])
         model._jit_device = None
-        run = _run_for(model)
+        run = run_for(model)
         run.carry, run.clock = own, clock
     wall_time = time.time() - start_time
     return SeedsResult(models, seeds, curves, wall_time, chunk_seconds=chunk_seconds, chunk_steps=chunk_sizes)

@@ -1,0 +1,265 @@
+"""The SB3-shaped SAC class over :mod:`sbx_fast.agents.sac.core`."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+import optax
+
+from sbx_fast.agents.sac.core import (
+    SACConfig,
+    SACFunctions,
+    SACState,
+)
+from sbx_fast.common.buffers import ReplayBuffer
+from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.noise import ActionNoise
+from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
+from sbx_fast.common.preprocessing import action_dim
+from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.nets.gsde import GSDEConfig
+from sbx_fast.nets.mlp import QEnsemble
+from sbx_fast.nets.policies import (
+    OffPolicyNetSpec,
+    SquashedGaussianActor,
+    make_optimizer,
+    parse_off_policy_kwargs,
+)
+
+# ---------------------------------------------------------------------------------------------
+# The SB3-shaped shell
+# ---------------------------------------------------------------------------------------------
+
+
+def parse_ent_coef(ent_coef: str | float) -> tuple[bool, float]:
+    """SB3's ``ent_coef``: "auto", "auto_<init>" or a fixed positive number.
+
+    :param ent_coef: the user's value.
+    :return: (learn it, initial value).
+    """
+    if isinstance(ent_coef, str):
+        if not ent_coef.startswith("auto"):
+            raise SbxFastInputError(f"ent_coef must be 'auto', 'auto_<init value>' or a float, got {ent_coef!r}")
+        init = 1.0
+        if "_" in ent_coef:
+            try:
+                init = float(ent_coef.split("_", 1)[1])
+            except ValueError as e:
+                raise SbxFastInputError(
+                    f"Cannot read the initial value in ent_coef={ent_coef!r} (expected e.g. 'auto_0.1')"
+                ) from e
+        if not init > 0:
+            raise SbxFastInputError(f"The initial value of ent_coef must be > 0, got {init}")
+        return True, init
+    value = float(ent_coef)
+    if not value > 0 or not np.isfinite(value):
+        raise SbxFastInputError(f"ent_coef must be > 0, got {ent_coef!r}")
+    return False, value
+
+
+def sde_config(spec: OffPolicyNetSpec) -> GSDEConfig | None:
+    """gSDE's options for the SAC family (None without ``use_sde``): squashed, and ``learn_features=True`` as SB3's
+    SAC actor sets it (the features the noise is linear in are trained through the noise and sigma_hat).
+
+    :param spec: the parsed policy_kwargs.
+    :return: the config.
+    """
+    if not spec.use_sde:
+        return None
+    return GSDEConfig(full_std=spec.full_std, use_expln=spec.use_expln, learn_features=True, squash_output=True)
+
+
+class SAC(OffPolicyAlgorithm):
+    """Soft Actor-Critic (SAC): off-policy maximum-entropy actor-critic.
+
+    Paper: https://arxiv.org/abs/1801.01290 and https://arxiv.org/abs/1812.05905.
+    Same constructor, defaults and behaviour as ``stable_baselines3.SAC``; the update is a
+    compiled JAX function and all gradient steps of a training phase run in one call.
+
+    :param policy: "MlpPolicy" (Box, Discrete, MultiDiscrete, MultiBinary observations) or
+        "MultiInputPolicy" (Dict observations).
+    :param env: the environment: a gymnasium.Env, an env id (str), or a VecEnv (ours or SB3's).
+    :param learning_rate: learning rate of all optimizers, a float or a schedule of progress_remaining.
+    :param buffer_size: size of the replay buffer.
+    :param learning_starts: how many env steps to collect (with random actions) before learning starts.
+    :param batch_size: minibatch size of each gradient step.
+    :param tau: soft update coefficient of the target networks ("Polyak update", between 0 and 1).
+    :param gamma: discount factor.
+    :param train_freq: update the model every ``train_freq`` steps; an int or a tuple
+        ``(frequency, "step" | "episode")``.
+    :param gradient_steps: gradient steps after each rollout; -1 means as many as env steps collected.
+    :param action_noise: action noise (in the policy's [-1, 1] space) for exploration; usually None for SAC.
+    :param replay_buffer_class: replay buffer class (a subclass of sbx_fast's ReplayBuffer); chosen
+        from the observation space and ``n_steps`` if None.
+    :param replay_buffer_kwargs: keyword arguments for the replay buffer.
+    :param optimize_memory_usage: store each observation once in the buffer (needs
+        ``replay_buffer_kwargs=dict(handle_timeout_termination=False)``).
+    :param n_steps: length of the n-step return (1: standard one-step targets).
+    :param ent_coef: entropy coefficient alpha: "auto" (learned, initial value 1), "auto_0.1" (learned,
+        initial value 0.1) or a fixed float.
+    :param target_update_interval: update the target networks every this many gradient steps.
+    :param target_entropy: target entropy when learning alpha; "auto" means -prod(action_space.shape).
+    :param policy_delay: update the actor and the entropy coefficient every this many critic updates
+        (not in SB3's SAC; SBX's, default 1: every step).
+    :param use_sde: generalized State-Dependent Exploration (gSDE, https://arxiv.org/abs/2005.05719) instead of
+        unstructured Gaussian noise: the noise is linear in the actor's last hidden layer, through an exploration
+        matrix held between resamples (smooth actions); in training, one matrix per gradient step.
+    :param sde_sample_freq: resample the gSDE exploration matrix every n steps; -1: only at the start of each rollout
+        (every ``train_freq``; never because an episode ended).
+    :param use_sde_at_warmup: use gSDE instead of uniform random actions during warm-up (``learning_starts``).
+    :param stats_window_size: number of episodes averaged for the rollout/* statistics.
+    :param tensorboard_log: folder for tensorboard logs (needs tensorboardX), or None.
+    :param policy_kwargs: network options: net_arch (list, or dict(pi=..., qf=...)), activation_fn,
+        n_critics, optimizer_class, optimizer_kwargs, normalize_images, dtype ("bfloat16" for bf16 matmuls);
+        for gSDE: log_std_init (-3), full_std (True), use_expln (False), clip_mean (2.0: the mean is clipped to
+        [-2, 2] before tanh, as SB3's hard tanh).
+    :param verbose: 0 no output, 1 info (training logs), 2 debug.
+    :param seed: seed of the PRNG keys, the warm-up actions and the environment.
+    :param device: accepted for compatibility; JAX runs on its default device (set JAX_PLATFORMS to choose).
+    :param n_envs: number of worlds stepped together when ``env`` is a JAX env (a ``sbx_fast.envs.jax_env.JaxEnv``,
+        trained by the device driver, :mod:`sbx_fast.drivers.device_off_policy`); None means 1. Only valid with a JAX env.
+    :param _init_setup_model: build the networks at construction (False when loading).
+    """
+
+    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
+    algo_name: ClassVar[str] = "SAC"
+    state: SACState
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        policy_delay: int = 1,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: str = "auto",
+        n_envs: int | None = None,
+        _init_setup_model: bool = True,
+    ) -> None:
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            n_envs=n_envs,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            use_sde_at_warmup=use_sde_at_warmup,
+        )
+        self.ent_coef = ent_coef
+        self.target_entropy = target_entropy
+        self.target_update_interval = target_update_interval
+        self.policy_delay = policy_delay
+        if not isinstance(target_update_interval, (int, np.integer)) or target_update_interval < 1:
+            raise SbxFastInputError(f"target_update_interval must be an int >= 1, got {target_update_interval!r}")
+        if not isinstance(policy_delay, (int, np.integer)) or isinstance(policy_delay, bool) or policy_delay < 1:
+            raise SbxFastInputError(f"policy_delay must be an int >= 1, got {policy_delay!r}")
+        parse_ent_coef(ent_coef)
+        if _init_setup_model:
+            self._setup_model()
+
+    # -- hooks of OffPolicyAlgorithm --------------------------------------------------------------
+    def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
+        return parse_off_policy_kwargs(self.policy_kwargs, use_sde=self.use_sde)
+
+    def _resolved_target_entropy(self) -> float:
+        if self.target_entropy == "auto":
+            return -float(np.prod(self.action_space.shape).astype(np.float32))
+        try:
+            return float(self.target_entropy)
+        except (TypeError, ValueError) as e:
+            raise SbxFastInputError(f"target_entropy must be 'auto' or a float, got {self.target_entropy!r}") from e
+
+    def _function_kwargs(self, spec: OffPolicyNetSpec) -> dict[str, Any]:
+        """The fields of :class:`SACFunctions` (the subclasses replace the critic and add their own)."""
+        learn_ent, init_ent = parse_ent_coef(self.ent_coef)
+        lr0 = self.lr_schedule(1.0)
+        n_actions = action_dim(self.action_space)
+        return dict(
+            observation_space=self.observation_space,
+            normalize_images=spec.normalize_images,
+            actor=SquashedGaussianActor(spec.pi_arch, n_actions, spec.activation_fn, spec.dtype, **spec.actor_sde_kwargs()),
+            critic=QEnsemble(spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype),
+            actor_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
+            critic_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
+            ent_tx=make_optimizer(optax.adam, {}, lr0),
+            config=SACConfig(
+                tau=float(self.tau),
+                target_update_interval=int(self.target_update_interval),
+                target_entropy=self._resolved_target_entropy(),
+                learn_ent_coef=learn_ent,
+                policy_delay=int(getattr(self, "policy_delay", 1)),  # models saved before policy_delay existed
+            ),
+            init_log_ent_coef=float(np.log(init_ent)),
+            sde=sde_config(spec),
+        )
+
+    def _build_functions(self, spec: OffPolicyNetSpec) -> SACFunctions:
+        return SACFunctions(**self._function_kwargs(spec))
+
+    def _actor_params(self) -> Any:
+        return self._fns.actor_variables(self.state)
+
+    def _excluded_save_params(self) -> list[str]:
+        return super()._excluded_save_params()
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 4,
+        tb_log_name: str = "SAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SAC:
+        """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
+
+        :param total_timesteps: number of env steps to train for.
+        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
+        :param log_interval: dump the logs every this many episodes.
+        :param tb_log_name: name of the tensorboard run.
+        :param reset_num_timesteps: restart the timestep count (False continues it).
+        :param progress_bar: show a progress bar (tqdm and rich).
+        :return: the trained model.
+        """
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)

@@ -1,0 +1,117 @@
+"""Host driver of the rollout algorithms (PPO, A2C): envs step on the host, each update is one compiled call.
+
+``learn()`` alternates the model's ``collect_rollouts`` (SB3's loop) and ``train()``; the actions of a rollout
+come from one compiled collection step, the update (advantages, then every epoch and minibatch) from one
+compiled call of the algorithm's ``train_on_rollout``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import jax
+import numpy as np
+
+from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
+from sbx_fast.common.preprocessing import batch_observation
+from sbx_fast.common.type_aliases import MaybeCallback
+
+if TYPE_CHECKING:
+    from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
+
+__all__ = ["HostOnPolicyDriver"]
+
+
+class HostOnPolicyDriver:
+    """The compiled calls of one on-policy model and the loop that uses them.
+
+    :param model: the model (its algorithm core ``model._fns`` must follow
+        :class:`~sbx_fast.drivers.contract.OnPolicyCore`).
+    """
+
+    on_device = False
+
+    def __init__(self, model: OnPolicyAlgorithm) -> None:
+        fns = model._fns
+        host = host_result_sharding()  # predict()'s actions leave the call in host memory on a GPU
+
+        def act_deterministic(params: Any, obs: Any) -> jax.Array:
+            return to_host_result(fns.act(params, obs, None, True), host)
+
+        def act_stochastic(params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+            key, sub = jax.random.split(key)
+            return to_host_result(fns.act(params, obs, sub, False), host), key
+
+        def collect(params: Any, obs: Any, rollout_key: jax.Array, step: jax.Array, noise_index: jax.Array) -> jax.Array:
+            step_key, sde_key = jax.random.split(rollout_key)
+            mats = None
+            if fns.gsde is not None:
+                # The same matrices until noise_index changes: SB3's reset_noise at rollout start / every sde_sample_freq.
+                n_envs = jax.tree_util.tree_leaves(obs)[0].shape[0]
+                mats = fns.exploration_matrices(params, jax.random.fold_in(sde_key, noise_index), n_envs)
+            return to_host_result(fns.act(params, obs, jax.random.fold_in(step_key, step), False, mats), host)
+
+        self.jit_act_deterministic = jax.jit(act_deterministic)
+        self.jit_act_stochastic = jax.jit(act_stochastic)
+        self.jit_collect = jax.jit(collect)
+        self.jit_train = jax.jit(fns.train_on_rollout, donate_argnums=(0,))
+        model._rollout_key = None
+
+    # -- acting ----------------------------------------------------------------------------------
+    def predict_scaled(self, model: OnPolicyAlgorithm, obs: Any, deterministic: bool) -> np.ndarray:
+        """Actions for a batch of observations (advances the model's key when sampling)."""
+        params = model.state.policy.params
+        if deterministic:
+            return np.asarray(self.jit_act_deterministic(params, obs))
+        actions, key = self.jit_act_stochastic(params, obs, model.state.key)
+        model.state = model.state.replace(key=key)
+        return np.asarray(actions)
+
+    def on_rollout_start(self, model: OnPolicyAlgorithm) -> None:
+        """Draw the rollout's key (its steps' keys and gSDE's matrices fold into it)."""
+        key, model._rollout_key = jax.random.split(model.state.key)
+        model.state = model.state.replace(key=key)
+
+    def collect_actions(self, model: OnPolicyAlgorithm, obs: Any, step: int) -> np.ndarray:
+        """The sampled actions of rollout step ``step``."""
+        noise_index = step // model.sde_sample_freq if model.use_sde and model.sde_sample_freq > 0 else 0
+        return np.asarray(
+            self.jit_collect(model.state.policy.params, obs, model._rollout_key, np.int32(step), np.int32(noise_index))
+        )
+
+    # -- training and the loop -------------------------------------------------------------------
+    def train(self, model: OnPolicyAlgorithm) -> None:
+        """One update on the collected rollout."""
+        hp = model._hyperparams()
+        last_obs, _ = batch_observation(model._last_obs, model.observation_space)
+        last_dones = np.asarray(model._last_episode_starts, np.float32)
+        jit_train = model._driver.jit_train  # _hyperparams may have rebuilt the driver (target_kl changed)
+        model.state, metrics = jit_train(model.state, model.rollout_buffer.data(), last_obs, last_dones, hp)
+        model._record_update(hp, metrics)
+
+    def learn(
+        self,
+        model: OnPolicyAlgorithm,
+        total_timesteps: int,
+        callback: MaybeCallback,
+        log_interval: int,
+        tb_log_name: str,
+        reset_num_timesteps: bool,
+        progress_bar: bool,
+    ) -> OnPolicyAlgorithm:
+        """SB3's on-policy loop: a rollout of ``n_steps``, then an update (arguments as ``model.learn``)."""
+        iteration = 0
+        total_timesteps, callback = model._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        callback.on_training_start(locals(), globals())
+        while model.num_timesteps < total_timesteps:
+            if not model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps):
+                break
+            iteration += 1
+            model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
+            if log_interval is not None and iteration % log_interval == 0:
+                model.dump_logs(iteration)
+            model.train()
+        callback.on_training_end()
+        return model

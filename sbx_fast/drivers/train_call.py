@@ -1,0 +1,199 @@
+"""The boundary around the off-policy training call, shared by the host and the device drivers.
+
+One training phase is ONE compiled call: it writes the freshly collected transitions into the device replay
+buffer, runs all ``gradient_steps`` updates in a ``lax.fori_loop`` (sampling each minibatch on the device), and
+draws the next exploration action with the new actor. The number of steps and the learning rate are traced
+inputs, so neither ``gradient_steps=-1`` nor a schedule ever recompiles. Every host input travels in one packed
+buffer (:mod:`sbx_fast.common.host_transfer`). The algorithm enters only through its
+:class:`~sbx_fast.drivers.contract.OffPolicyCore`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from sbx_fast.common.buffers import (
+    NormStats,
+    ReplayData,
+    insert_chunk,
+    sample_transitions,
+)
+from sbx_fast.common.host_transfer import (
+    PackedLayout,
+    unpack,
+)
+from sbx_fast.drivers.contract import OffPolicyCore
+
+
+def train_phase(
+    fns: OffPolicyCore,
+    batch_size: int,
+    gamma: float,
+    n_steps: int,
+    state: Any,
+    data: ReplayData,
+    chunk: ReplayData,
+    chunk_count: jax.Array,
+    chunk_pos: jax.Array,
+    pos: jax.Array,
+    full: jax.Array,
+    gradient_steps: jax.Array,
+    learning_rate: jax.Array,
+    stats: NormStats | None,
+    next_obs: Any,
+    sde_noise: jax.Array | None = None,
+    static_steps: int | None = None,
+) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
+    """Insert the staged transitions, run ``gradient_steps`` updates, then draw the exploration action for
+    the envs' current observations with the new actor (pure; compiled by the driver).
+
+    Drawing that action here saves the rollout's next ``predict()`` call, a separate device dispatch
+    that would otherwise wait for these updates anyway. With gSDE that action is the first of the next rollout,
+    which starts with fresh exploration matrices (SB3's ``reset_noise`` at the start of ``collect_rollouts``): they
+    are drawn here, from the updated log_std, and returned for the driver to hold.
+
+    :param fns: the algorithm's functions (an :class:`~sbx_fast.drivers.contract.OffPolicyCore`).
+    :param batch_size: minibatch size (static).
+    :param gamma: discount (static).
+    :param n_steps: n-step return length (static).
+    :param state: the algorithm state; its ``key`` drives sampling and updates.
+    :param data: the replay storage.
+    :param chunk: staged transitions to write first.
+    :param chunk_count: valid rows of the chunk.
+    :param chunk_pos: ring position of the chunk's first row.
+    :param pos: ring write position after the chunk.
+    :param full: whether the ring has wrapped.
+    :param gradient_steps: number of updates (traced).
+    :param learning_rate: learning rate (traced).
+    :param stats: VecNormalize statistics or None.
+    :param next_obs: the envs' current observations (as ``predict`` sees them).
+    :param sde_noise: gSDE only: the matrices held now, shape (n_envs, latent_dim, action_dim) (only their shape
+        is used); None without gSDE.
+    :param static_steps: None, or ``gradient_steps`` known at compile time (the caller guarantees they are equal):
+        the loop then has a fixed trip count (see :func:`sbx_fast.drivers.host_off_policy.static_loop_length`).
+    :return: (state, storage, metrics averaged over the updates, actions in [-1, 1] for ``next_obs``, the fresh
+        gSDE matrices or None).
+    """
+    data = insert_chunk(data, chunk, chunk_count, chunk_pos)
+
+    def one_step(step: jax.Array, carry: tuple[Any, dict[str, jax.Array]]):
+        state, sums = carry
+        key, sample_key, update_key = update_keys(state.key)
+        batch = sample_transitions(data, sample_key, batch_size, pos, full, gamma, n_steps, stats)
+        state, metrics = fns.update(state.replace(key=key), batch, update_key, learning_rate, step)
+        return state, jax.tree_util.tree_map(jnp.add, sums, metrics)
+
+    metric_shapes = jax.eval_shape(
+        lambda s: fns.update(
+            s, sample_transitions(data, s.key, batch_size, pos, full, gamma, n_steps, stats), s.key, learning_rate, 0
+        )[1],
+        state,
+    )
+    zeros = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
+    trip_count = gradient_steps if static_steps is None else static_steps
+    state, sums = jax.lax.fori_loop(0, trip_count, one_step, (state, zeros))
+    # Means over the steps that computed each value: actor and alpha losses exist on policy steps only.
+    n_steps_done = jnp.maximum(gradient_steps, 1).astype(jnp.float32)
+    metric_spec = fns.metrics
+    flag = metric_spec.policy_flag
+    n_policy = jnp.maximum(sums.pop(flag, n_steps_done), 1.0) if flag in sums else n_steps_done
+    means = {name: value / (n_policy if name in metric_spec.policy_step else n_steps_done) for name, value in sums.items()}
+    key, act_key = jax.random.split(state.key)
+    actor_variables = fns.actor_variables(state)
+    if sde_noise is None:
+        actions = fns.act(actor_variables, next_obs, act_key, False)
+    else:
+        key, noise_key = jax.random.split(key)
+        sde_noise = fns.sample_exploration_noise(actor_variables, noise_key, sde_noise.shape[0])
+        actions = fns.act(actor_variables, next_obs, act_key, False, matrices_for_batch(sde_noise, next_obs))
+    return state.replace(key=key), data, means, actions, sde_noise
+
+
+def policy_steps_in(done: int, steps: int, delay: int) -> int:
+    """How many of the updates ``done + 1 .. done + steps`` are policy steps: those whose 1-based index is a
+    multiple of ``policy_delay`` (as the SAC family's ``update`` decides on the device)."""
+    return (done + steps) // delay - done // delay
+
+
+def update_keys(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """One gradient step's keys: (the state's next key, the minibatch's, the update's). The updates never change
+    the state's key otherwise, so the key after n steps depends on n alone (see :func:`act_after_updates`)."""
+    key, sample_key, update_key = jax.random.split(key, 3)
+    return key, sample_key, update_key
+
+
+def act_after_updates(
+    fns: OffPolicyCore, actor_variables: Any, key: jax.Array, gradient_steps: jax.Array, next_obs: Any
+) -> jax.Array:
+    """The exploration action :func:`train_phase` draws after ``gradient_steps`` updates that leave the actor as it
+    is (critic-only steps between policy steps), computed without them: same actor, same key, same values (pure).
+
+    :param fns: the algorithm's functions.
+    :param actor_variables: the actor's variables before (and so after) those updates.
+    :param key: the state's key before them.
+    :param gradient_steps: their number (traced).
+    :param next_obs: the envs' current observations.
+    :return: actions in [-1, 1].
+    """
+    key = jax.lax.fori_loop(0, gradient_steps, lambda _, k: update_keys(k)[0], key)
+    _, act_key = jax.random.split(key)
+    return fns.act(actor_variables, next_obs, act_key, False)
+
+
+def train_phase_packed(
+    fns: OffPolicyCore,
+    batch_size: int,
+    gamma: float,
+    n_steps: int,
+    layout: PackedLayout,
+    state: Any,
+    data: ReplayData,
+    host_inputs: jax.Array,
+    sde_noise: jax.Array | None = None,
+    static_steps: int | None = None,
+) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
+    """:func:`train_phase` with every host input in one buffer (one host->device copy per call, see
+    :mod:`sbx_fast.common.host_transfer`).
+
+    :param layout: the buffer's layout (static): it packs (chunk, counters, learning_rate, stats, next_obs),
+        counters being int32 [chunk_count, chunk_pos, pos, full, gradient_steps].
+    :param host_inputs: the packed buffer.
+    :param static_steps: as in :func:`train_phase`.
+    :return: as :func:`train_phase`.
+    """
+    chunk, counters, learning_rate, stats, next_obs = unpack(host_inputs, layout)
+    chunk_count, chunk_pos, pos, full, gradient_steps = (counters[i] for i in range(5))
+    return train_phase(
+        fns,
+        batch_size,
+        gamma,
+        n_steps,
+        state,
+        data,
+        chunk,
+        chunk_count,
+        chunk_pos,
+        pos,
+        full != 0,
+        gradient_steps,
+        learning_rate,
+        stats,
+        next_obs,
+        sde_noise,
+        static_steps,
+    )
+
+
+def matrices_for_batch(sde_noise: jax.Array, obs: Any) -> jax.Array:
+    """One gSDE matrix per observation when the batch has one row per env; otherwise the first env's matrix for
+    all rows (SB3 uses its single ``exploration_mat`` when the batch size differs from the number of matrices).
+
+    :param sde_noise: matrices, shape (n_envs, latent_dim, action_dim).
+    :param obs: a batch of observations (array or dict of arrays).
+    :return: (batch, latent_dim, action_dim) or (latent_dim, action_dim).
+    """
+    batch = jax.tree_util.tree_leaves(obs)[0].shape[0]
+    return sde_noise if batch == sde_noise.shape[0] else sde_noise[0]
