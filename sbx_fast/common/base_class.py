@@ -23,12 +23,15 @@ import numpy as np
 from flax import serialization
 from gymnasium import spaces
 
+from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.continuity import ContinuityTracker, make_tracker
+from sbx_fast.common.env_inspect import find_vec_normalize, is_monitored
 from sbx_fast.common.errors import SaveFileError, SbxFastInputError, UnsupportedSpaceError
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
-from sbx_fast.common.save_util import load_from_zip_file, save_to_zip_file
+from sbx_fast.common.save_util import check_same_structure, load_from_zip_file, merge_parameters, save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from sbx_fast.common.utils import check_learning_rate, get_schedule_fn, safe_mean, set_random_seed
+from sbx_fast.common.utils import check_for_correct_spaces, check_learning_rate, get_schedule_fn, safe_mean, set_random_seed
+from sbx_fast.common.vec_env.base_vec_env import is_vec_env_like
 from sbx_fast.drivers import driver_matches
 from sbx_fast.drivers.schedule import progress_remaining
 from sbx_fast.envs.batched import BatchedJaxEnv, batch_jax_env, is_jax_env
@@ -37,88 +40,6 @@ SelfBaseAlgorithm = TypeVar("SelfBaseAlgorithm", bound="BaseAlgorithm")
 
 # XLA on CPU may decline a donation; that costs a copy, not correctness.
 warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
-
-
-def is_vec_env(env: Any) -> bool:
-    """Duck-typed VecEnv check: ours, SB3's, or anything with their interface.
-
-    :param env: the object.
-    :return: whether it is a vectorized environment.
-    """
-    return all(
-        hasattr(env, name) for name in ("num_envs", "step_async", "step_wait", "reset", "observation_space", "action_space")
-    )
-
-
-def find_vec_normalize(env: Any) -> Any:
-    """The VecNormalize (ours or SB3's) inside a VecEnv wrapper chain, or None.
-
-    :param env: the VecEnv.
-    :return: the VecNormalize wrapper.
-    """
-    while env is not None:
-        if all(hasattr(env, name) for name in ("obs_rms", "ret_rms", "get_original_obs", "normalize_obs")):
-            return env
-        env = getattr(env, "venv", None)
-    return None
-
-
-def _is_monitored(env: gym.Env) -> bool:
-    from sbx_fast.common.monitor import Monitor
-
-    while isinstance(env, gym.Wrapper):
-        if isinstance(env, Monitor) or type(env).__name__ == "Monitor":
-            return True
-        env = env.env
-    return False
-
-
-def _unwrapped_spec(env: Any) -> str:
-    spec = getattr(env, "spec", None)
-    return getattr(spec, "id", None) or type(env).__name__
-
-
-class Policy:
-    """What SB3 calls ``model.policy``: the networks plus action (un)scaling, reading parameters from the model.
-
-    :param model: the algorithm that owns the parameters.
-    """
-
-    def __init__(self, model: BaseAlgorithm) -> None:
-        self._model = model
-        self.observation_space = model.observation_space
-        self.action_space = model.action_space
-        self.squash_output = True
-
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
-        """Same as ``model.predict``."""
-        return self._model.predict(observation, state, episode_start, deterministic)
-
-    def scale_action(self, action: np.ndarray) -> np.ndarray:
-        """Map actions from [low, high] to [-1, 1].
-
-        :param action: actions in the env's bounds.
-        :return: scaled actions.
-        """
-        low, high = self.action_space.low, self.action_space.high
-        return 2.0 * ((action - low) / (high - low)) - 1.0
-
-    def unscale_action(self, scaled_action: np.ndarray) -> np.ndarray:
-        """Map actions from [-1, 1] to [low, high].
-
-        :param scaled_action: actions in [-1, 1].
-        :return: actions in the env's bounds.
-        """
-        low, high = self.action_space.low, self.action_space.high
-        return low + 0.5 * (scaled_action + 1.0) * (high - low)
-
-    def set_training_mode(self, mode: bool) -> None:
-        """Kept for SB3 compatibility: modes are arguments of the compiled functions here."""
-
-    def __repr__(self) -> str:
-        return (
-            f"{type(self._model).__name__}Policy(actor={self._model.actor!r}, critic={getattr(self._model, 'critic', None)!r})"
-        )
 
 
 class BaseAlgorithm(ABC):
@@ -242,11 +163,11 @@ class BaseAlgorithm(ABC):
 
         if is_jax_env(env) or isinstance(env, BatchedJaxEnv) or n_envs is not None:
             return batch_jax_env(env, n_envs)  # trained by the device driver
-        if is_vec_env(env):
+        if is_vec_env_like(env):
             return env
         if not isinstance(env, gym.Env):
             raise SbxFastInputError(f"env must be a gymnasium.Env, an env id (str) or a VecEnv, got {type(env).__name__}")
-        if monitor_wrapper and not _is_monitored(env):
+        if monitor_wrapper and not is_monitored(env):
             if verbose >= 1:
                 print("Wrapping the env with a `Monitor` wrapper")
             env = Monitor(env)
@@ -493,8 +414,8 @@ class BaseAlgorithm(ABC):
             params = serialization.msgpack_restore(state_bytes)
         current = serialization.to_state_dict(self.state)
         if not exact_match:
-            params = _merge(current, params)
-        _check_same_structure(current, params)
+            params = merge_parameters(current, params)
+        check_same_structure(current, params)
         restored = serialization.from_state_dict(self.state, params)
         self.state = jax.tree_util.tree_map(jnp.asarray, restored)
 
@@ -600,38 +521,3 @@ class BaseAlgorithm(ABC):
         if force_reset:
             model._last_obs = None
         return model
-
-
-def check_for_correct_spaces(env: Any, observation_space: gym.Space, action_space: gym.Space) -> None:
-    """Raise ValueError (as SB3 does) unless ``env`` has the given spaces.
-
-    :param env: the environment.
-    :param observation_space: the expected observation space.
-    :param action_space: the expected action space.
-    """
-    if observation_space != env.observation_space:
-        raise SbxFastInputError(f"Observation spaces do not match: {observation_space} != {env.observation_space}")
-    if action_space != env.action_space:
-        raise SbxFastInputError(f"Action spaces do not match: {action_space} != {env.action_space}")
-
-
-def _merge(current: Any, new: Any) -> Any:
-    if isinstance(current, dict) and isinstance(new, dict):
-        return {key: _merge(value, new[key]) if key in new else value for key, value in current.items()}
-    return new
-
-
-def _check_same_structure(current: Any, new: Any, path: str = "") -> None:
-    if isinstance(current, dict):
-        if not isinstance(new, dict):
-            raise SbxFastInputError(f"Parameter entry {path or '/'} should be a dict, got {type(new).__name__}")
-        missing, extra = set(current) - set(new), set(new) - set(current)
-        if missing or extra:
-            raise SbxFastInputError(
-                f"Parameter entries differ at {path or '/'}: missing {sorted(missing)}, unexpected {sorted(extra)}"
-            )
-        for key in current:
-            _check_same_structure(current[key], new[key], f"{path}/{key}")
-        return
-    if np.shape(current) != np.shape(new):
-        raise SbxFastInputError(f"Parameter {path} has shape {np.shape(new)}, expected {np.shape(current)}")

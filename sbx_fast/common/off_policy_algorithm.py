@@ -19,7 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
 
-from sbx_fast.common.base_class import BaseAlgorithm, Policy
+from sbx_fast.common.base_class import BaseAlgorithm
+from sbx_fast.common.bound_networks import BoundNetwork, Policy
 from sbx_fast.common.buffers import (
     DictReplayBuffer,
     NStepReplayBuffer,
@@ -35,31 +36,9 @@ from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
 from sbx_fast.drivers import select_driver
 
 
-class BoundNetwork:
-    """A flax module with the model's current parameters, callable on a batch of preprocessed inputs
-    (what ``model.actor`` / ``model.critic`` are in SB3).
-
-    :param module: the flax module.
-    :param get_params: returns its current parameters.
-    """
-
-    def __init__(self, module: Any, get_params: Any) -> None:
-        self.module = module
-        self._get_params = get_params
-
-    @property
-    def params(self) -> Any:
-        return self._get_params()
-
-    def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        return self.module.apply(self._get_params(), *args, **kwargs)
-
-    def __repr__(self) -> str:
-        return repr(self.module)
-
-
 class OffPolicyAlgorithm(BaseAlgorithm):
-    """Base of the SAC family: replay buffer, rollout collection, training phases, logging.
+    """Base of the replay-buffer algorithms (the SAC family, DQN): replay buffer, rollout collection, training
+    phases, logging. Box actions are stored in the policy's [-1, 1] space; Discrete ones as they are (SB3's rule).
 
     Arguments are those of :class:`sbx_fast.SAC` (see there), with SB3's meaning and defaults.
     """
@@ -254,13 +233,20 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self._fns = self._build_functions(spec)
         # The buffer first: it compiles its chunk insert on a background thread, alongside the init below.
         self.replay_buffer = self._make_replay_buffer()
-        self.state = self._fns.init(self._key_from_seed(), self._sample_observation(), action_dim(self.action_space))
+        # The networks' action width: the action dimension (Box), the number of actions (Discrete).
+        n_actions = int(self.action_space.n) if isinstance(self.action_space, spaces.Discrete) else action_dim(self.action_space)
+        self.state = self._fns.init(self._key_from_seed(), self._sample_observation(), n_actions)
         self.policy = Policy(self)
+        self._create_aliases()
+        self._compile()
+        self._reset_sde_noise()
+
+    def _create_aliases(self) -> None:
+        """The networks bound to the current parameters, under SB3's names (``model.actor``, ``model.critic``, and
+        on ``model.policy``); an algorithm with other networks (DQN's ``q_net``) names its own."""
         self.actor = BoundNetwork(self._fns.actor, self._actor_params)
         self.critic = BoundNetwork(self._fns.critic, self._critic_params)
         self.policy.actor, self.policy.critic = self.actor, self.critic
-        self._compile()
-        self._reset_sde_noise()
 
     def _reset_sde_noise(self) -> None:
         """Placeholder gSDE matrices for ``n_envs`` envs, stale: the first stochastic action draws real ones."""
@@ -281,25 +267,38 @@ class OffPolicyAlgorithm(BaseAlgorithm):
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Actions to take now (env bounds) and to store (policy's [-1, 1] space), as SB3 does.
+        """Actions to take now (env bounds) and to store, as SB3 does: Box actions are stored in the policy's
+        [-1, 1] space (with the noise added, then clipped), Discrete actions as they are.
 
         :param learning_starts: warm-up length (uniform random actions before it).
-        :param action_noise: noise added in [-1, 1] space, then clipped.
+        :param action_noise: noise added in [-1, 1] space, then clipped (Box only).
         :param n_envs: number of envs.
         :return: (actions for env.step, actions for the buffer).
         """
         prefetched, self._prefetched_action = self._prefetched_action, None
         if self.num_timesteps < learning_starts and not (self.use_sde and self.use_sde_at_warmup):
             unscaled_action = np.array([self.action_space.sample() for _ in range(n_envs)])
-        elif prefetched is not None and prefetched[0] is self._last_obs:
-            unscaled_action = self.policy.unscale_action(np.asarray(prefetched[1]).reshape((n_envs, *self.action_space.shape)))
         else:
-            unscaled_action, _ = self.predict(self._last_obs, deterministic=False)
+            fresh = prefetched[1] if prefetched is not None and prefetched[0] is self._last_obs else None
+            unscaled_action = self._exploration_action(fresh, n_envs)
+        if not isinstance(self.action_space, spaces.Box):
+            return unscaled_action, unscaled_action
         scaled_action = self.policy.scale_action(unscaled_action)
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         buffer_action = scaled_action
         return self.policy.unscale_action(scaled_action), buffer_action
+
+    def _exploration_action(self, prefetched: Any, n_envs: int) -> np.ndarray:
+        """The exploration action for ``self._last_obs`` in the env's action space, once past the warm-up.
+
+        :param prefetched: the action the last training call drew for these observations (policy's space), or None.
+        :param n_envs: number of envs.
+        :return: ``predict(deterministic=False)``'s actions, or the prefetched ones in the env's space.
+        """
+        if prefetched is None:
+            return self.predict(self._last_obs, deterministic=False)[0]
+        return self._to_env_actions(np.asarray(prefetched).reshape((n_envs, *self.action_space.shape)))
 
     # -- training ------------------------------------------------------------------------------
     # -- training ------------------------------------------------------------------------------

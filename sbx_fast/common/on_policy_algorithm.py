@@ -13,7 +13,8 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from sbx_fast.common.base_class import BaseAlgorithm, Policy
+from sbx_fast.common.base_class import BaseAlgorithm
+from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer

@@ -21,8 +21,9 @@ import zipfile
 from typing import Any
 
 import cloudpickle
+import numpy as np
 
-from sbx_fast.common.errors import SaveFileError
+from sbx_fast.common.errors import SaveFileError, SbxFastInputError
 from sbx_fast.version import __version__
 
 DATA_FILE = "data"
@@ -215,3 +216,27 @@ def load_pickle(path: str | pathlib.Path | io.BufferedIOBase) -> Any:
         with open(path, "rb") as f:
             return cloudpickle.load(f)
     return cloudpickle.load(path)
+
+
+def merge_parameters(current: Any, new: Any) -> Any:
+    """``current`` with the entries that ``new`` has replaced (``set_parameters(exact_match=False)``)."""
+    if isinstance(current, dict) and isinstance(new, dict):
+        return {key: merge_parameters(value, new[key]) if key in new else value for key, value in current.items()}
+    return new
+
+
+def check_same_structure(current: Any, new: Any, path: str = "") -> None:
+    """Raise a clear error unless ``new`` has the nested keys and the shapes of ``current``."""
+    if isinstance(current, dict):
+        if not isinstance(new, dict):
+            raise SbxFastInputError(f"Parameter entry {path or '/'} should be a dict, got {type(new).__name__}")
+        missing, extra = set(current) - set(new), set(new) - set(current)
+        if missing or extra:
+            raise SbxFastInputError(
+                f"Parameter entries differ at {path or '/'}: missing {sorted(missing)}, unexpected {sorted(extra)}"
+            )
+        for key in current:
+            check_same_structure(current[key], new[key], f"{path}/{key}")
+        return
+    if np.shape(current) != np.shape(new):
+        raise SbxFastInputError(f"Parameter {path} has shape {np.shape(new)}, expected {np.shape(current)}")

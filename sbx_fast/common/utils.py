@@ -8,6 +8,7 @@ import random
 from collections.abc import Iterable
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from sbx_fast.common.errors import SbxFastInputError, check
@@ -199,3 +200,16 @@ def configure_logger(
     elif verbose == 0:
         format_strings = [""]
     return configure(save_path, format_strings=format_strings)
+
+
+def check_for_correct_spaces(env: Any, observation_space: gym.Space, action_space: gym.Space) -> None:
+    """Raise ValueError (as SB3 does) unless ``env`` has the given spaces.
+
+    :param env: the environment.
+    :param observation_space: the expected observation space.
+    :param action_space: the expected action space.
+    """
+    if observation_space != env.observation_space:
+        raise SbxFastInputError(f"Observation spaces do not match: {observation_space} != {env.observation_space}")
+    if action_space != env.action_space:
+        raise SbxFastInputError(f"Action spaces do not match: {action_space} != {env.action_space}")

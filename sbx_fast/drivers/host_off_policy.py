@@ -8,7 +8,7 @@ reuses for ``predict`` between its runs.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -23,8 +23,8 @@ from sbx_fast.drivers.schedule import current_learning_rate
 from sbx_fast.drivers.train_call import act_after_updates, matrices_for_batch, policy_steps_in, train_phase_packed
 from sbx_fast.drivers.train_log import record_train_metrics
 
-if TYPE_CHECKING:
-    from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
+# The model: a sbx_fast.common.off_policy_algorithm.OffPolicyAlgorithm (drivers sit below the SB3 classes: never imported).
+OffPolicyAlgorithm = Any
 
 __all__ = ["HostOffPolicyDriver"]
 

@@ -7,7 +7,7 @@ compiled call of the algorithm's ``train_on_rollout``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import jax
 import numpy as np
@@ -16,8 +16,8 @@ from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
 from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.type_aliases import MaybeCallback
 
-if TYPE_CHECKING:
-    from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
+# The model: a sbx_fast.common.on_policy_algorithm.OnPolicyAlgorithm (drivers sit below the SB3 classes: never imported).
+OnPolicyAlgorithm = Any
 
 __all__ = ["HostOnPolicyDriver"]
 
