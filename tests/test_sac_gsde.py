@@ -41,7 +41,9 @@ class RecordNoise(BaseCallback):
         self.rollout_of_step.append(self.n_rollouts)
         obs = model._last_obs
         # The rollout's own compiled call, told not to resample: the action as a function of the given matrices.
-        expected, _, _ = model._driver.jit_act_sde(model._actor_params(), obs, model.state.key, model._sde_noise, np.bool_(False))
+        expected, _, _ = model._driver.jit_act_sde(
+            model._actor_params(), obs, model.state.key, model._sde_noise, np.bool_(False)
+        )
         taken = self.locals["buffer_actions"]
         self.max_action_error = max(self.max_action_error, float(np.max(np.abs(np.asarray(expected) - taken))))
         return True
