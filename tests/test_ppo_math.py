@@ -11,11 +11,8 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from sbx_fast.agents.ppo.core import (
-    PPOBatch,
-    PPOConfig,
-    PPOFunctions,
-    PPOHyperparams,
+from sbx_fast.agents.ppo.core import PPOBatch, PPOConfig, PPOFunctions, PPOHyperparams
+from sbx_fast.agents.ppo.losses import (
     bootstrap_timeouts,
     clipped_surrogate_loss,
     compute_gae,
