@@ -14,16 +14,16 @@ one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import os
-import re
 import sys
 import time
 from collections.abc import Sequence
 from typing import Any
 
-from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.errors import CliError, SbxFastInputError
+from sbx_fast.zoo.hyperparams import check_hyperparams, parse_hyperparams
+from sbx_fast.zoo.run_folders import BEST_MODEL_NAME, CONFIG_NAME, MODEL_NAME, latest_run, run_folder, safe_name
 
 # CLI name -> the class name sbx_fast exports. An algorithm is available here as soon as
 # ``getattr(sbx_fast, NAME)`` finds it (until then ``--algo NAME`` says it is not available yet);
@@ -40,15 +40,8 @@ PRESETS: dict[tuple[str, str], dict[str, Any]] = {
 DEFAULT_ALGO = "sac"
 DEFAULT_ENV = "Pendulum-v1"
 DEFAULT_TIMESTEPS = 20_000
-MODEL_NAME = "model.zip"
-BEST_MODEL_NAME = "best_model.zip"
-CONFIG_NAME = "config.json"
 # The eval env gets seeds the training envs (seed .. seed + n_envs - 1) never use.
 EVAL_SEED_OFFSET = 10_000
-
-
-class CliError(Exception):
-    """A user mistake: reported as one line on stderr, exit status 2."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -88,134 +81,6 @@ def _exported_algos() -> dict[str, type]:
 
 def _is_algorithm(obj: Any) -> bool:
     return isinstance(obj, type) and all(callable(getattr(obj, m, None)) for m in ("learn", "predict", "load"))
-
-
-def _safe_name(env_id: str) -> str:
-    # "ALE/Pong-v5" or "module:Env-v0" must not create sub-folders
-    return re.sub(r"[^\w.\-]+", "-", env_id)
-
-
-def run_folder(log_folder: str, algo: str, env_id: str, seed: int) -> str:
-    """:return: ``<log_folder>/<algo>_<env>_<seed>``, where ``train`` writes a run."""
-    return os.path.join(log_folder, f"{algo.lower()}_{_safe_name(env_id)}_{seed}")
-
-
-def latest_run(log_folder: str, algo: str, env_id: str, model_name: str = MODEL_NAME) -> str | None:
-    """The most recently saved model of ``algo`` on ``env_id`` under ``log_folder`` (any seed).
-
-    :return: the model's path, or None if there is none.
-    """
-    prefix = f"{algo.lower()}_{_safe_name(env_id)}_"
-    if not os.path.isdir(log_folder):
-        return None
-    candidates = []
-    for entry in os.listdir(log_folder):
-        path = os.path.join(log_folder, entry, model_name)
-        if entry.startswith(prefix) and entry[len(prefix) :].lstrip("-").isdigit() and os.path.isfile(path):
-            candidates.append((os.path.getmtime(path), path))
-    return max(candidates)[1] if candidates else None
-
-
-# ---------------------------------------------------------------------------------------------
-# --hyperparams key=value parsing
-# ---------------------------------------------------------------------------------------------
-
-_CONSTRUCTORS = {"dict": dict, "list": list, "tuple": tuple}
-_BARE_WORD = re.compile(r"[A-Za-z_][\w.\-]*")
-
-
-def _only_literals_and_constructors(tree: ast.Expression) -> bool:
-    """Whether ``tree`` holds nothing but literals and calls of dict / list / tuple with literal arguments."""
-    allowed = (
-        ast.Expression,
-        ast.Constant,
-        ast.List,
-        ast.Tuple,
-        ast.Dict,
-        ast.Set,
-        ast.Load,
-        ast.keyword,
-        ast.UnaryOp,
-        ast.USub,
-        ast.UAdd,
-        ast.Call,
-        ast.Name,
-    )
-    callees = set()
-    for node in ast.walk(tree):
-        if not isinstance(node, allowed):
-            return False
-        if isinstance(node, ast.Call):
-            if not (isinstance(node.func, ast.Name) and node.func.id in _CONSTRUCTORS):
-                return False
-            if any(kw.arg is None for kw in node.keywords):  # dict(**x)
-                return False
-            callees.add(id(node.func))
-        elif isinstance(node, ast.UnaryOp) and not isinstance(node.operand, ast.Constant):
-            return False
-    # a name may only be the callee of dict(...), list(...), tuple(...)
-    return all(id(node) in callees for node in ast.walk(tree) if isinstance(node, ast.Name))
-
-
-def parse_value(text: str) -> Any:
-    """A hyperparameter value: a Python literal, dict(...)/list(...)/tuple(...) of literals, or a bare word as a string.
-
-    ``1e-3`` -> 0.001, ``(1, "episode")`` -> a tuple, ``dict(net_arch=[64, 64])`` -> a dict,
-    ``auto_0.1`` or ``relu`` -> the string itself.
-
-    :param text: the text after ``key=``.
-    :return: the value.
-    """
-    try:
-        return ast.literal_eval(text)
-    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
-        pass
-    try:
-        tree = ast.parse(text.strip(), mode="eval")
-    except SyntaxError:
-        tree = None
-    if tree is not None and _only_literals_and_constructors(tree):
-        try:
-            return eval(compile(tree, "<hyperparams>", "eval"), {"__builtins__": {}}, dict(_CONSTRUCTORS))  # noqa: S307
-        except (TypeError, ValueError) as e:
-            raise CliError(f"bad hyperparameter value {text!r}: {e}") from None
-    if _BARE_WORD.fullmatch(text):
-        return text
-    raise CliError(
-        f"bad hyperparameter value {text!r}: expected a Python literal (1e-3, True, [64, 64], (1, 'step'), 'name') "
-        "or dict(...)/list(...)/tuple(...) of literals; quote names inside them, e.g. dict(activation_fn='relu')"
-    )
-
-
-def parse_hyperparams(items: Sequence[str]) -> dict[str, Any]:
-    """``["learning_rate=1e-3", "policy_kwargs=dict(net_arch=[64])"]`` -> a dict (the RL Zoo's ``key:value`` works too).
-
-    :param items: the ``--hyperparams`` arguments.
-    :return: hyperparameter name -> value.
-    """
-    hyperparams: dict[str, Any] = {}
-    for item in items:
-        match = re.match(r"\s*([A-Za-z_]\w*)\s*[=:](.*)\Z", item, re.DOTALL)
-        if match is None:
-            raise CliError(f"bad hyperparameter {item!r}: expected key=value, e.g. learning_rate=1e-3")
-        hyperparams[match.group(1)] = parse_value(match.group(2).strip())
-    return hyperparams
-
-
-def _check_hyperparams(algo_cls: type, hyperparams: dict[str, Any]) -> None:
-    import inspect
-
-    params = inspect.signature(algo_cls.__init__).parameters
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return
-    reserved = {"self", "env", "policy", "seed", "verbose", "_init_setup_model"}
-    valid = sorted(name for name in params if name not in reserved)
-    for key in hyperparams:
-        if key == "policy":
-            continue
-        if key not in valid:
-            hint = " (it is a command-line option)" if key in {"seed", "verbose", "env"} else ""
-            raise CliError(f"unknown hyperparameter {key!r} for {algo_cls.__name__}{hint}; valid: {', '.join(valid)}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -264,7 +129,7 @@ def train(args: argparse.Namespace) -> int:
     algo = args.algo.lower()
     algo_cls = resolve_algo(algo)
     hyperparams = {**PRESETS.get((algo, args.env), {}), **user_hyperparams}
-    _check_hyperparams(algo_cls, hyperparams)
+    check_hyperparams(algo_cls, hyperparams)
     env = _make_env(args.env, args.n_envs, args.seed)
     eval_env = _make_env(args.env, 1, args.seed + EVAL_SEED_OFFSET)
     policy = hyperparams.pop("policy", "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy")
@@ -415,7 +280,7 @@ def enjoy(args: argparse.Namespace) -> int:
         name = BEST_MODEL_NAME if args.load_best else MODEL_NAME
         model_path = latest_run(args.log_folder, algo, env_id, name)
         if model_path is None:
-            pattern = os.path.join(args.log_folder, f"{algo.lower()}_{_safe_name(env_id)}_<seed>", name)
+            pattern = os.path.join(args.log_folder, f"{algo.lower()}_{safe_name(env_id)}_<seed>", name)
             raise CliError(
                 f"no saved {algo} model for {env_id} (looked for {pattern}): train one with "
                 f"`sbx-fast train --algo {algo} --env {env_id}`, or pass --model PATH"

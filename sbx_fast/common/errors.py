@@ -23,3 +23,7 @@ def check(condition: bool, message: str, error: type[Exception] = SbxFastInputEr
     """Raise ``error(message)`` unless ``condition`` holds (an ``assert`` that survives ``python -O``)."""
     if not condition:
         raise error(message)
+
+
+class CliError(Exception):
+    """A user mistake: reported as one line on stderr, exit status 2."""

@@ -1,0 +1,1 @@
+"""The RL Zoo's jobs: hyperparameters given on the command line or in files, run folders."""
