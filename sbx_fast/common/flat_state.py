@@ -1,12 +1,11 @@
 """The algorithm state as a few buffers between the host driver's training calls.
 
 A compiled call pays for every argument and result buffer on the host (checking, donating, recording events,
-allocating): a jitted ``x + 1`` over 122 donated arrays costs 162 us per call on the 2-core CPU of bench/RESULTS.md,
-over 3 arrays 9 us (``bench/dispatch_args.py``). An off-policy state has over a hundred leaves (parameters, the Adam
+allocating), so a call over a hundred donated arrays costs many times one over three. An off-policy state has over a hundred leaves (parameters, the Adam
 moments and injected hyperparameters of three optimizers, running statistics, counters), paid on every env step at
 UTD 1. The driver hands them over as a few buffers instead: the small leaves of each dtype concatenated into one,
-each large leaf (a kernel, its Adam moments) as it is; CrossQ's UTD-1 ``learn()`` runs 1.11x faster, TQC's 1.06x
-(``bench/train_call_ab.py``). Inside the call the buffers are sliced back into the pytree (:func:`unflatten`) and
+each large leaf (a kernel, its Adam moments) as it is (concatenating those would cost a copy of them per call).
+Inside the call the buffers are sliced back into the pytree (:func:`unflatten`) and
 the new state is written back (:func:`flatten`); XLA fuses both into their neighbours.
 
 :class:`StateHolder` keeps the state as a pytree, as flat buffers, or both, and makes one from the other only

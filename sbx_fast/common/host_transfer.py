@@ -1,7 +1,7 @@
 """Host<->device traffic of the per-step compiled calls: one packed buffer in, small results out in host memory.
 
 Every numpy argument of a jitted call is its own host->device copy. On a GPU each copy costs tens of
-microseconds or more (measured in ``bench/step_overhead.py``), so a training call that takes the staged
+microseconds or more, so a training call that takes the staged
 transitions, five scalars, the learning rate and the next observations as separate arguments pays for a dozen
 copies per env step: more than the update's math at UTD 1. ``pack`` writes all of them into one uint8 buffer
 on the host; ``unpack`` (pure, inside the compiled call) slices it back into typed arrays, which XLA fuses
@@ -94,9 +94,8 @@ def compute_platform() -> str:
 def host_result_sharding() -> jax.sharding.Sharding | None:
     """Where a compiled call should leave a small result that the host reads right after (an action).
 
-    On a GPU, reading a device array (``np.asarray``) is a separate device->host transfer: about 0.35-0.45 ms
-    on the H100/H200 hosts we measured, more than a UTD-1 update's kernels (``bench/transfer_paths.py``;
-    ``bench/step_overhead.py``, whose variant ``device_action`` is the separate transfer). A ``jax.device_put``
+    On a GPU, reading a device array (``np.asarray``) is a separate device->host transfer, which can cost more
+    than a UTD-1 update's kernels. A ``jax.device_put``
     to this pinned-host sharding inside the compiled call makes the program write the result to host memory
     itself, and reading it costs microseconds. None on the CPU (its arrays are host memory already) and on
     backends without pinned host memory; the caller then leaves results where they are.

@@ -11,8 +11,7 @@ vec-env step) and the logger dumps every ``log_interval`` iterations, as on the 
 stops training stops it after the iteration (whose update has run).
 
 The next iteration is launched before the host reads the current one, so the accelerator is not idle
-while the host copies the records, runs the callbacks and logs (1.12x on the CPU with 64 worlds,
-``bench/ppo_device_ab.py``). The result is the same as running them one after the other: an
+while the host copies the records, runs the callbacks and logs. The result is the same as running them one after the other: an
 iteration launched ahead is dropped when a callback stops training, and launched again when a callback
 replaced the parameters (``set_parameters``) or changed a hyperparameter's value.
 
@@ -20,10 +19,8 @@ replaced the parameters (``set_parameters``) or changed a hyperparameter's value
 over iterations, each with its own hyperparameters from the host, as Brax's training epoch does). With more
 than one, callbacks and the logger see the model as it is at the end of its chunk, and a callback that stops
 training stops it at the end of the chunk, as with the off-policy device driver's ``device_chunk_steps``. A run
-whose iterations are not a multiple of K ends with a shorter chunk (one more compile, once).
-On an H100 with the MJX quadruped (512 worlds x 16 steps), K = 15 gave 1.06x Brax PPO's env steps/s
-and K = 1 0.98x: one launch and one host turn per iteration cost ~12 ms of its ~170 ms (bench/RESULTS.md,
-"H100, calls 23-24").
+whose iterations are not a multiple of K ends with a shorter chunk (one more compile, once). A larger K
+saves one launch and one host turn per iteration, which matters on an accelerator where an iteration is short.
 
 Not supported here yet: gSDE (``use_sde``) and many seeds at once (``train_seeds`` is off-policy only).
 """

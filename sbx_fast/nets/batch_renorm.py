@@ -127,9 +127,8 @@ def renorm_train(
     The output equals normalizing with :func:`batch_renorm_statistics`' mean and variance, and its gradient equals
     automatic differentiation's (through the batch mean and variance; r and d without gradient). The backward pass
     needs only two sums over the batch (of the output's cotangent, and of it times the centered input) and one
-    elementwise pass, where autodiff's has more reductions and batch-sized intermediates: CrossQ's critic update
-    (three of these layers over 512 rows) ~7% faster on a CPU (``bench/crossq_critic_cost.py``). (One variadic
-    ``lax.reduce`` for the two sums, as in TQC's loss, was slower here than XLA:CPU's library reductions.)
+    elementwise pass, where autodiff's has more reductions and batch-sized intermediates. (One variadic
+    ``lax.reduce`` for the two sums, as in TQC's loss, was slower than XLA:CPU's library reductions.)
 
     :param x: inputs, shape (batch, features).
     :param scale: per-feature scale.

@@ -39,7 +39,7 @@ def truncated_quantile_target(
 
     sb3-contrib sorts the pooled atoms and keeps the first ``n_target_quantiles``. The loss is a mean over the
     kept atoms, so their order does not matter: here a mask marks them instead, found with ``top_k`` of the few
-    largest (an XLA sort of 256 x 50 atoms costs ~10x more on a CPU). Exactly ``n_target_quantiles`` atoms per
+    largest (an XLA sort of all the pooled atoms costs far more). Exactly ``n_target_quantiles`` atoms per
     sample are kept; among tied values which copy is dropped does not change the loss.
 
     :param rewards: shape (batch,).
@@ -103,9 +103,7 @@ def _quantile_huber(quantiles: jax.Array, target: jax.Array, keep: jax.Array) ->
 
 def _quantile_huber_fwd(quantiles: jax.Array, target: jax.Array, keep: jax.Array) -> tuple[jax.Array, tuple]:
     # The slopes come out of the forward pass's own loop over the pairs: XLA's autodiff of the forward would
-    # materialize the pairwise intermediates (~5x slower on a CPU), and a backward pass that recomputes delta
-    # and weight is a second loop. Layout, variadic reduce and this fusion: TQC's gradient steps/s at UTD 20 on
-    # this CPU 164 -> 185 -> 190 (in-process A/B); vs SBX 1.05x -> 1.14x at UTD 20, 1.12x -> 1.26x at UTD 1.
+    # materialize the pairwise intermediates, and a backward pass that recomputes delta and weight is a second loop.
     loss, d_quantiles, d_target, count = _quantile_huber_sums(quantiles, target, keep)
     return loss, (d_quantiles / count, d_target / count, keep)
 
