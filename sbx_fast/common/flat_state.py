@@ -1,12 +1,13 @@
 """The algorithm state as a few buffers between the host driver's training calls.
 
 A compiled call pays for every argument and result buffer on the host (checking, donating, recording events,
-allocating), so a call over a hundred donated arrays costs many times one over three. An off-policy state has over a hundred leaves (parameters, the Adam
-moments and injected hyperparameters of three optimizers, running statistics, counters), paid on every env step at
-UTD 1. The driver hands them over as a few buffers instead: the small leaves of each dtype concatenated into one,
-each large leaf (a kernel, its Adam moments) as it is (concatenating those would cost a copy of them per call).
-Inside the call the buffers are sliced back into the pytree (:func:`unflatten`) and
-the new state is written back (:func:`flatten`); XLA fuses both into their neighbours.
+allocating), so a call over a hundred donated arrays costs many times one over three. An off-policy state has
+over a hundred leaves (parameters, the Adam moments and injected hyperparameters of three optimizers, running
+statistics, counters), paid on every env step at UTD 1. The driver hands them over as a few buffers instead: the
+small leaves of each dtype concatenated into one, each large leaf (a kernel, its Adam moments) as it is
+(concatenating those would cost a copy of them per call). Inside the call the buffers are sliced back into the
+pytree (:func:`unflatten`) and the new state is written back (:func:`flatten`); XLA fuses both into their
+neighbours.
 
 :class:`StateHolder` keeps the state as a pytree, as flat buffers, or both, and makes one from the other only
 when asked: the training loop passes the flat form from call to call and never builds the pytree, while

@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 import pathlib
 from functools import partial
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import jax
 import jax.numpy as jnp
@@ -28,6 +28,7 @@ from sbx_fast.common.buffers import (
 )
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.flat_state import StateHolder
+from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
 from sbx_fast.common.save_util import load_pickle, save_pickle
@@ -234,7 +235,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         # The buffer first: it compiles its chunk insert on a background thread, alongside the init below.
         self.replay_buffer = self._make_replay_buffer()
         # The networks' action width: the action dimension (Box), the number of actions (Discrete).
-        n_actions = int(self.action_space.n) if isinstance(self.action_space, spaces.Discrete) else action_dim(self.action_space)
+        discrete = isinstance(self.action_space, spaces.Discrete)
+        n_actions = int(self.action_space.n) if discrete else action_dim(self.action_space)
         self.state = self._fns.init(self._key_from_seed(), self._sample_observation(), n_actions)
         self.policy = Policy(self)
         self._create_aliases()
@@ -447,9 +449,10 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         :param progress_bar: show a progress bar.
         :return: self.
         """
-        return self._driver.learn(
-            self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
-        )
+        with interrupt_guard():  # one SIGINT handler for the run: donating calls defer a Ctrl-C to their end
+            return self._driver.learn(
+                self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
+            )
 
     # -- replay buffer files -------------------------------------------------------------------
     def save_replay_buffer(self, path: str | pathlib.Path) -> None:
@@ -474,3 +477,6 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         if buffer.observation_space != self.observation_space or buffer.action_space != self.action_space:
             raise SbxFastInputError("The replay buffer's spaces do not match the model's")
         self.replay_buffer = buffer
+
+
+SelfOffPolicyAlgorithm = TypeVar("SelfOffPolicyAlgorithm", bound="OffPolicyAlgorithm")

@@ -8,7 +8,7 @@ epochs x minibatches (see :meth:`sbx_fast.agents.ppo.core.PPOFunctions.train_on_
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 from gymnasium import spaces
@@ -16,6 +16,7 @@ from gymnasium import spaces
 from sbx_fast.common.base_class import BaseAlgorithm
 from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -261,6 +262,10 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         :param progress_bar: show a progress bar.
         :return: self.
         """
-        return self._driver.learn(
-            self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
-        )
+        with interrupt_guard():  # one SIGINT handler for the run: donating calls defer a Ctrl-C to their end
+            return self._driver.learn(
+                self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
+            )
+
+
+SelfOnPolicyAlgorithm = TypeVar("SelfOnPolicyAlgorithm", bound="OnPolicyAlgorithm")

@@ -40,6 +40,7 @@ from flax import struct
 
 from sbx_fast.common.buffers import ReplayData, insert_chunk
 from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.interrupts import critical_section
 from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
 from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
 from sbx_fast.drivers.host_off_policy import HostOffPolicyDriver
@@ -397,11 +398,12 @@ def learn_off_policy(
         start = model.num_timesteps
         lrs = learning_rates_after(model, start, n_envs, k)
         callback.on_rollout_start()
-        carry, clock, records, trained = run.chunk(run.carry, run.clock, lrs, np.int32(n_active))
-        run.carry, run.clock = carry, clock
-        model.state = carry.algo
-        buffer.data = carry.data
-        buffer.pos, buffer.full = int(clock.pos), bool(clock.full)
+        with critical_section():  # the carry (state, storage, envs) is donated: hold the new one before a Ctrl-C
+            carry, clock, records, trained = run.chunk(run.carry, run.clock, lrs, np.int32(n_active))
+            run.carry, run.clock = carry, clock
+            model.state = carry.algo
+            buffer.data = carry.data
+            buffer.pos, buffer.full = int(clock.pos), bool(clock.full)
         trained = np.asarray(trained)
         if trained.any():
             _record_train(model, records.metrics, trained, lrs, spec.gradient_steps, delay)

@@ -17,6 +17,7 @@ import numpy as np
 from sbx_fast.common.buffers import norm_stats_from_env
 from sbx_fast.common.flat_state import FlatSpec, flatten, unflatten
 from sbx_fast.common.host_transfer import compute_platform, host_result_sharding, pack, start_host_copy, to_host_result
+from sbx_fast.common.interrupts import critical_section
 from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
 from sbx_fast.drivers.schedule import current_learning_rate
@@ -140,14 +141,15 @@ class HostOffPolicyDriver:
             # The actor leaves this phase as it enters it: draw the next action from it now, so the next env step
             # need not wait for the updates and the host's work overlaps them (see act_after_updates).
             ahead = self.jit_act_ahead(spec, flat_state, next_obs, np.int32(gradient_steps))
-        flat_state, buffer.data, metrics, actions, sde_noise = self.jit_train(
-            layout, static_steps, spec, flat_state, buffer.data, host_inputs, model._sde_noise
-        )
-        model._state.set_flat(flat_state, spec)
+        with critical_section():  # state and storage are donated: a Ctrl-C waits until the new ones are held
+            flat_state, buffer.data, metrics, actions, sde_noise = self.jit_train(
+                layout, static_steps, spec, flat_state, buffer.data, host_inputs, model._sde_noise
+            )
+            model._state.set_flat(flat_state, spec)
+            if model.use_sde:
+                model._sde_noise, model._sde_resample, model._sde_noise_fresh = sde_noise, False, True
         actions = actions if ahead is None else ahead
         start_host_copy(actions)  # the next env step reads it: start its copy as soon as it is computed
-        if model.use_sde:
-            model._sde_noise, model._sde_resample, model._sde_noise_fresh = sde_noise, False, True
         # Valid only while the envs still show this observation (checked by identity in _sample_action).
         model._prefetched_action = (model._last_obs, actions)
         model._n_updates += gradient_steps

@@ -13,6 +13,7 @@ import jax
 import numpy as np
 
 from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
+from sbx_fast.common.interrupts import critical_section
 from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.type_aliases import MaybeCallback
 
@@ -86,7 +87,8 @@ class HostOnPolicyDriver:
         last_obs, _ = batch_observation(model._last_obs, model.observation_space)
         last_dones = np.asarray(model._last_episode_starts, np.float32)
         jit_train = model._driver.jit_train  # _hyperparams may have rebuilt the driver (target_kl changed)
-        model.state, metrics = jit_train(model.state, model.rollout_buffer.data(), last_obs, last_dones, hp)
+        with critical_section():  # the state is donated: a Ctrl-C waits until the new one is held
+            model.state, metrics = jit_train(model.state, model.rollout_buffer.data(), last_obs, last_dones, hp)
         model._record_update(hp, metrics)
 
     def learn(
