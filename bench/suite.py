@@ -1,31 +1,53 @@
 #!/usr/bin/env python
-"""The benchmark suite (issue 7): sbx_fast against SB3 / sb3-contrib (PyTorch) and SBX (sbx-rl), per algorithm and env.
+"""The benchmark suite: sbx_fast against SB3 / sb3-contrib (PyTorch) and SBX (sbx-rl), per algorithm and env.
 
-For each algorithm (sac, tqc, crossq, droq, ppo) and env (Pendulum-v1, HalfCheetah-v5,
-sbx_fast/ElasticQuadruped-v0) it trains every library with the same hyperparameters (``ARG_TABLE`` maps
-each library's class and argument names), one fresh process per library and run, the libraries alternated
-run by run, over several seeds, and reports per run: steady env steps/s and gradient steps/s, time to the
-first update (the compile: cold, and warm when ``--jax-cache`` is on), peak memory (host RSS; GPU: JAX's
-``peak_bytes_in_use`` with preallocation off, ``torch.cuda.max_memory_allocated``), ``predict()`` latency
-(p50/p99, warm-up excluded), and the final deterministic evaluation return (mean, std and 95% interval over
-seeds); plus evaluation curves (return against training wall-clock, evaluation time left out).
+Every library trains with the same hyperparameters (``ALGORITHMS`` maps each library's class and argument names;
+the values are written once, with canonical names, and translated), and every ratio is sbx_fast's value over
+another library's measured in the same run. Three ways to measure (``--mode``, set by the preset):
 
-Output under ``--out-dir`` (default bench/results/): ``suite_<name>.md`` (the tables, ratios to SB3 and to
-SBX in their own columns, machine / versions / command / hygiene in the header), ``suite_<name>.jsonl`` (one
-record per run), ``suite_<name>_speed.png`` and ``suite_<name>_curves_<env>.png``. The report is rewritten
-after every run, so a suite cut short still leaves what it measured.
+``run`` (presets ``smoke``, ``cpu``, ``gpu``, ``sac_pendulum``, ``ppo``): one fresh process per library and
+    run, the libraries alternated run by run (the first one rotates every seed), over several seeds: steady env
+    steps/s and gradient steps/s (from a callback that timestamps every env step: after ``learning_starts + skip``;
+    on-policy from the step after the first update, with collection and update time per rollout), the time to the
+    first update (the compile: cold, and warm when ``--jax-cache`` is on), peak memory (host RSS; GPU: JAX's
+    ``peak_bytes_in_use`` with preallocation off, ``torch.cuda.max_memory_allocated``), ``predict()`` latency
+    (p50/p99, warm-up excluded), the final deterministic return (mean, std and 95% interval over seeds), the
+    continuity cost of the training actions, and evaluation curves (return against training wall-clock).
+``interleaved`` (preset ``family``): one process per (algorithm, UTD) holds every library's model, warms them up
+    (buffer filled, everything compiled), then times ``--chunks`` alternating ``learn()`` chunks of the same length
+    per model, the order flipping every round, so a load change on a shared machine hits all libraries alike:
+    median env steps/s and gradient steps/s over chunks, and the median of the per-round ratios sbx_fast / SBX
+    (steadier than the ratio of the medians when the machine's speed drifts).
+``device`` (preset ``device``): sbx_fast's device driver (SAC on the JAX Pendulum, the whole loop compiled) for
+    each ``--n-envs`` and ``--device-seeds`` (several seeds: ``sbx_fast.train_seeds``, one program vmapped over
+    them; the first chunk, which compiles, left out; one seed: an untimed ``learn()`` of the timed length first,
+    since the device driver compiles a program per number of chunks), against the host drivers of ``--libs`` on
+    gymnasium's Pendulum-v1 (untimed ``learn()`` calls first): env steps/s, gradient steps/s, UTD, ratios to SBX's
+    and SB3's host drivers.
 
-    python bench/suite.py --preset smoke                 # a minute or two: Pendulum, tiny budgets
-    python bench/suite.py --preset cpu                   # ~40 min on 2 cores: Pendulum, all algorithms, 3 seeds
-    python bench/suite.py --preset gpu                   # one 10-minute call on an H100 machine (bench/README.md)
-    python bench/suite.py --preset smoke --libs sbx_fast --algos sac,ppo --steps 400
+    python bench/suite.py --preset smoke                 # a few minutes: Pendulum, every algorithm, tiny budgets
+    python bench/suite.py --preset cpu                   # ~40 min on 2 cores: Pendulum, every algorithm, 3 seeds
+    python bench/suite.py --preset sac_pendulum          # SAC at UTD 1 and 20, 3 fresh-process runs per library
+    python bench/suite.py --preset family --chunks 7     # SAC, TQC, CrossQ, DroQ at UTD 1, 5, 20, interleaved
+    python bench/suite.py --preset ppo                   # PPO on CartPole-v1, 8 envs, SB3's defaults
+    python bench/suite.py --preset device                # the device driver against the host drivers
+    python bench/suite.py --preset gpu                   # one 10-minute call on a GPU machine (bench/README.md)
     python bench/suite.py --report bench/results/suite_cpu.jsonl    # tables and plots of runs already made
     sbx-fast bench --preset smoke                         # the same through the command line
 
-Any option given after ``--preset`` overrides the preset's value. Runners (``--libs`` x ``--torch-device``):
-``sbx_fast`` and ``sbx`` run on JAX's platform (``--jax-platform``, from the preset), ``sb3`` once per torch
-device, ``--torch-compile`` adds SB3's SAC with ``torch.compile`` on its actor and critic modules.
-Reuses the harness of bench/sac_pendulum.py (thread flags, pinning, the step-timing callback's metrics).
+Any option after ``--preset`` overrides the preset's value. Runners (``--libs`` x devices): ``sbx_fast`` and
+``sbx`` run on JAX's platform (``--jax-platform``; a second platform adds columns such as ``sbx_fast (cpu)``),
+``sb3`` once per ``--torch-device``; ``--torch-compile`` adds SB3's SAC with ``torch.compile``.
+
+Threads: every worker gets the same T (``--threads``): OMP/MKL/OPENBLAS_NUM_THREADS, ``torch.set_num_threads``,
+XLA's CPU knobs in XLA_FLAGS, and (what really bounds the pools) its own T cores by ``sched_setaffinity``.
+
+Output under ``--out-dir`` (default bench/results/): ``suite_<name>.md`` (machine, versions, command, hygiene,
+the argument table, the tables), ``suite_<name>.jsonl`` (one record per run: the raw record bench/results.py
+reads), and for ``run`` the PNGs ``suite_<name>_speed.png`` and ``suite_<name>_curves_<env>.png``. The report
+is rewritten after every run, so a suite cut short still leaves what it measured.
+
+Adding an algorithm is one line in ``ALGORITHMS`` (bench/README.md says how).
 """
 
 from __future__ import annotations
@@ -35,6 +57,7 @@ import contextlib
 import json
 import math
 import os
+import platform
 import queue
 import resource
 import shlex
@@ -45,71 +68,90 @@ import threading
 import time
 import traceback
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import Any, NamedTuple
 
 _T_PROCESS_START = time.perf_counter()
 _HERE = os.path.dirname(os.path.abspath(__file__))
-if _HERE not in sys.path:
-    sys.path.insert(0, _HERE)
-
-import sac_pendulum as sp  # noqa: E402  (bench/ is not a package: the harness this suite generalizes)
 
 TAG = "@@SUITE "
-ALGOS = ("sac", "tqc", "crossq", "droq", "ppo")
-ENVS = ("Pendulum-v1", "HalfCheetah-v5", "sbx_fast/ElasticQuadruped-v0")
 LIBS = ("sbx_fast", "sbx", "sb3")
 LIB_LABEL = {"sbx_fast": "sbx_fast", "sbx": "SBX", "sb3": "SB3"}
+ENVS = ("Pendulum-v1", "HalfCheetah-v5", "sbx_fast/ElasticQuadruped-v0")
+# Envs whose actions are discrete (everything else is taken as continuous): an algorithm runs only on its kind.
+DISCRETE_ENVS = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3")
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+MODES = ("run", "interleaved", "device")
 
-# ----------------------------------------------------------------------------- the argument table
-#
-# algo -> library -> (module, class, {canonical name: where this library takes it}).
-# A target "policy_kwargs.x" goes into policy_kwargs; a target ("fixed", value) means the library has no such
-# argument and always behaves as ``value``: translate() then checks the canonical value equals it (so a
-# configuration a library cannot express is refused instead of silently differing). Names not listed go
-# through unchanged; "net_arch" always goes into policy_kwargs. None: the library has no such algorithm.
-Target = Any
-ARG_TABLE: dict[str, dict[str, tuple[str, str, dict[str, Target]] | None]] = {
-    "sac": {
-        "sbx_fast": ("sbx_fast", "SAC", {}),
-        "sb3": ("stable_baselines3", "SAC", {}),
-        "sbx": ("sbx", "SAC", {}),
-    },
-    "tqc": {
-        "sbx_fast": ("sbx_fast", "TQC", {}),
-        "sb3": ("sb3_contrib", "TQC", {}),
-        "sbx": ("sbx", "TQC", {}),
-    },
-    "crossq": {
-        "sbx_fast": ("sbx_fast", "CrossQ", {}),
-        "sb3": ("sb3_contrib", "CrossQ", {}),
-        "sbx": ("sbx", "CrossQ", {}),
-    },
-    "droq": {
-        "sbx_fast": (
-            "sbx_fast",
-            "DroQ",
-            {"dropout_rate": "policy_kwargs.dropout_rate", "layer_norm": "policy_kwargs.layer_norm"},
-        ),
-        # SBX >= 0.16: DroQ is a configuration of its SAC (sbx.DroQ only raises); the actor loss takes the min.
-        "sbx": (
-            "sbx",
-            "SAC",
-            {
-                "dropout_rate": "policy_kwargs.dropout_rate",
-                "layer_norm": "policy_kwargs.layer_norm",
-                "actor_q_reduction": ("fixed", "min"),
-            },
-        ),
-        "sb3": None,  # SB3's critics have no dropout / layer norm option
-    },
-    "ppo": {
-        "sbx_fast": ("sbx_fast", "PPO", {}),
-        "sb3": ("stable_baselines3", "PPO", {}),
-        "sbx": ("sbx", "PPO", {}),
-    },
+# ----------------------------------------------------------------------------- the algorithm table
+
+
+class Algo(NamedTuple):
+    """One algorithm of the suite: its class in each library and what kind of algorithm it is.
+
+    :param cls: the class name, in sbx_fast and (unless ``sb3`` / ``sbx`` name another) in the other libraries.
+    :param sb3: SB3's module (``sb3_contrib`` for TQC / CrossQ), or ``module.Class``; None: SB3 has none.
+    :param sbx: SBX's module, or ``module.Class``; None: SBX has none.
+    :param kind: ``"off"`` (replay buffer: batch, UTD, learning_starts) or ``"on"`` (rollouts of n_steps).
+    :param action: ``"box"``, ``"discrete"`` or ``"any"``: the action spaces it runs on.
+    :param hp: its own canonical hyperparameters (over the shared ones of its kind).
+    :param names: per library, where a canonical name goes: ``"policy_kwargs.x"``, another argument name, or
+        ``("fixed", value)`` (the library has no such argument and always behaves as ``value``: a different
+        canonical value is refused rather than silently run differently).
+    :param why_not: per library without it, the reason (shown in the report).
+    """
+
+    cls: str
+    sb3: str | None = "stable_baselines3"
+    sbx: str | None = "sbx"
+    kind: str = "off"
+    action: str = "box"
+    hp: dict[str, Any] = {}  # never mutated: read and copied
+    names: dict[str, dict[str, Any]] = {}
+    why_not: dict[str, str] = {}
+
+
+_DROQ_NAMES = {"dropout_rate": "policy_kwargs.dropout_rate", "layer_norm": "policy_kwargs.layer_norm"}
+
+# One line per algorithm. A new one (say TD3, once `from sbx_fast import TD3` works) is one more line; the rows
+# below are ready for the algorithms being added (SBX has TD3, DDPG, DQN; SB3 all four):
+#     "td3": Algo("TD3"),
+#     "ddpg": Algo("DDPG"),
+#     "dqn": Algo("DQN", action="discrete"),
+#     "a2c": Algo("A2C", sbx=None, kind="on", action="any", why_not={"sbx": "SBX has no A2C"}),
+ALGORITHMS: dict[str, Algo] = {
+    "sac": Algo("SAC"),
+    "tqc": Algo("TQC", sb3="sb3_contrib", hp=dict(top_quantiles_to_drop_per_net=2)),
+    "crossq": Algo("CrossQ", sb3="sb3_contrib", hp=dict(policy_delay=3)),  # net_arch [256, 256] for both nets here
+    # SBX >= 0.16: DroQ is a configuration of its SAC (sbx.DroQ only raises), whose actor loss takes the min.
+    "droq": Algo(
+        "DroQ",
+        sb3=None,
+        sbx="sbx.SAC",
+        hp=dict(gradient_steps=20, policy_delay=20, dropout_rate=0.01, layer_norm=True, actor_q_reduction="min"),
+        names={"sbx_fast": _DROQ_NAMES, "sbx": dict(_DROQ_NAMES, actor_q_reduction=("fixed", "min"))},
+        why_not={"sb3": "SB3 / sb3-contrib have no DroQ (no dropout or layer norm in their critics)"},
+    ),
+    "ppo": Algo("PPO", kind="on", action="any", hp=dict(batch_size=64, n_epochs=10, net_arch=[64, 64])),
 }
-NO_ALGO_REASON = {("droq", "sb3"): "SB3 / sb3-contrib have no DroQ (no dropout or layer norm in their critics)"}
-OFF_POLICY = ("sac", "tqc", "crossq", "droq")
+ALGOS = tuple(ALGORITHMS)
+Target = Any
+
+
+def _entry(algo: Algo, lib: str) -> tuple[str, str, dict[str, Target]] | None:
+    where = {"sbx_fast": "sbx_fast", "sb3": algo.sb3, "sbx": algo.sbx}[lib]
+    if where is None:
+        return None
+    module, _, last = where.rpartition(".")
+    if module and last[:1].isupper():  # "module.Class"
+        return module, last, dict(algo.names.get(lib, {}))
+    return where, algo.cls, dict(algo.names.get(lib, {}))
+
+
+# algo -> library -> (module, class, {canonical name: where this library takes it}); None: the library has none.
+ARG_TABLE: dict[str, dict[str, tuple[str, str, dict[str, Target]] | None]] = {
+    name: {lib: _entry(algo, lib) for lib in LIBS} for name, algo in ALGORITHMS.items()
+}
+NO_ALGO_REASON = {(name, lib): why for name, algo in ALGORITHMS.items() for lib, why in algo.why_not.items()}
 
 
 class Unsupported(Exception):
@@ -122,7 +164,7 @@ def translate(algo: str, lib: str, hp: dict[str, Any]) -> tuple[str, str, dict[s
         raise Unsupported(f"unknown algorithm/library {algo}/{lib}")
     entry = ARG_TABLE[algo][lib]
     if entry is None:
-        raise Unsupported(NO_ALGO_REASON.get((algo, lib), f"{lib} has no {algo}"))
+        raise Unsupported(NO_ALGO_REASON.get((algo, lib), f"{LIB_LABEL[lib]} has no {algo}"))
     module, cls, names = entry
     kwargs: dict[str, Any] = {}
     policy_kwargs: dict[str, Any] = {}
@@ -146,7 +188,7 @@ def mapping_table_md(hps: dict[str, dict[str, Any]]) -> str:
     head = "| algo | canonical | " + " | ".join(LIB_LABEL[lib] for lib in LIBS) + " |"
     lines = [head, "|---|---|" + "---|" * len(LIBS)]
     for name, hp in hps.items():
-        algo = name.split(" ", 1)[0]
+        algo = name.split(" ", 1)[0].rstrip(",")
         cells = []
         for lib in LIBS:
             try:
@@ -160,119 +202,216 @@ def mapping_table_md(hps: dict[str, dict[str, Any]]) -> str:
 
 # ----------------------------------------------------------------------------- hyperparameters and presets
 
-OFF_POLICY_BASE = dict(batch_size=256, net_arch=[256, 256], train_freq=1, gradient_steps=1)
-ALGO_HP: dict[str, dict[str, Any]] = {
-    "sac": {},
-    "tqc": dict(top_quantiles_to_drop_per_net=2),
-    "crossq": dict(policy_delay=3),  # net_arch [256, 256] for actor and critic (CrossQ's default critic is 1024 wide)
-    "droq": dict(gradient_steps=20, policy_delay=20, dropout_rate=0.01, layer_norm=True, actor_q_reduction="min"),
-    "ppo": dict(batch_size=64, n_epochs=10, net_arch=[64, 64]),
+SHARED_HP: dict[str, dict[str, Any]] = {
+    "off": dict(batch_size=256, net_arch=[256, 256], train_freq=1, gradient_steps=1),
+    "on": dict(),
 }
 # The RL Zoo's learning rate for the SAC family on Pendulum (everything else at the libraries' shared defaults).
 ENV_HP: dict[str, dict[str, dict[str, Any]]] = {
     "Pendulum-v1": {a: dict(learning_rate=1e-3) for a in ("sac", "tqc", "droq")},
 }
 
+# fmt: off
+_BASE = dict(
+    mode="run", envs="Pendulum-v1", algos=",".join(ALGOS), libs=",".join(LIBS), seeds="0", utds="", n_envs="1",
+    steps=4000, droq_steps=2000, ppo_n_steps=1024, ppo_steps=0, learning_starts=1000, eval_freq=0, curve_episodes=1,
+    eval_episodes=2, predict_calls=1000, predict_warmup=100, skip=100, threads=1, cpu_jobs=1, gpu_jobs=1, budget_s=0,
+    jax_platform="cpu", torch_device="cpu", chunks=7, chunk_steps=0, device_seeds="1,8", vec_steps=2000,
+    device_chunk=500, host_steps=2000,
+)
 PRESETS: dict[str, dict[str, Any]] = {
     "smoke": dict(
-        envs="Pendulum-v1",
-        algos=",".join(ALGOS),
-        libs=",".join(LIBS),
-        seeds="0",
-        steps=600,
-        droq_steps=300,
-        ppo_n_steps=128,
-        learning_starts=200,
-        small_nets=True,
-        eval_freq=300,
-        curve_episodes=1,
-        eval_episodes=2,
-        predict_calls=200,
-        predict_warmup=50,
-        skip=20,
-        threads=1,
-        cpu_jobs=1,
-        gpu_jobs=1,
-        budget_s=0,
-        jax_platform="cpu",
-        torch_device="cpu",
-        name="smoke",
+        _BASE, steps=600, droq_steps=300, ppo_n_steps=128, learning_starts=200, small_nets=True, eval_freq=300,
+        predict_calls=200, predict_warmup=50, skip=20, name="smoke",
     ),
     "cpu": dict(
-        envs="Pendulum-v1",
-        algos=",".join(ALGOS),
-        libs=",".join(LIBS),
-        seeds="0,1,2",
-        steps=4000,
-        droq_steps=2000,
-        ppo_n_steps=1024,
-        ppo_steps=8192,
-        learning_starts=1000,
-        eval_freq=1000,
-        curve_episodes=3,
-        eval_episodes=10,
-        predict_calls=1000,
-        predict_warmup=100,
-        skip=100,
-        threads=1,
-        cpu_jobs=1,
-        gpu_jobs=1,
-        budget_s=2400,
-        jax_platform="cpu",
-        torch_device="cpu",
+        _BASE, seeds="0,1,2", ppo_steps=8192, eval_freq=1000, curve_episodes=3, eval_episodes=10, budget_s=2400,
         name="cpu",
     ),
+    # GPU runs one at a time; CPU-only runs 6 at a time, each on its own 2 cores; sbx_fast and SBX on the GPU and
+    # on the CPU (columns "sbx_fast (cpu)", "SBX (cpu)"), SB3 on both devices.
     "gpu": dict(
-        envs=",".join(ENVS),
-        algos=",".join(ALGOS),
-        libs=",".join(LIBS),
-        seeds="0",
-        steps=3000,
-        droq_steps=1500,
-        ppo_n_steps=1024,
-        ppo_steps=4096,
-        learning_starts=1000,
-        eval_freq=1000,
-        curve_episodes=2,
-        eval_episodes=5,
-        predict_calls=1000,
-        predict_warmup=100,
-        skip=100,
-        threads=2,
-        cpu_jobs=6,  # SB3 on the CPU: 6 runs at a time, each on its own 2 cores (CPU-bound, no GPU)
-        gpu_jobs=1,  # everything that uses the GPU: one run at a time
-        budget_s=520,
-        jax_platform="cuda,cpu",  # sbx_fast and SBX on the GPU, and on the CPU as "sbx_fast (cpu)" / "SBX (cpu)"
-        torch_device="cpu,cuda",
-        torch_compile=True,
-        name="gpu",
+        _BASE, envs=",".join(ENVS), steps=3000, droq_steps=1500, ppo_steps=4096, eval_freq=1000, curve_episodes=2,
+        eval_episodes=5, threads=2, cpu_jobs=6, budget_s=520, jax_platform="cuda,cpu", torch_device="cpu,cuda",
+        torch_compile=True, name="gpu",
+    ),
+    # SAC on Pendulum-v1 at UTD 1 and 20, each library in a fresh process, 3 runs each (sac_pendulum.py before).
+    "sac_pendulum": dict(
+        _BASE, algos="sac", seeds="0,1,2", utds="1,20", steps=6000, droq_steps=2200, predict_calls=2000,
+        predict_warmup=200, name="sac_pendulum",
+    ),
+    # The SAC family at UTD 1, 5, 20, every library's model in one process, alternating chunks (family_speed.py
+    # before); steps only size the buffers here, the chunks decide what is timed.
+    "family": dict(
+        _BASE, mode="interleaved", algos="sac,tqc,crossq,droq", utds="1,5,20", steps=100_000, droq_steps=100_000,
+        name="family",
+    ),
+    # PPO on CartPole-v1 with 8 envs and SB3's defaults (n_steps 2048, batch 64, 10 epochs): one rollout of 16,384
+    # env steps untimed, two timed (ppo_speed.py before).
+    "ppo": dict(
+        _BASE, envs="CartPole-v1", algos="ppo", seeds="0,1", n_envs="8", ppo_n_steps=2048, ppo_steps=3 * 8 * 2048,
+        name="ppo",
+    ),
+    # The device driver (JAX Pendulum, n_envs 1/16/256, 1 and 8 seeds) against the host drivers (device_driver.py
+    # before).
+    "device": dict(
+        _BASE, mode="device", algos="sac", libs="sbx_fast,sbx", n_envs="1,16,256", learning_starts=100, name="device",
     ),
 }
+# fmt: on
 
 
-def canonical_hp(algo: str, env_id: str, args: argparse.Namespace) -> dict[str, Any]:
-    """The hyperparameters every library gets for ``algo`` on ``env_id`` under these options."""
-    if algo in OFF_POLICY:
-        steps = args.droq_steps if algo == "droq" and args.droq_steps else args.steps
-        hp = dict(OFF_POLICY_BASE, learning_starts=args.learning_starts, buffer_size=max(steps, 1))
+def canonical_hp(algo: str, env_id: str, args: argparse.Namespace, utd: int | None = None, n_envs: int = 1) -> dict[str, Any]:
+    """The hyperparameters every library gets for ``algo`` on ``env_id`` under these options (``utd``: gradient steps
+    per env step, None: the algorithm's own)."""
+    a = ALGORITHMS[algo]
+    hp = dict(SHARED_HP[a.kind])
+    if a.kind == "off":
+        hp["learning_starts"] = args.learning_starts
     else:
-        hp = dict(n_steps=args.ppo_n_steps)
-    hp.update(ALGO_HP[algo])
+        hp["n_steps"] = args.ppo_n_steps
+    hp.update(a.hp)
     hp.update(ENV_HP.get(env_id, {}).get(algo, {}))
-    if args.gradient_steps and algo in ("sac", "tqc", "crossq"):  # high UTD (DroQ is at 20 already)
-        hp["gradient_steps"] = args.gradient_steps
+    if a.kind == "off":
+        if utd is not None:
+            hp["gradient_steps"] = utd
+        hp["buffer_size"] = max(total_steps(algo, args, hp["gradient_steps"], n_envs), 1)
     if args.small_nets:  # smoke: cheap networks and batches (the same for every library)
         hp["net_arch"] = [64, 64]
-        hp["batch_size"] = 64 if algo in OFF_POLICY else 32
+        hp["batch_size"] = 64 if a.kind == "off" else 32
     return hp
 
 
-def total_steps(algo: str, args: argparse.Namespace) -> int:
-    if algo == "droq" and args.droq_steps:
+def total_steps(algo: str, args: argparse.Namespace, gradient_steps: int = 1, n_envs: int = 1) -> int:
+    """Env steps of one run: ``--droq-steps`` at UTD >= 5 (DroQ's 20 too), ``--ppo-steps`` on-policy."""
+    if ALGORITHMS[algo].kind == "on":
+        return args.ppo_steps or 4 * args.ppo_n_steps * n_envs
+    if gradient_steps >= 5 and args.droq_steps:
         return args.droq_steps
-    if algo == "ppo":
-        return args.ppo_steps or 4 * args.ppo_n_steps
     return args.steps
+
+
+def config_label(algo: str, hp: dict[str, Any], n_envs: int) -> str:
+    """ "sac", "sac, UTD 20", "ppo, 8 envs": the algorithm, and what differs from its own defaults."""
+    a = ALGORITHMS.get(algo)
+    label = algo
+    if a is not None and a.kind == "off" and hp.get("gradient_steps", 1) != a.hp.get("gradient_steps", 1):
+        label += f", UTD {hp['gradient_steps']}"
+    if n_envs > 1:
+        label += f", {n_envs} envs"
+    return label
+
+
+# ----------------------------------------------------------------------------- harness: threads, machine, rates
+
+
+def usable_cores() -> list[int]:
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return list(range(os.cpu_count() or 1))
+
+
+def xla_flags(threads: int, existing: str = "", thread_flags: bool = True) -> str:
+    """XLA_FLAGS with the CPU thread knobs for ``threads`` replacing any given ones (none if not ``thread_flags``)."""
+    keep = [f for f in existing.split() if "xla_cpu_multi_thread_eigen" not in f and "intra_op_parallelism_threads" not in f]
+    if not thread_flags:
+        return " ".join(keep)
+    eigen = "true" if threads > 1 else "false"
+    # intra_op_parallelism_threads has no leading "--": the form XLA's flag parser accepts (with "--" it aborts).
+    return " ".join(keep + [f"--xla_cpu_multi_thread_eigen={eigen}", f"intra_op_parallelism_threads={threads}"])
+
+
+def machine_info() -> dict[str, Any]:
+    info: dict[str, Any] = {"platform": platform.platform(), "python": platform.python_version()}
+    try:
+        with open("/proc/cpuinfo") as f:
+            info["cpu"] = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), "?")
+    except OSError:
+        info["cpu"] = platform.processor() or "?"
+    info["logical_cores"] = os.cpu_count()
+    info["usable_cores"] = len(usable_cores())
+    with contextlib.suppress(OSError, subprocess.SubprocessError):
+        out = subprocess.run(
+            ["nvidia-smi", "--query-gpu=name,driver_version,memory.total", "--format=csv,noheader"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        if out.returncode == 0 and out.stdout.strip():
+            info["gpus"] = [line.strip() for line in out.stdout.strip().splitlines()]
+    return info
+
+
+def backend_info(lib: str, device: str) -> dict[str, Any]:
+    """Which device really ran it, and the float32 matmul precision in force."""
+    info: dict[str, Any] = {}
+    if lib in ("sbx", "sbx_fast"):
+        import jax
+
+        info["jax_devices"] = [str(d) for d in jax.devices()]
+        info["jax_device_kind"] = jax.devices()[0].device_kind
+        info["jax_backend"] = jax.default_backend()
+        info["jax_default_matmul_precision"] = str(jax.config.jax_default_matmul_precision)
+    if lib == "sb3":
+        import torch
+
+        info["torch_device"] = device
+        info["torch_num_threads"] = torch.get_num_threads()
+        info["torch_float32_matmul_precision"] = torch.get_float32_matmul_precision()
+        info["torch_cuda_matmul_allow_tf32"] = bool(torch.backends.cuda.matmul.allow_tf32)
+        if device.startswith("cuda") and torch.cuda.is_available():
+            info["torch_cuda_device"] = torch.cuda.get_device_name()
+    return info
+
+
+def step_metrics(
+    times: list[float], steps: list[int], t_start: float, learning_starts: int, gradient_steps: int, skip: int
+) -> dict[str, float]:
+    """Rates from the callback's (time, num_timesteps) trace.
+
+    SB3's loop (which SBX inherits and sbx_fast copies) calls train() right after the callback of step n once
+    n > learning_starts, so the interval between the callbacks of steps learning_starts+1 and learning_starts+2
+    holds the first update (and its compile). The steady state starts ``skip`` steps later, so a second compile or
+    a slow first few updates stay out of it.
+    """
+    out: dict[str, float] = {}
+    if len(times) < 2:
+        return out
+
+    def index_at_least(n: int) -> int | None:
+        return next((i for i, s in enumerate(steps) if s >= n), None)
+
+    first_learn = index_at_least(learning_starts + 1)
+    if first_learn is not None and first_learn > 0:
+        out["random_env_steps_per_s"] = (steps[first_learn - 1] - steps[0]) / max(times[first_learn - 1] - times[0], 1e-9)
+    if first_learn is None or first_learn + 1 >= len(times):
+        return out
+    out["time_to_first_update_s"] = times[first_learn + 1] - t_start
+    out["first_update_step_s"] = times[first_learn + 1] - times[first_learn]
+    steady = index_at_least(learning_starts + 1 + skip)
+    if steady is None or steps[-1] - steps[steady] < 1:
+        return out
+    rate = (steps[-1] - steps[steady]) / max(times[-1] - times[steady], 1e-9)
+    out["steady_env_steps_per_s"] = rate
+    out["steady_grad_steps_per_s"] = rate * gradient_steps
+    out["steady_window_env_steps"] = steps[-1] - steps[steady]
+    intervals = sorted(b - a for a, b in zip(times[steady:-1], times[steady + 1 :], strict=True))
+    if intervals:  # robust to load spikes from other processes: the median step time
+        out["median_step_env_steps_per_s"] = 1.0 / max(intervals[len(intervals) // 2], 1e-9)
+    return out
+
+
+def fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    if abs(x) >= 100:
+        return f"{x:,.0f}"
+    if abs(x) >= 10:
+        return f"{x:.1f}"
+    if abs(x) >= 1:
+        return f"{x:.2f}"
+    return f"{x:.3f}"
 
 
 # ----------------------------------------------------------------------------- runners
@@ -289,9 +428,9 @@ def runners(args: argparse.Namespace) -> list[dict[str, Any]]:
                 for dev in args.torch_device:
                     out.append(dict(name=f"sb3c-{dev}", lib="sb3", device=dev, compile=True, only_algos=["sac"]))
         else:
-            for k, platform in enumerate(args.jax_platform):  # the first platform is the one ratios are taken of
-                name = lib if k == 0 else f"{lib}-{platform}"
-                out.append(dict(name=name, lib=lib, device=platform, compile=False))
+            for k, platform_ in enumerate(args.jax_platform):  # the first platform is the one ratios are taken of
+                name = lib if k == 0 else f"{lib}-{platform_}"
+                out.append(dict(name=name, lib=lib, device=platform_, compile=False))
     return out
 
 
@@ -314,7 +453,7 @@ def uses_gpu(runner: dict[str, Any]) -> bool:
     return runner["device"].startswith("cuda") or runner["device"] == "gpu"
 
 
-# ----------------------------------------------------------------------------- worker
+# ----------------------------------------------------------------------------- workers
 
 
 def _versions(lib: str) -> dict[str, str]:
@@ -338,6 +477,48 @@ def _base_callback(lib: str) -> type:
     else:
         from stable_baselines3.common.callbacks import BaseCallback
     return BaseCallback
+
+
+def _sync(model: Any, lib: str) -> None:
+    """Wait for JAX's asynchronous dispatch: a training call returns before it has run."""
+    if lib == "sbx_fast":
+        import jax
+
+        jax.block_until_ready(model.state)
+    elif lib == "sbx":
+        import jax
+
+        names = ("actor_state", "qf_state", "vf_state")
+        jax.block_until_ready([getattr(model.policy, n).params for n in names if hasattr(model.policy, n)])
+
+
+def _build(spec: dict[str, Any], lib: str, device: str, algo: str, hp: dict[str, Any]) -> tuple[Any, str, dict[str, Any]]:
+    """(class, "module.Class", kwargs) of ``algo`` in ``lib``; raises ImportError / Unsupported."""
+    import importlib
+
+    module_name, cls_name, kwargs = translate(algo, lib, hp)
+    cls = getattr(importlib.import_module(module_name), cls_name, None)
+    if cls is None:
+        raise Unsupported(f"{module_name} has no {cls_name} (not written yet?)")
+    if lib == "sb3":
+        import torch
+
+        torch.set_num_threads(spec["threads"])
+        kwargs["device"] = device
+    return cls, f"{module_name}.{cls_name}", kwargs
+
+
+def _make_env(lib: str, env_id: str, n_envs: int, seed: int) -> Any:
+    """The env argument of the model: the id, or ``n_envs`` copies in the library's own vec env."""
+    if env_id.startswith("sbx_fast/"):
+        import sbx_fast.envs  # noqa: F401  (registers the ids; SB3 / SBX workers import sbx_fast for this only)
+    if n_envs <= 1:
+        return env_id
+    if lib == "sbx_fast":
+        from sbx_fast.common.env_util import make_vec_env
+    else:
+        from stable_baselines3.common.env_util import make_vec_env
+    return make_vec_env(env_id, n_envs=n_envs, seed=seed)
 
 
 def evaluate(model: Any, env: Any, episodes: int, seed0: int, keep_obs: int = 0) -> tuple[list[float], list[Any]]:
@@ -381,7 +562,7 @@ def continuity_cost(actions: list[tuple[Any, bool]], space: Any) -> float | None
         return None
     span = (np.asarray(high, dtype=np.float64) - np.asarray(low, dtype=np.float64)).reshape(-1)
     terms = [
-        np.mean(((b.reshape(-1) - a.reshape(-1)) / span) ** 2)
+        np.mean(((b.reshape(-1) - a.reshape(-1)) / np.resize(span, a.size)) ** 2)
         for (a, ended), (b, _) in zip(actions[:-1], actions[1:], strict=True)
         if not ended
     ]
@@ -405,64 +586,65 @@ def compile_sb3(model: Any) -> list[str]:
     return done
 
 
-def make_env_id_importable(env_id: str) -> None:
-    if env_id.startswith("sbx_fast/"):
-        import sbx_fast.envs  # noqa: F401  (registers the ids; SB3 / SBX workers import sbx_fast for this only)
+def _record_base(spec: dict[str, Any]) -> dict[str, Any]:
+    record: dict[str, Any] = {k: spec.get(k) for k in ("mode", "runner", "lib", "device", "compile", "algo", "env", "seed")}
+    record.update({k: spec[k] for k in ("label", "utd", "n_envs") if k in spec})
+    record.update(cores=spec.get("cores"), loadavg_start=os.getloadavg()[0], cache_state=spec.get("cache_state", "off"))
+    record["env_flags"] = {k: os.environ.get(k) for k in ("XLA_FLAGS", "JAX_PLATFORMS", "XLA_PYTHON_CLIENT_PREALLOCATE")}
+    return record
 
 
 def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
-    """One training run in this process; returns its record."""
-    if spec.get("cores"):
-        os.sched_setaffinity(0, spec["cores"])
+    """One training run (mode ``run``) in this process; returns its record."""
     lib, algo, env_id = spec["lib"], spec["algo"], spec["env"]
-    record: dict[str, Any] = {k: spec[k] for k in ("runner", "lib", "device", "compile", "algo", "env", "seed")}
-    record.update(cores=spec.get("cores"), loadavg_start=os.getloadavg()[0], cache_state=spec.get("cache_state", "off"))
-    record["env_flags"] = {k: os.environ.get(k) for k in ("XLA_FLAGS", "JAX_PLATFORMS", "XLA_PYTHON_CLIENT_PREALLOCATE")}
+    record = _record_base(spec)
+    n_envs = spec.get("n_envs", 1)
     try:
-        module_name, cls_name, kwargs = translate(algo, lib, spec["hp"])
-        import importlib
-
-        cls = getattr(importlib.import_module(module_name), cls_name, None)
-        if cls is None:
-            raise Unsupported(f"{module_name} has no {cls_name} (not written yet?)")
-        make_env_id_importable(env_id)
+        cls, record["class"], kwargs = _build(spec, lib, spec["device"], algo, spec["hp"])
+        env_arg = _make_env(lib, env_id, n_envs, spec["seed"])
         base_callback = _base_callback(lib)
     except (ImportError, Unsupported) as e:
         return {**record, "status": "skipped", "reason": f"{type(e).__name__}: {e}"}
     record["versions"] = _versions(lib)
-    record["class"] = f"{module_name}.{cls_name}"
-    record["kwargs"] = json.loads(json.dumps(kwargs, default=repr))
+    record["kwargs"] = json.loads(json.dumps({k: v for k, v in kwargs.items() if k != "device"}, default=repr))
     record["import_s"] = time.perf_counter() - _T_PROCESS_START
-    if lib == "sb3":
-        import torch
-
-        torch.set_num_threads(spec["threads"])
-        kwargs["device"] = spec["device"]
-    record["backend"] = sp.backend_info(lib, spec["device"])
+    record["backend"] = backend_info(lib, spec["device"])
 
     import gymnasium as gym
+    import numpy as np
 
     eval_env = gym.make(env_id)
     seed = spec["seed"]
     curve: list[dict[str, float]] = []
     eval_freq, curve_episodes = spec["eval_freq"], spec["curve_episodes"]
-    import numpy as np
-
-    acting_from = spec["hp"].get("learning_starts", 0)  # off-policy: uniform random actions until then
+    hp = spec["hp"]
+    on_policy = ALGORITHMS[algo].kind == "on"
+    acting_from = hp.get("learning_starts", 0)  # off-policy: uniform random actions until then
 
     class Timer(base_callback):
-        """Timestamps num_timesteps at every env step; evaluates every eval_freq steps, that time left out."""
+        """Timestamps num_timesteps at every env step (and rollout starts / ends); evaluates every eval_freq steps,
+        that time left out."""
 
         def __init__(self) -> None:
             super().__init__(verbose=0)
             self.times: list[float] = []
             self.steps: list[int] = []
+            self.rollouts: list[list[float]] = []
             self.paused = 0.0
             self.t_start = time.perf_counter()
             self.actions: list[tuple[Any, bool]] = []  # (action sent to the env, episode ended) once the policy acts
 
         def now(self) -> float:
             return time.perf_counter() - self.paused
+
+        def _on_rollout_start(self) -> None:
+            if on_policy:
+                _sync(self.model, lib)  # the previous update's time stays out of this collection
+                self.rollouts.append([self.now()])
+
+        def _on_rollout_end(self) -> None:
+            if on_policy and self.rollouts:
+                self.rollouts[-1].append(self.now())
 
         def _on_step(self) -> bool:
             n = int(self.num_timesteps)
@@ -472,7 +654,7 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
                 action = self.locals.get("clipped_actions", self.locals.get("actions"))
                 if action is not None:
                     self.actions.append((np.array(action, dtype=np.float64), bool(np.any(self.locals.get("dones", False)))))
-            if eval_freq > 0 and curve_episodes > 0 and n % eval_freq == 0:
+            if eval_freq > 0 and curve_episodes > 0 and n % eval_freq < n_envs:
                 t = time.perf_counter()
                 rets, _ = evaluate(self.model, eval_env, curve_episodes, 20_000 + 1000 * seed)
                 curve.append(dict(steps=n, ret=statistics.mean(rets), train_s=self.times[-1] - self.t_start))
@@ -481,37 +663,43 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
 
     try:
         t0 = time.perf_counter()
-        policy = "MlpPolicy"
-        model = cls(policy, env_id, seed=seed, verbose=0, **kwargs)
+        model = cls("MlpPolicy", env_arg, seed=seed, verbose=0, **kwargs)
         record["construct_s"] = time.perf_counter() - t0
         if spec["compile"]:
             record["torch_compiled"] = compile_sb3(model)
         timer = Timer()
         timer.t_start = time.perf_counter()
         model.learn(total_timesteps=spec["steps"], callback=timer)
+        _sync(model, lib)
         t_end = timer.now()
     except Exception as e:  # noqa: BLE001  (a failing library or torch.compile: record why, don't crash the parent)
         tail = "".join(traceback.format_exception(type(e), e, e.__traceback__)[-6:])
         return {**record, "status": "failed", "reason": f"{type(e).__name__}: {str(e)[:500]}", "traceback_tail": tail[-3000:]}
 
-    hp = spec["hp"]
     steps = spec["steps"]
     metrics: dict[str, float] = {"learn_wall_s": t_end - timer.t_start, "total_steps": steps}
     metrics["overall_env_steps_per_s"] = steps / max(metrics["learn_wall_s"], 1e-9)
-    if algo == "ppo":
-        n_steps = hp["n_steps"]
-        grad_per_env = hp["n_epochs"] * math.ceil(n_steps / hp["batch_size"]) / n_steps
-        metrics.update(sp.step_metrics(timer.times, timer.steps, timer.t_start, n_steps - 1, 1, 0))
+    if on_policy:
+        rollout = hp["n_steps"] * n_envs
+        minibatches = math.ceil(rollout / hp.get("batch_size", rollout))
+        grad_per_env = hp.get("n_epochs", 1) * minibatches / rollout
+        trace = step_metrics(timer.times, timer.steps, timer.t_start, rollout - 1, 1, 0)
+        metrics.update({k: v for k, v in trace.items() if not k.startswith(("steady_", "median_step"))})
         # Steady state from the step after the first update to the end of learn(): rollouts 2..k and their
         # updates 2..k (the callback trace alone would miss the last update).
-        i0 = next((i for i, s in enumerate(timer.steps) if s >= n_steps + 1), None)
-        if i0 is not None and steps > 2 * n_steps:
-            rate = (steps - timer.steps[i0]) / max(t_end - timer.times[i0], 1e-9)
-            metrics["steady_env_steps_per_s"] = rate
+        i0 = next((i for i, s in enumerate(timer.steps) if s > rollout), None)
+        if i0 is not None and steps > 2 * rollout:
+            metrics["steady_env_steps_per_s"] = (steps - timer.steps[i0]) / max(t_end - timer.times[i0], 1e-9)
+        done = [r for r in timer.rollouts[1:] if len(r) == 2]
+        if done:
+            collect = sum(b - a for a, b in done)
+            metrics["collect_s_per_rollout"] = collect / len(done)
+            metrics["update_s_per_rollout"] = ((t_end - done[0][0]) - collect) / len(done)
+            metrics["collect_us_per_vec_step"] = 1e6 * collect / (len(done) * hp["n_steps"])
     else:
         grad_per_env = hp["gradient_steps"] / hp["train_freq"]
         metrics.update(
-            sp.step_metrics(timer.times, timer.steps, timer.t_start, hp["learning_starts"], hp["gradient_steps"], spec["skip"])
+            step_metrics(timer.times, timer.steps, timer.t_start, hp["learning_starts"], hp["gradient_steps"], spec["skip"])
         )
     if "steady_env_steps_per_s" in metrics:
         metrics["steady_grad_steps_per_s"] = metrics["steady_env_steps_per_s"] * grad_per_env
@@ -521,28 +709,144 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
     if c is not None:
         metrics["continuity_cost"] = c
     returns, observations = evaluate(model, eval_env, spec["eval_episodes"], 10_000 + 1000 * seed, keep_obs=64)
-    metrics["final_return"] = statistics.mean(returns)
+    if returns:
+        metrics["final_return"] = statistics.mean(returns)
     record["final_returns"] = returns
-    if curve and spec["eval_episodes"] > 0:  # the final evaluation (more episodes) ends the curve
+    if curve and returns:  # the final evaluation (more episodes) ends the curve
         if curve[-1]["steps"] == steps:
             curve.pop()
         curve.append(dict(steps=steps, ret=metrics["final_return"], train_s=metrics["learn_wall_s"]))
     record["curve"] = curve
-    if spec["predict_calls"] > 0 and observations:
+    if spec["predict_calls"] > 0:
+        if not observations:
+            observations = [eval_env.reset(seed=seed)[0]]
         metrics.update(predict_latency(model, observations, spec["predict_calls"], spec["predict_warmup"]))
+    metrics.update(_memory(lib, spec["device"]))
+    record["metrics"] = metrics
+    record["loadavg_end"] = os.getloadavg()[0]
+    return {**record, "status": "ok"}
 
-    metrics["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+
+def _memory(lib: str, device: str) -> dict[str, float]:
+    out = {"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}  # KiB on Linux
     if lib in ("sbx", "sbx_fast"):
         import jax
 
         stats = jax.devices()[0].memory_stats() or {}
         if "peak_bytes_in_use" in stats:
-            metrics["gpu_peak_mb"] = stats["peak_bytes_in_use"] / 2**20
-    elif spec["device"].startswith("cuda"):
+            out["gpu_peak_mb"] = stats["peak_bytes_in_use"] / 2**20
+    elif device.startswith("cuda"):
         import torch
 
-        metrics["gpu_peak_mb"] = torch.cuda.max_memory_allocated() / 2**20
-    record["metrics"] = metrics
+        out["gpu_peak_mb"] = torch.cuda.max_memory_allocated() / 2**20
+    return out
+
+
+def interleaved_worker(spec: dict[str, Any]) -> list[dict[str, Any]]:
+    """Mode ``interleaved``: every member's model in this process, warmed up, then alternating timed chunks."""
+    algo, env_id, hp, seed = spec["algo"], spec["env"], spec["hp"], spec["seed"]
+    on_policy = ALGORITHMS[algo].kind == "on"
+    n_envs = spec.get("n_envs", 1)
+    models, out = [], []
+    for member in spec["members"]:
+        record = _record_base({**spec, **member})
+        try:
+            cls, record["class"], kwargs = _build(spec, member["lib"], member["device"], algo, hp)
+            model = cls("MlpPolicy", _make_env(member["lib"], env_id, n_envs, seed), seed=seed, verbose=0, **kwargs)
+            record["versions"] = _versions(member["lib"])
+            record["backend"] = backend_info(member["lib"], member["device"])
+            t0 = time.perf_counter()
+            warm = hp["n_steps"] * n_envs if on_policy else hp["learning_starts"] + 50
+            model.learn(total_timesteps=warm)  # buffer filled, everything compiled
+            model.learn(total_timesteps=spec["chunk_steps"], reset_num_timesteps=False)  # a first chunk, untimed
+            _sync(model, member["lib"])
+            warmup_s = time.perf_counter() - t0
+        except (ImportError, Unsupported) as e:
+            out.append({**record, "status": "skipped", "reason": f"{type(e).__name__}: {e}"})
+            continue
+        except Exception as e:  # noqa: BLE001
+            tail = "".join(traceback.format_exception(type(e), e, e.__traceback__)[-6:])
+            out.append({**record, "status": "failed", "reason": f"{type(e).__name__}: {str(e)[:500]}", "traceback_tail": tail})
+            continue
+        models.append((member, model, record, warmup_s))
+    rates: list[list[float]] = [[] for _ in models]
+    for round_ in range(spec["chunks"]):
+        order = list(range(len(models))) if round_ % 2 == 0 else list(range(len(models)))[::-1]
+        for i in order:
+            member, model = models[i][:2]
+            t = time.perf_counter()
+            model.learn(total_timesteps=spec["chunk_steps"], reset_num_timesteps=False)
+            _sync(model, member["lib"])
+            rates[i].append(spec["chunk_steps"] / (time.perf_counter() - t))
+    if on_policy:
+        rollout = hp["n_steps"] * n_envs
+        grad_per_env = hp.get("n_epochs", 1) * math.ceil(rollout / hp.get("batch_size", rollout)) / rollout
+    else:
+        grad_per_env = hp["gradient_steps"] / hp["train_freq"]
+    for (_, _, record, warmup_s), r in zip(models, rates, strict=True):
+        env_rate = statistics.median(r)
+        metrics = dict(steady_env_steps_per_s=env_rate, steady_grad_steps_per_s=env_rate * grad_per_env, warmup_s=warmup_s)
+        metrics.update(chunk_env_steps_per_s=r, chunk_steps=spec["chunk_steps"], grad_steps_per_env_step=grad_per_env)
+        out.append({**record, "status": "ok", "metrics": metrics, "loadavg_end": os.getloadavg()[0]})
+    return out
+
+
+def device_worker(spec: dict[str, Any]) -> dict[str, Any]:
+    """Mode ``device``: one row: the device driver on the JAX Pendulum (one seed, or train_seeds), or a host driver."""
+    import jax
+
+    record = _record_base(spec)
+    record.update(driver=spec["driver"], n_seeds=spec["n_seeds"])
+    hp, n, lib = spec["hp"], spec["n_envs"], spec["lib"]
+    try:
+        cls, record["class"], kwargs = _build(spec, lib, spec["device"], "sac", hp)
+    except (ImportError, Unsupported) as e:
+        return {**record, "status": "skipped", "reason": f"{type(e).__name__}: {e}"}
+    record["versions"] = _versions(lib)
+    record["backend"] = backend_info(lib, spec["device"])
+    gradient_steps, chunk, vec_steps = hp["gradient_steps"], spec["device_chunk"], spec["vec_steps"]
+    try:
+        if spec["driver"] == "host":
+            model = cls("MlpPolicy", "Pendulum-v1", seed=0, verbose=0, **kwargs)
+            model.learn(max(hp["learning_starts"] + 50, 200))
+            model.learn(spec["host_steps"], reset_num_timesteps=False)  # untimed: anything compiled late compiles here
+            _sync(model, lib)
+            start = time.perf_counter()
+            model.learn(spec["host_steps"], reset_num_timesteps=False)
+            _sync(model, lib)
+            elapsed = time.perf_counter() - start
+            env_rate, grad_rate = spec["host_steps"] / elapsed, spec["host_steps"] * gradient_steps / elapsed
+        else:
+            from sbx_fast.envs.pendulum import Pendulum
+
+            if spec["n_seeds"] == 1:
+                model = cls("MlpPolicy", Pendulum(), n_envs=n, seed=0, verbose=0, **kwargs)
+                model.device_chunk_steps = chunk
+                # untimed, the same length as the timed call: learn() compiles one program per number of chunks
+                model.learn(vec_steps * n)
+                jax.block_until_ready(model.state)
+                start = time.perf_counter()
+                model.learn(vec_steps * n, reset_num_timesteps=False)
+                jax.block_until_ready(model.state)
+                elapsed = time.perf_counter() - start
+                env_rate, grad_rate = vec_steps * n / elapsed, vec_steps * gradient_steps / elapsed
+            else:
+                from sbx_fast import train_seeds
+
+                n_chunks = 1 + -(-vec_steps // chunk)  # the first one compiles and is not timed
+                result = train_seeds(
+                    cls, Pendulum(), seeds=range(spec["n_seeds"]), total_timesteps=n_chunks * chunk * n, n_envs=n,
+                    chunk_steps=chunk, **kwargs,
+                )  # fmt: skip
+                elapsed, timed = sum(result.chunk_seconds[1:]), sum(result.chunk_steps[1:])
+                # over all seeds: each seed's env steps and updates count (train_freq 1: one phase per vec step)
+                env_rate = spec["n_seeds"] * timed * n / elapsed
+                grad_rate = spec["n_seeds"] * timed * gradient_steps / elapsed
+    except Exception as e:  # noqa: BLE001
+        tail = "".join(traceback.format_exception(type(e), e, e.__traceback__)[-6:])
+        return {**record, "status": "failed", "reason": f"{type(e).__name__}: {str(e)[:500]}", "traceback_tail": tail}
+    metrics = dict(steady_env_steps_per_s=env_rate, steady_grad_steps_per_s=grad_rate, utd=gradient_steps / n)
+    record["metrics"] = {**metrics, **_memory(lib, spec["device"])}
     record["loadavg_end"] = os.getloadavg()[0]
     return {**record, "status": "ok"}
 
@@ -550,44 +854,109 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- parent: planning and running
 
 
+def sbx_fast_has(cls: str) -> bool:
+    """Whether ``from sbx_fast import <cls>`` works, without importing JAX in the parent."""
+    try:
+        import sbx_fast
+    except ImportError:
+        return False
+    return cls in getattr(sbx_fast, "__all__", ()) or hasattr(sbx_fast, cls)
+
+
+def configs(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any], int, str]]:
+    """(env, algo, hp, n_envs, label) of every configuration, in order; notes why any is left out."""
+    out = []
+    for env_id in args.envs:
+        discrete = env_id in DISCRETE_ENVS
+        for algo in args.algos:
+            a = ALGORITHMS[algo]
+            if a.action != "any" and (a.action == "discrete") != discrete:
+                note = (
+                    f"{algo} left out on {env_id}: it needs {'discrete' if a.action == 'discrete' else 'continuous'} actions"
+                )
+                if note not in args.notes:
+                    args.notes.append(note)
+                continue
+            utds = [None] if a.kind == "on" or not args.utds else args.utds
+            for utd in utds:
+                for n_envs in args.n_envs:
+                    hp = canonical_hp(algo, env_id, args, utd, n_envs)
+                    out.append((env_id, algo, hp, n_envs, config_label(algo, hp, n_envs)))
+    return out
+
+
 def plan(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Every run's spec, in order: seed, env, algo (so a budget cut leaves whole seeds); the runners rotate by seed."""
+    if args.mode == "device":
+        return plan_device(args)
+    common = dict(
+        threads=args.threads,
+        eval_freq=args.eval_freq,
+        curve_episodes=args.curve_episodes,
+        eval_episodes=args.eval_episodes,
+        predict_calls=args.predict_calls,
+        predict_warmup=args.predict_warmup,
+        mode=args.mode,
+    )
     specs = []
     rs = runners(args)
     for i, seed in enumerate(args.seeds):
-        for env_id in args.envs:
-            for algo in args.algos:
-                hp = canonical_hp(algo, env_id, args)
-                group = [r for r in rs if algo in r.get("only_algos", [algo]) and ARG_TABLE[algo][r["lib"]] is not None]
-                shift = i % max(len(group), 1)
-                for r in group[shift:] + group[:shift]:
-                    specs.append(
-                        dict(
-                            runner=r["name"],
-                            lib=r["lib"],
-                            device=r["device"],
-                            compile=r["compile"],
-                            algo=algo,
-                            env=env_id,
-                            seed=seed,
-                            hp=hp,
-                            steps=total_steps(algo, args),
-                            skip=max(args.skip // hp.get("gradient_steps", 1), 5),
-                            threads=args.threads,
-                            eval_freq=args.eval_freq,
-                            curve_episodes=args.curve_episodes,
-                            eval_episodes=args.eval_episodes,
-                            predict_calls=args.predict_calls,
-                            predict_warmup=args.predict_warmup,
-                            pool="gpu" if uses_gpu(r) else "cpu",
-                        )
-                    )
+        for env_id, algo, hp, n_envs, label in configs(args):
+            group = [r for r in rs if algo in r.get("only_algos", [algo]) and ARG_TABLE[algo][r["lib"]] is not None]
+            shift = i % max(len(group), 1)
+            group = group[shift:] + group[:shift]
+            base = dict(common, algo=algo, env=env_id, seed=seed, hp=hp, label=label, n_envs=n_envs)
+            base["utd"] = hp.get("gradient_steps")
+            if args.mode == "interleaved":
+                members = [r for r in group if not r["compile"] and (r["device"] == args.jax_platform[0] or r["lib"] == "sb3")]
+                members = [dict(runner=r["name"], lib=r["lib"], device=r["device"], compile=r["compile"]) for r in members]
+                if not members:
+                    continue
+                chunk = args.chunk_steps or (
+                    hp["n_steps"] * n_envs if ALGORITHMS[algo].kind == "on" else max(300 // hp["gradient_steps"], 15)
+                )
+                spec = dict(base, runner="+".join(m["runner"] for m in members), lib="+".join(m["lib"] for m in members))
+                spec.update(device=args.jax_platform[0], compile=False, members=members, chunks=args.chunks, chunk_steps=chunk)
+                spec["pool"] = "gpu" if any(uses_gpu(m) for m in members) else "cpu"
+                specs.append(spec)
+                continue
+            for r in group:
+                spec = dict(base, runner=r["name"], lib=r["lib"], device=r["device"], compile=r["compile"])
+                spec.update(
+                    steps=total_steps(algo, args, hp.get("gradient_steps", 1), n_envs), pool="gpu" if uses_gpu(r) else "cpu"
+                )
+                spec["skip"] = max(args.skip // hp.get("gradient_steps", 1), 5)
+                specs.append(spec)
+    return specs
+
+
+def plan_device(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Mode ``device``: the host driver of every library, then the device driver per (n_envs, seeds)."""
+    hp = canonical_hp("sac", "Pendulum-v1", args)
+    hp["buffer_size"] = 1_000_000
+    common = dict(mode="device", algo="sac", seed=0, threads=args.threads, device_chunk=args.device_chunk)
+    common.update(vec_steps=args.vec_steps, host_steps=args.host_steps, n_seeds=1)
+    specs = []
+    for r in runners(args):
+        if r["compile"] or (r["lib"] != "sb3" and r["device"] != args.jax_platform[0]):
+            continue
+        spec = dict(common, runner=r["name"], lib=r["lib"], device=r["device"], compile=False, driver="host")
+        spec.update(env="Pendulum-v1", n_envs=1, hp=hp, label="host", pool="gpu" if uses_gpu(r) else "cpu")
+        specs.append(spec)
+    if "sbx_fast" in args.libs:
+        for n in args.n_envs:
+            for n_seeds in args.device_seeds:
+                gradient_steps = n if args.utd_matched else 1
+                spec = dict(common, runner="sbx_fast", lib="sbx_fast", device=args.jax_platform[0], compile=False)
+                spec.update(driver="device", env="JAX Pendulum", n_envs=n, n_seeds=n_seeds, label="device")
+                spec.update(hp=dict(hp, gradient_steps=gradient_steps), pool="gpu" if uses_gpu(spec) else "cpu")
+                specs.append(spec)
     return specs
 
 
 def core_slots(args: argparse.Namespace, pools: set[str]) -> dict[str, list[list[int] | None]]:
     """Disjoint core sets: ``gpu_jobs`` slots for runs that use the GPU, ``cpu_jobs`` for the others."""
-    cores = sp.usable_cores()
+    cores = usable_cores()
     t = args.threads
     want = {"gpu": args.gpu_jobs if "gpu" in pools else 0, "cpu": args.cpu_jobs if "cpu" in pools else 0}
     if sum(want.values()) * t > len(cores):  # not enough cores: fewer CPU slots, at least one per pool
@@ -606,13 +975,13 @@ def core_slots(args: argparse.Namespace, pools: set[str]) -> dict[str, list[list
 
 def worker_env(args: argparse.Namespace, spec: dict[str, Any]) -> dict[str, str]:
     env = dict(os.environ)
-    for var in sp.THREAD_VARS:
+    for var in THREAD_VARS:
         env[var] = str(args.threads)
-    env["XLA_FLAGS"] = sp.xla_flags(args.threads, env.get("XLA_FLAGS", ""), not args.no_xla_thread_flags)
-    if spec["lib"] in ("sbx", "sbx_fast"):
-        env["JAX_PLATFORMS"] = spec["device"]
-    else:
+    env["XLA_FLAGS"] = xla_flags(args.threads, env.get("XLA_FLAGS", ""), not args.no_xla_thread_flags)
+    if spec["lib"] == "sb3":
         env["JAX_PLATFORMS"] = "cpu"  # SB3 workers never use JAX (the quadruped's registration imports it)
+    else:
+        env["JAX_PLATFORMS"] = spec["device"]
     env["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"  # peak memory measured, several processes may share the GPU
     if args.jax_matmul_precision != "default":
         env["JAX_DEFAULT_MATMUL_PRECISION"] = args.jax_matmul_precision
@@ -626,28 +995,38 @@ def worker_env(args: argparse.Namespace, spec: dict[str, Any]) -> dict[str, str]
     return env
 
 
-def spawn(args: argparse.Namespace, spec: dict[str, Any], timeout: float) -> dict[str, Any]:
+def spawn(args: argparse.Namespace, spec: dict[str, Any], timeout: float) -> list[dict[str, Any]]:
+    """Run one spec in a fresh process; its records (one, or one per member of an interleaved group)."""
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", json.dumps(spec)]
     t0 = time.perf_counter()
-    base = {k: spec[k] for k in ("runner", "lib", "device", "algo", "env", "seed")}
+    members = spec.get("members") or [spec]
+    base = [
+        {
+            **{k: spec.get(k) for k in ("mode", "algo", "env", "seed", "label")},
+            **{k: m[k] for k in ("runner", "lib", "device")},
+        }
+        for m in members
+    ]
     try:
         proc = subprocess.run(cmd, env=worker_env(args, spec), capture_output=True, text=True, timeout=max(timeout, 1))
     except subprocess.TimeoutExpired:
-        return {**base, "status": "failed", "reason": f"killed after {timeout:.0f} s (budget or --worker-timeout)"}
+        return [
+            {**b, "status": "failed", "reason": f"killed after {timeout:.0f} s (budget or --worker-timeout)"} for b in base
+        ]
     records = [json.loads(line[len(TAG) :]) for line in proc.stdout.splitlines() if line.startswith(TAG)]
     if not records:
         tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-15:])
-        return {**base, "status": "failed", "reason": f"exit code {proc.returncode}", "traceback_tail": tail}
-    record = records[-1]
-    record["process_wall_s"] = time.perf_counter() - t0
-    return record
+        return [{**b, "status": "failed", "reason": f"exit code {proc.returncode}", "traceback_tail": tail} for b in base]
+    for record in records:
+        record["process_wall_s"] = time.perf_counter() - t0
+    return records
 
 
-NOT_SAVED = ("previous", "report", "worker", "append", "dry_run")
+NOT_SAVED = ("previous", "report", "worker", "append", "dry_run", "notes")
 
 
 def probe_xla_flags(args: argparse.Namespace) -> None:
-    """Drop the XLA CPU thread flags if this XLA aborts on them (pinning still bounds the threads), as sac_pendulum does."""
+    """Drop the XLA CPU thread flags if this XLA aborts on them (pinning still bounds the threads)."""
     if args.no_xla_thread_flags:
         return
     env = worker_env(args, dict(lib="sbx_fast", device="cpu"))
@@ -661,66 +1040,77 @@ def probe_xla_flags(args: argparse.Namespace) -> None:
         args.no_xla_thread_flags = True
 
 
+def _key(r: dict[str, Any]) -> tuple[Any, ...]:
+    """What identifies a run (records of before the modes, labels and n_envs included)."""
+    mode, label = r.get("mode") or "run", r.get("label") or r["algo"]
+    return (mode, r["runner"], r["algo"], r["env"], r["seed"], label, r.get("n_envs") or 1, r.get("n_seeds") or 1)
+
+
 def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
     specs = plan(args)
     if any(s["lib"] != "sb3" for s in specs):
         probe_xla_flags(args)
-    machine = sp.machine_info()
+    machine = machine_info()
     slots = core_slots(args, {s["pool"] for s in specs})
     args.slots_used = slots
     t_begin = time.perf_counter()
     results: list[dict[str, Any]] = list(args.previous)
-    done_keys = {(r["runner"], r["algo"], r["env"], r["seed"]) for r in results if r.get("status") == "ok"}
+    done_keys = {_key(r) for r in results if r.get("status") == "ok"}
     lock = threading.Lock()
     # what --report needs to redraw this report elsewhere (say, plots here of runs made on the GPU machine)
     suite_info = dict(command=command, machine=machine, args={k: v for k, v in vars(args).items() if k not in NOT_SAVED})
-    seen_configs: set[tuple[str, str, str]] = set()
+    seen_configs: set[tuple[str, ...]] = set()
     if args.jax_cache and os.path.isdir(args.jax_cache) and os.listdir(args.jax_cache):
         print(f"warning: --jax-cache {args.jax_cache} is not empty: the 'cold' compiles may be warm", flush=True)
     print(
-        f"suite: {len(specs)} runs; slots { ({k: v for k, v in slots.items() if v}) }; budget {args.budget_s or 'none'} s",
+        f"suite ({args.mode}): {len(specs)} processes; slots { ({k: v for k, v in slots.items() if v}) }; "
+        f"budget {args.budget_s or 'none'} s",
         flush=True,
     )
 
     def one(spec: dict[str, Any], cores_q: queue.Queue) -> None:
-        key = (spec["runner"], spec["algo"], spec["env"], spec["seed"])
-        if key in done_keys:
+        members = spec.get("members") or [spec]
+        keys = [_key({**spec, **m}) for m in members]
+        if all(k in done_keys for k in keys):
             return
         elapsed = time.perf_counter() - t_begin
         if args.budget_s and elapsed > args.budget_s - args.min_run_s:
-            rec = {**{k: spec[k] for k in ("runner", "lib", "device", "algo", "env", "seed")}, "status": "not run"}
-            rec["reason"] = f"budget: {elapsed:.0f} s of {args.budget_s:.0f} s used"
             with lock:
-                results.append(rec)
+                for m in members:
+                    rec = {**{k: spec.get(k) for k in ("mode", "algo", "env", "seed", "label")}, "status": "not run"}
+                    rec.update(runner=m["runner"], lib=m["lib"], device=m["device"])
+                    rec["reason"] = f"budget: {elapsed:.0f} s of {args.budget_s:.0f} s used"
+                    results.append(rec)
             return
         cores = cores_q.get()
         try:
             spec = dict(spec, cores=cores)
-            cfg = (spec["runner"], spec["algo"], spec["env"])
+            cfg = (spec["runner"], spec["algo"], spec["env"], str(spec.get("label")))
             with lock:
                 jax_cache = args.jax_cache and spec["lib"] != "sb3"
                 spec["cache_state"] = ("warm" if cfg in seen_configs else "cold") if jax_cache else "off"
                 seen_configs.add(cfg)
             left = args.budget_s - (time.perf_counter() - t_begin) if args.budget_s else args.worker_timeout
-            rec = spawn(args, spec, min(args.worker_timeout, left))
+            recs = spawn(args, spec, min(args.worker_timeout, left))
         finally:
             cores_q.put(cores)
-        rec["suite"] = suite_info
         with lock:
-            results.append(rec)
-            m = rec.get("metrics", {})
-            if rec.get("status") == "ok":
-                msg = (
-                    f"{fmt(m.get('steady_env_steps_per_s'))} env steps/s, {fmt(m.get('steady_grad_steps_per_s'))} grad "
-                    f"steps/s, first update {fmt(m.get('time_to_first_update_s'))} s, return {fmt(m.get('final_return'))}"
-                )
-            else:
-                msg = f"{rec.get('status')}: {rec.get('reason')}"
-            print(
-                f"[{time.perf_counter() - t_begin:6.0f} s] {rec['env']} {rec['algo']} {rec['runner']} "
-                f"seed {rec['seed']}: {msg}",
-                flush=True,
-            )
+            for rec in recs:
+                rec["suite"] = suite_info
+                results.append(rec)
+                m = rec.get("metrics", {})
+                if rec.get("status") == "ok":
+                    msg = f"{fmt(m.get('steady_env_steps_per_s'))} env steps/s, "
+                    msg += f"{fmt(m.get('steady_grad_steps_per_s'))} grad steps/s"
+                    if "final_return" in m:
+                        msg += f", first update {fmt(m.get('time_to_first_update_s'))} s, return {fmt(m.get('final_return'))}"
+                else:
+                    msg = f"{rec.get('status')}: {rec.get('reason')}"
+                what = rec.get("label") or rec["algo"]
+                if rec.get("mode") == "device":
+                    what = f"{rec.get('driver')} n_envs {rec.get('n_envs')} seeds {rec.get('n_seeds')}"
+                at = f"[{time.perf_counter() - t_begin:6.0f} s]"
+                print(f"{at} {rec['env']} {what} {rec['runner']} seed {rec['seed']}: {msg}", flush=True)
             write_outputs(args, machine, command, results, plots=False)
 
     pools = {}
@@ -742,25 +1132,26 @@ def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
 
 # ----------------------------------------------------------------------------- report
 
-# (metric key, label, better, ratio?)
+# (metric key, label, better)
 METRICS = [
-    ("steady_env_steps_per_s", "env steps/s (steady, after learning starts)", "higher", True),
-    ("steady_grad_steps_per_s", "gradient steps/s (steady)", "higher", True),
-    ("time_to_first_update_s", "learn() start to first update done [s]", "lower", True),
-    ("first_update_step_s", "first update step: compile + 1 update [s]", "lower", True),
-    ("learn_wall_s", "learn() wall time, compile included [s]", "lower", True),
-    ("peak_rss_mb", "peak host RSS [MiB]", "lower", True),
-    ("gpu_peak_mb", "peak GPU memory [MiB]", "lower", True),
-    ("predict_p50_us", "predict() p50 [us]", "lower", True),
-    ("predict_p99_us", "predict() p99 [us]", "lower", True),
-    ("continuity_cost", "continuity cost C = 100 mean((da / range)^2) while training (policy actions)", "lower", True),
+    ("steady_env_steps_per_s", "env steps/s (steady, after learning starts)", "higher"),
+    ("steady_grad_steps_per_s", "gradient steps/s (steady)", "higher"),
+    ("overall_env_steps_per_s", "env steps/s over all of learn() (compile included)", "higher"),
+    ("collect_s_per_rollout", "collection per rollout [s] (steady)", "lower"),
+    ("collect_us_per_vec_step", "collection per vec-env step [us]", "lower"),
+    ("update_s_per_rollout", "update per rollout [s] (steady)", "lower"),
+    ("time_to_first_update_s", "learn() start to first update done [s]", "lower"),
+    ("first_update_step_s", "first update step: compile + 1 update [s]", "lower"),
+    ("learn_wall_s", "learn() wall time, compile included [s]", "lower"),
+    ("warmup_s", "warm-up: buffer filled, everything compiled [s]", "lower"),
+    ("peak_rss_mb", "peak host RSS [MiB]", "lower"),
+    ("gpu_peak_mb", "peak GPU memory [MiB]", "lower"),
+    ("predict_p50_us", "predict() p50 [us]", "lower"),
+    ("predict_p99_us", "predict() p99 [us]", "lower"),
+    ("continuity_cost", "continuity cost C = 100 mean((da / range)^2) while training (policy actions)", "lower"),
 ]
 COMPILE_KEYS = ("time_to_first_update_s", "first_update_step_s", "learn_wall_s")
 T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131]
-
-
-def fmt(x: float | None) -> str:
-    return sp.fmt(x)
 
 
 def mean_ci(values: list[float]) -> tuple[float, float, float, float]:
@@ -775,11 +1166,19 @@ def mean_ci(values: list[float]) -> tuple[float, float, float, float]:
     return mean, std, mean - half, mean + half
 
 
+def _label(r: dict[str, Any]) -> str:
+    return r.get("label") or r["algo"]
+
+
+def _label_order(labels: set[str]) -> list[str]:
+    return sorted(labels, key=lambda s: (ALGOS.index(s.split(",")[0]) if s.split(",")[0] in ALGOS else 99, s))
+
+
 def group_records(results: list[dict[str, Any]]) -> dict[tuple[str, str, str], list[dict[str, Any]]]:
     out: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for r in results:
-        if r.get("status") == "ok" and "metrics" in r:
-            out.setdefault((r["env"], r["algo"], r["runner"]), []).append(r)
+        if r.get("status") == "ok" and "metrics" in r and r.get("mode") != "device":
+            out.setdefault((r["env"], _label(r), r["runner"]), []).append(r)
     return out
 
 
@@ -793,37 +1192,52 @@ def runner_order(names: set[str]) -> list[str]:
     return sorted(names, key=key)
 
 
+def per_round_ratio(ours: list[dict[str, Any]], other: list[dict[str, Any]]) -> float | None:
+    """Median over the rounds of interleaved chunks (of every seed) of sbx_fast's rate over the other's."""
+    by_seed = {r["seed"]: r["metrics"].get("chunk_env_steps_per_s") for r in other}
+    ratios = [
+        a / b
+        for r in ours
+        if r["metrics"].get("chunk_env_steps_per_s") and by_seed.get(r["seed"])
+        for a, b in zip(r["metrics"]["chunk_env_steps_per_s"], by_seed[r["seed"]], strict=False)
+    ]
+    return statistics.median(ratios) if ratios else None
+
+
 def results_tables(results: list[dict[str, Any]]) -> str:
-    """Per env and algorithm: every metric for every runner (median and min-max over seeds) and the ratios."""
+    """Per env and configuration: every metric for every runner (median and min-max over seeds) and the ratios."""
     groups = group_records(results)
     out = []
-    envs = list(dict.fromkeys(r["env"] for r in results))
-    for env_id in envs:
-        algos = [a for a in ALGOS if any(k[0] == env_id and k[1] == a for k in groups)]
-        if not algos:
+    for env_id in dict.fromkeys(r["env"] for r in results):
+        labels = _label_order({k[1] for k in groups if k[0] == env_id})
+        if not labels:
             continue
         out.append(f"## {env_id}\n")
-        for algo in algos:
-            names = runner_order({k[2] for k in groups if k[0] == env_id and k[1] == algo})
+        for label in labels:
+            names = runner_order({k[2] for k in groups if k[0] == env_id and k[1] == label})
             sb3s = [n for n in names if n.startswith("sb3")]
-            ratio_to = [n for n in sb3s] + (["sb3-best"] if len(sb3s) > 1 else []) + (["sbx"] if "sbx" in names else [])
+            ratio_to = sb3s + (["sb3-best"] if len(sb3s) > 1 else []) + (["sbx"] if "sbx" in names else [])
             if "sbx_fast" not in names:
                 ratio_to = []
             head = ["metric"] + [runner_label(n) for n in names]
             head += [f"sbx_fast / {'SB3 best' if n == 'sb3-best' else runner_label(n)}" for n in ratio_to] + ["better"]
-            lines = [f"### {algo} on {env_id}\n", "| " + " | ".join(head) + " |", "|---" + "|---:" * (len(head) - 2) + "|---|"]
-            recs = {n: groups[(env_id, algo, n)] for n in names}
+            lines = [
+                f"### {label} on {env_id}\n",
+                "| " + " | ".join(head) + " |",
+                "|---" + "|---:" * (len(head) - 2) + "|---|",
+            ]
+            recs = {n: groups[(env_id, label, n)] for n in names}
             any_warm = any(r.get("cache_state") == "warm" for n in names for r in recs[n])
             rows = []
-            for key, label, better, _ in METRICS:
+            for key, text, better in METRICS:
                 if key in COMPILE_KEYS and any_warm:  # cold and warm persistent-cache compiles apart
-                    rows.append((key, label + " (cold)", better, lambda r: r.get("cache_state") != "warm"))
-                    rows.append((key, label + " (warm JAX cache)", better, lambda r: r.get("cache_state") == "warm"))
+                    rows.append((key, text + " (cold)", better, lambda r: r.get("cache_state") != "warm"))
+                    rows.append((key, text + " (warm JAX cache)", better, lambda r: r.get("cache_state") == "warm"))
                 else:
-                    rows.append((key, label, better, lambda r: True))
-            for key, label, better, selected in rows:
+                    rows.append((key, text, better, lambda r: True))
+            for key, text, better, selected in rows:
                 med: dict[str, float] = {}
-                cells = [label]
+                cells = [text]
                 for n in names:
                     vals = [r["metrics"][key] for r in recs[n] if r["metrics"].get(key) is not None and selected(r)]
                     if not vals:
@@ -831,7 +1245,7 @@ def results_tables(results: list[dict[str, Any]]) -> str:
                         continue
                     med[n] = statistics.median(vals)
                     cells.append(fmt(med[n]) + (f" ({fmt(min(vals))}-{fmt(max(vals))})" if len(vals) > 1 else ""))
-                if len(med) == 0:
+                if not med:
                     continue
                 for n in ratio_to:
                     if n == "sb3-best":
@@ -842,32 +1256,40 @@ def results_tables(results: list[dict[str, Any]]) -> str:
                     ok = other is not None and other > 0 and med.get("sbx_fast", 0) > 0
                     cells.append(f"{med['sbx_fast'] / other:.2f}x" if ok else "-")
                 lines.append("| " + " | ".join(cells + [better]) + " |")
-            # final return: mean ± std [95% CI], n seeds; do the intervals overlap sbx_fast's?
-            cells = ["final return (deterministic): mean ± std [95% CI] (n)"]
-            ci: dict[str, tuple[float, float, float, float]] = {}
-            for n in names:
-                vals = [r["metrics"]["final_return"] for r in recs[n] if "final_return" in r["metrics"]]
-                if vals:
-                    ci[n] = mean_ci(vals)
-                    m, s, lo, hi = ci[n]
-                    cells.append(f"{m:.1f} ± {s:.1f} [{lo:.1f}, {hi:.1f}] ({len(vals)})")
-                else:
-                    cells.append("-")
-            for n in ratio_to:
-                targets = sb3s if n == "sb3-best" else [n]
-                ov = [c for c in targets if c in ci and "sbx_fast" in ci]
-                if not ov or len(recs.get("sbx_fast", [])) < 2:
-                    cells.append("-")
-                else:
-                    a = ci["sbx_fast"]
-                    cells.append("CIs overlap" if all(a[2] <= ci[c][3] and ci[c][2] <= a[3] for c in ov) else "CIs differ")
-            lines.append("| " + " | ".join(cells + ["higher"]) + " |")
+            if any("final_return" in r["metrics"] for n in names for r in recs[n]):
+                lines.append(_return_row(recs, names, ratio_to, sb3s))
+            pr = per_round_ratio(recs.get("sbx_fast", []), recs.get("sbx", []))
+            if pr is not None:
+                lines.append(f"\nMedian of the per-round ratios sbx_fast / SBX (chunks timed back to back): {pr:.2f}x")
             out.append("\n".join(lines) + "\n")
     return "\n".join(out)
 
 
+def _return_row(recs: dict[str, list[dict[str, Any]]], names: list[str], ratio_to: list[str], sb3s: list[str]) -> str:
+    """Final return: mean ± std [95% CI] (n seeds); do the intervals overlap sbx_fast's?"""
+    cells = ["final return (deterministic): mean ± std [95% CI] (n)"]
+    ci: dict[str, tuple[float, float, float, float]] = {}
+    for n in names:
+        vals = [r["metrics"]["final_return"] for r in recs[n] if "final_return" in r["metrics"]]
+        if vals:
+            ci[n] = mean_ci(vals)
+            m, s, lo, hi = ci[n]
+            cells.append(f"{m:.1f} ± {s:.1f} [{lo:.1f}, {hi:.1f}] ({len(vals)})")
+        else:
+            cells.append("-")
+    for n in ratio_to:
+        targets = sb3s if n == "sb3-best" else [n]
+        ov = [c for c in targets if c in ci and "sbx_fast" in ci]
+        if not ov or len(recs.get("sbx_fast", [])) < 2:
+            cells.append("-")
+        else:
+            a = ci["sbx_fast"]
+            cells.append("CIs overlap" if all(a[2] <= ci[c][3] and ci[c][2] <= a[3] for c in ov) else "CIs differ")
+    return "| " + " | ".join(cells + ["higher"]) + " |"
+
+
 def headline_table(results: list[dict[str, Any]]) -> str:
-    """One line per (env, algo): steady env steps/s of each runner and sbx_fast's ratios, and the returns."""
+    """One line per (env, configuration): steady env steps/s of each runner and sbx_fast's ratios, and the returns."""
     groups = group_records(results)
     names = runner_order({k[2] for k in groups})
     if not names:
@@ -876,29 +1298,62 @@ def headline_table(results: list[dict[str, Any]]) -> str:
     head = ["env", "algo"] + [f"{runner_label(n)} env steps/s" for n in names]
     ours = [n for n in names if n == "sbx_fast" or n.startswith("sbx_fast-")]
     best_vs_best = len(ours) > 1
+    interleaved = any(r.get("mode") == "interleaved" for v in groups.values() for r in v)
     head += ["sbx_fast / SB3 best", "sbx_fast / SBX"] + (["sbx_fast best / SB3 best"] if best_vs_best else [])
-    head += [f"{runner_label(n)} return" for n in names]
+    head += ["sbx_fast / SBX, per round"] if interleaved else []
+    with_returns = any("final_return" in r["metrics"] for v in groups.values() for r in v)
+    head += [f"{runner_label(n)} return" for n in names] if with_returns else []
     lines = ["| " + " | ".join(head) + " |", "|---|---" + "|---:" * (len(head) - 2) + "|"]
-    for env_id, algo in dict.fromkeys((k[0], k[1]) for k in groups):
-        med, ret = {}, {}
-        for n in names:
-            recs = groups.get((env_id, algo, n), [])
-            vals = [r["metrics"]["steady_env_steps_per_s"] for r in recs if "steady_env_steps_per_s" in r["metrics"]]
-            if vals:
-                med[n] = statistics.median(vals)
-            rets = [r["metrics"]["final_return"] for r in recs if "final_return" in r["metrics"]]
-            if rets:
-                m, s, _, _ = mean_ci(rets)
-                ret[n] = f"{m:.0f} ± {s:.0f} ({len(rets)})"
-        best = max((med[n] for n in sb3s if n in med), default=None)
-        r_sb3 = f"{med['sbx_fast'] / best:.2f}x" if best and "sbx_fast" in med else "-"
-        r_sbx = f"{med['sbx_fast'] / med['sbx']:.2f}x" if "sbx" in med and "sbx_fast" in med else "-"
-        extra = []
-        if best_vs_best:
-            our_best = max((med[n] for n in ours if n in med), default=None)
-            extra = [f"{our_best / best:.2f}x" if best and our_best else "-"]
-        cells = [env_id, algo] + [fmt(med.get(n)) for n in names] + [r_sb3, r_sbx] + extra + [ret.get(n, "-") for n in names]
-        lines.append("| " + " | ".join(cells) + " |")
+    keys = list(dict.fromkeys((k[0], k[1]) for k in groups))
+    envs = list(dict.fromkeys(k[0] for k in keys))
+    for env_id in envs:
+        for label in _label_order({k[1] for k in keys if k[0] == env_id}):
+            med, ret = {}, {}
+            for n in names:
+                recs = groups.get((env_id, label, n), [])
+                vals = [r["metrics"]["steady_env_steps_per_s"] for r in recs if "steady_env_steps_per_s" in r["metrics"]]
+                if vals:
+                    med[n] = statistics.median(vals)
+                rets = [r["metrics"]["final_return"] for r in recs if "final_return" in r["metrics"]]
+                if rets:
+                    m, s, _, _ = mean_ci(rets)
+                    ret[n] = f"{m:.0f} ± {s:.0f} ({len(rets)})"
+            best = max((med[n] for n in sb3s if n in med), default=None)
+            r_sb3 = f"{med['sbx_fast'] / best:.2f}x" if best and "sbx_fast" in med else "-"
+            r_sbx = f"{med['sbx_fast'] / med['sbx']:.2f}x" if "sbx" in med and "sbx_fast" in med else "-"
+            extra = []
+            if best_vs_best:
+                our_best = max((med[n] for n in ours if n in med), default=None)
+                extra = [f"{our_best / best:.2f}x" if best and our_best else "-"]
+            if interleaved:
+                pr = per_round_ratio(groups.get((env_id, label, "sbx_fast"), []), groups.get((env_id, label, "sbx"), []))
+                extra.append(f"{pr:.2f}x" if pr else "-")
+            cells = [env_id, label] + [fmt(med.get(n)) for n in names] + [r_sb3, r_sbx] + extra
+            cells += [ret.get(n, "-") for n in names] if with_returns else []
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def device_table(results: list[dict[str, Any]]) -> str:
+    """Mode ``device``: one row per driver configuration, with ratios to SBX's and SB3's host driver."""
+    rows = [r for r in results if r.get("mode") == "device" and r.get("status") == "ok"]
+    if not rows:
+        return ""
+
+    def host_rate(lib: str) -> float | None:
+        vals = [r["metrics"]["steady_env_steps_per_s"] for r in rows if r["driver"] == "host" and r["lib"] == lib]
+        return statistics.median(vals) if vals else None
+
+    sbx, sb3 = host_rate("sbx"), host_rate("sb3")
+    lines = ["| driver | library | env | n_envs | seeds | UTD | env steps/s | gradient steps/s | / SBX host | / SB3 host |"]
+    lines.append("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    for r in sorted(rows, key=lambda r: (r["driver"] != "host", r["n_envs"], r["n_seeds"])):
+        m = r["metrics"]
+        ratios = [f"{m['steady_env_steps_per_s'] / x:.2f}x" if x else "-" for x in (sbx, sb3)]
+        lines.append(
+            f"| {r['driver']} | {runner_label(r['runner'])} | {r['env']} | {r['n_envs']} | {r['n_seeds']} | {m['utd']:.3g} "
+            f"| {fmt(m['steady_env_steps_per_s'])} | {fmt(m['steady_grad_steps_per_s'])} | " + " | ".join(ratios) + " |"
+        )
     return "\n".join(lines)
 
 
@@ -913,10 +1368,9 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
     )
     kinds = sorted({r["backend"].get("jax_device_kind", "") for r in ok if r.get("backend", {}).get("jax_device_kind")})
     lines.append(
-        f"- JAX platforms for sbx_fast and SBX: `{','.join(args.jax_platform)}` (the first one's runs are the columns "
-        "`sbx_fast` / `SBX` that ratios are taken of; others are labelled with their platform; "
-        f"device kinds seen: {', '.join(kinds) or '-'}); "
-        f"torch devices for SB3: {', '.join(args.torch_device)}"
+        f"- mode `{getattr(args, 'mode', 'run')}`; JAX platforms for sbx_fast and SBX: `{','.join(args.jax_platform)}` (the "
+        "first one's runs are the columns `sbx_fast` / `SBX` that ratios are taken of; others are labelled with their "
+        f"platform; device kinds seen: {', '.join(kinds) or '-'}); torch devices for SB3: {', '.join(args.torch_device)}"
     )
     lines.append("- versions (as imported by the workers):")
     seen = set()
@@ -926,10 +1380,17 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
         seen.add(r["runner"])
         lines.append(f"  - {runner_label(r['runner'])}: " + ", ".join(f"{k} {v}" for k, v in r.get("versions", {}).items()))
     lines.append("- hygiene:")
-    lines.append(
-        "  - one fresh process per library and run; libraries alternated run by run (the first one rotates every seed); "
-        f"seeds {args.seeds}"
-    )
+    if getattr(args, "mode", "run") == "interleaved":
+        lines.append(
+            "  - one process per configuration holds every library's model; after a warm-up (learning_starts + 50 env "
+            f"steps and one chunk, untimed) {args.chunks} timed chunks per model, alternating, the order flipping every "
+            "round; cells are the median over chunks"
+        )
+    else:
+        lines.append(
+            "  - one fresh process per library and run; libraries alternated run by run (the first one rotates every "
+            f"seed); seeds {args.seeds}"
+        )
     slots = getattr(args, "slots_used", None) or core_slots(args, {"gpu" if uses_gpu(r) else "cpu" for r in runners(args)})
     par = (
         f"runs that use the GPU one at a time ({len(slots.get('gpu', []))} slot), CPU-only runs "
@@ -938,8 +1399,8 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
         else f"{max(len(v) for v in slots.values())} run(s) at a time on disjoint cores"
     )
     lines.append(
-        f"  - {args.threads} thread(s) for every library: {'/'.join(sp.THREAD_VARS)}={args.threads}, torch.set_num_threads, "
-        f"XLA_FLAGS=`{sp.xla_flags(args.threads, '', not args.no_xla_thread_flags)}`; "
+        f"  - {args.threads} thread(s) for every library: {'/'.join(THREAD_VARS)}={args.threads}, torch.set_num_threads, "
+        f"XLA_FLAGS=`{xla_flags(args.threads, '', not args.no_xla_thread_flags)}`; "
         + (
             f"each run pinned to its own cores (sched_setaffinity; slots {slots})"
             if all(c is not None for v in slots.values() for c in v)
@@ -955,8 +1416,8 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
         )
     lines.append(
         "  - compile time apart: `learn() start to first update` and `first update step` hold the compile; the steady "
-        f"rates start {args.skip} env steps (divided by the UTD) after learning starts (PPO: after the first update, to the "
-        "end of learn()); evaluation time is left out of every timing"
+        f"rates start {args.skip} env steps (divided by the UTD) after learning starts (on-policy: after the first "
+        "update, to the end of learn()); evaluation time is left out of every timing"
         + (
             f"; persistent JAX compilation cache `{args.jax_cache}` (start from an empty one): the first run of a "
             "config compiles cold, later seeds warm, in rows of their own"
@@ -964,19 +1425,13 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
             else "; no persistent compilation cache (every compile cold)"
         )
     )
-    precisions = sorted(
-        {
-            str(r["backend"].get("jax_default_matmul_precision"))
-            for r in ok
-            if "jax_default_matmul_precision" in r.get("backend", {})
-        }
-    )
+    backends = [r.get("backend", {}) for r in ok]
+    precisions = sorted({str(b["jax_default_matmul_precision"]) for b in backends if "jax_default_matmul_precision" in b})
     torch_prec = sorted(
         {
-            f"{r['backend'].get('torch_float32_matmul_precision')} "
-            f"(allow_tf32={r['backend'].get('torch_cuda_matmul_allow_tf32')})"
-            for r in ok
-            if "torch_float32_matmul_precision" in r.get("backend", {})
+            f"{b.get('torch_float32_matmul_precision')} (allow_tf32={b.get('torch_cuda_matmul_allow_tf32')})"
+            for b in backends
+            if "torch_float32_matmul_precision" in b
         }
     )
     lines.append(
@@ -1003,12 +1458,12 @@ def header(args: argparse.Namespace, machine: dict[str, Any], command: str, resu
     hps = {}
     for env_id in args.envs:
         for algo in args.algos:
-            hps[f"{algo} ({env_id})"] = canonical_hp(algo, env_id, args)
-    lines.append(
-        "\nHyperparameters (canonical names, and what each library receives; steps per run: "
-        + ", ".join(f"{a} {total_steps(a, args)}" for a in args.algos)
-        + "):\n"
-    )
+            if algo in ALGORITHMS:
+                utds = args.utds or [None]
+                for utd in utds if ALGORITHMS[algo].kind == "off" else [None]:
+                    hp = canonical_hp(algo, env_id, args, utd)
+                    hps[f"{config_label(algo, hp, 1)} ({env_id})"] = hp
+    lines.append("\nHyperparameters (canonical names, and what each library receives):\n")
     lines.append(mapping_table_md(hps))
     return "\n".join(lines)
 
@@ -1017,9 +1472,8 @@ def failures_text(results: list[dict[str, Any]]) -> str:
     lines = []
     for r in results:
         if r.get("status") in ("failed", "skipped", "not run"):
-            lines.append(
-                f"- {r['env']} {r['algo']} {runner_label(r['runner'])} seed {r['seed']}: {r['status']}: {r.get('reason')}"
-            )
+            what = r.get("label") or r.get("algo")
+            lines.append(f"- {r['env']} {what} {runner_label(r['runner'])} seed {r['seed']}: {r['status']}: {r.get('reason')}")
             if r.get("traceback_tail") and r.get("status") == "failed":
                 lines.append("  ```\n  " + r["traceback_tail"].strip().replace("\n", "\n  ") + "\n  ```")
     return "\n".join(dict.fromkeys(lines))
@@ -1027,15 +1481,18 @@ def failures_text(results: list[dict[str, Any]]) -> str:
 
 def report_text(args: argparse.Namespace, machine: dict[str, Any], command: str, results: list[dict[str, Any]]) -> str:
     text = header(args, machine, command, results)
+    dev = device_table(results)
+    if dev:
+        text += "\n\n## Device driver against the host drivers: SAC on Pendulum\n\n" + dev
     head = headline_table(results)
     if head:
-        text += "\n\n## Headline: steady env steps/s (median over seeds) and final return (mean ± std (seeds))\n\n" + head
+        text += "\n\n## Headline: steady env steps/s (median over seeds)\n\n" + head
     text += "\n\n" + results_tables(results)
     notes = failures_text(results)
     if notes:
         text += "\n## Runs skipped, failed or not run\n\n" + notes + "\n"
-    if args.ppo_note:
-        text += "\n" + args.ppo_note + "\n"
+    if getattr(args, "notes", None):
+        text += "\n" + "\n".join(f"- {n}" for n in args.notes) + "\n"
     return text
 
 
@@ -1056,15 +1513,12 @@ def plot_speed(results: list[dict[str, Any]], path: str) -> str | None:
     fig, axes = plt.subplots(1, len(envs), figsize=(5.5 * len(envs), 4.2), squeeze=False)
     width = 0.8 / max(len(names), 1)
     for ax, env_id in zip(axes[0], envs, strict=True):
-        algos = [a for a in ALGOS if any(k[0] == env_id and k[1] == a for k in groups)]
+        labels = _label_order({k[1] for k in groups if k[0] == env_id})
         for j, n in enumerate(names):
             xs, ys, lo, hi = [], [], [], []
-            for i, algo in enumerate(algos):
-                vals = [
-                    r["metrics"]["steady_env_steps_per_s"]
-                    for r in groups.get((env_id, algo, n), [])
-                    if "steady_env_steps_per_s" in r["metrics"]
-                ]
+            for i, label in enumerate(labels):
+                recs = groups.get((env_id, label, n), [])
+                vals = [r["metrics"]["steady_env_steps_per_s"] for r in recs if "steady_env_steps_per_s" in r["metrics"]]
                 if vals:
                     m = statistics.median(vals)
                     xs.append(i + (j - (len(names) - 1) / 2) * width)
@@ -1072,13 +1526,12 @@ def plot_speed(results: list[dict[str, Any]], path: str) -> str | None:
                     lo.append(m - min(vals))
                     hi.append(max(vals) - m)
             if xs:
-                color = RUNNER_COLOR.get(n)
-                ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=runner_label(n), color=color)
+                ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=runner_label(n), color=RUNNER_COLOR.get(n))
                 for x, y in zip(xs, ys, strict=True):
                     ax.annotate(
                         fmt(y), (x, y), ha="center", va="bottom", fontsize=6, xytext=(0, 2), textcoords="offset points"
                     )
-        ax.set_xticks(range(len(algos)), algos)
+        ax.set_xticks(range(len(labels)), labels)
         ax.set_yscale("log")
         ax.set_title(env_id)
         ax.set_ylabel("env steps/s (steady; median, min-max over seeds)")
@@ -1091,7 +1544,7 @@ def plot_speed(results: list[dict[str, Any]], path: str) -> str | None:
 
 
 def plot_curves(results: list[dict[str, Any]], prefix: str) -> list[str]:
-    """Per env: evaluation return against training wall-clock, one panel per algorithm, mean and min-max over seeds."""
+    """Per env: evaluation return against training wall-clock, one panel per configuration, mean and min-max over seeds."""
     try:
         import matplotlib
 
@@ -1103,26 +1556,28 @@ def plot_curves(results: list[dict[str, Any]], prefix: str) -> list[str]:
     groups = group_records(results)
     written = []
     for env_id in dict.fromkeys(k[0] for k in groups):
-        algos = [
-            a for a in ALGOS if any(k[0] == env_id and k[1] == a and any(r.get("curve") for r in v) for k, v in groups.items())
+        labels = [
+            lb
+            for lb in _label_order({k[1] for k in groups if k[0] == env_id})
+            if any(r.get("curve") for k, v in groups.items() if k[0] == env_id and k[1] == lb for r in v)
         ]
-        if not algos:  # no curve evaluations (--eval-freq 0)
+        if not labels:  # no curve evaluations (--eval-freq 0)
             continue
-        fig, axes = plt.subplots(1, len(algos), figsize=(4.5 * len(algos), 3.8), squeeze=False)
-        for ax, algo in zip(axes[0], algos, strict=True):
-            for n in runner_order({k[2] for k in groups if k[0] == env_id and k[1] == algo}):
-                rs = [r for r in groups[(env_id, algo, n)] if r.get("curve")]
+        fig, axes = plt.subplots(1, len(labels), figsize=(4.5 * len(labels), 3.8), squeeze=False)
+        for ax, label in zip(axes[0], labels, strict=True):
+            for n in runner_order({k[2] for k in groups if k[0] == env_id and k[1] == label}):
+                rs = [r for r in groups[(env_id, label, n)] if r.get("curve")]
                 if not rs:
                     continue
                 k = min(len(r["curve"]) for r in rs)
                 rets = np.array([[p["ret"] for p in r["curve"][:k]] for r in rs])
                 walls = np.array([[p["train_s"] for p in r["curve"][:k]] for r in rs]).mean(axis=0)
-                label = f"{runner_label(n)} ({len(rs)})"
-                (line,) = ax.plot(walls, rets.mean(axis=0), marker=".", label=label, color=RUNNER_COLOR.get(n))
+                label_n = f"{runner_label(n)} ({len(rs)})"
+                (line,) = ax.plot(walls, rets.mean(axis=0), marker=".", label=label_n, color=RUNNER_COLOR.get(n))
                 if len(rs) > 1:
                     ax.fill_between(walls, rets.min(axis=0), rets.max(axis=0), alpha=0.2, color=line.get_color())
             ax.set_xscale("log")
-            ax.set_title(f"{algo} on {env_id}")
+            ax.set_title(f"{label} on {env_id}")
             ax.set_xlabel("training wall-clock [s] (eval excluded)")
             ax.set_ylabel("eval return (deterministic)")
             ax.grid(alpha=0.3)
@@ -1143,7 +1598,7 @@ def write_outputs(
     prefix = os.path.join(args.out_dir, f"suite_{args.name}")
     text = report_text(args, machine, command, results)
     written = []
-    if plots:
+    if plots and getattr(args, "mode", "run") == "run":
         speed = plot_speed(results, prefix + "_speed.png")
         pngs = ([speed] if speed else []) + plot_curves(results, prefix)
         if pngs:
@@ -1160,21 +1615,26 @@ def write_outputs(
 # ----------------------------------------------------------------------------- options
 
 
+def _ints(text: Any) -> list[int]:
+    return [int(s) for s in str(text).split(",") if s.strip()]
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", choices=sorted(PRESETS), default="smoke", help="base settings (default smoke)")
-    p.add_argument("--envs", help=f"comma-separated env ids (of {', '.join(ENVS)})")
+    p.add_argument("--mode", choices=MODES, help="run (fresh process per run), interleaved (one process, chunks), device")
+    p.add_argument("--envs", help=f"comma-separated env ids (of {', '.join(ENVS)}, CartPole-v1, ...)")
     p.add_argument("--algos", help=f"comma-separated subset of {','.join(ALGOS)}")
     p.add_argument("--libs", help="comma-separated subset of sbx_fast,sbx,sb3")
-    p.add_argument("--seeds", help="comma-separated seeds")
-    p.add_argument("--steps", type=int, help="env steps per run of sac, tqc, crossq")
-    p.add_argument("--droq-steps", type=int, help="env steps per DroQ run (UTD 20)")
-    p.add_argument("--ppo-steps", type=int, help="env steps per PPO run (default: 3 or 4 rollouts)")
-    p.add_argument("--ppo-n-steps", type=int, help="PPO rollout length")
+    p.add_argument("--seeds", help="comma-separated seeds (in mode run: the repeats)")
+    p.add_argument("--utds", help="comma-separated gradient steps per env step, off-policy (default: each one's own)")
+    p.add_argument("--gradient-steps", type=int, help="the same as --utds N")
+    p.add_argument("--n-envs", help="comma-separated numbers of envs (vec env; mode device: worlds of the device driver)")
+    p.add_argument("--steps", type=int, help="env steps per run (off-policy at UTD < 5)")
+    p.add_argument("--droq-steps", type=int, help="env steps per run at UTD >= 5 (DroQ's 20 too)")
+    p.add_argument("--ppo-steps", type=int, help="env steps per on-policy run (default: 4 rollouts)")
+    p.add_argument("--ppo-n-steps", type=int, help="on-policy rollout length per env")
     p.add_argument("--learning-starts", type=int, help="off-policy learning_starts")
-    p.add_argument(
-        "--gradient-steps", type=int, help="gradient steps per env step of sac, tqc, crossq (default 1; 20: high UTD)"
-    )
     p.add_argument("--small-nets", action="store_true", default=None, help="net_arch [64, 64] and small batches")
     p.add_argument("--eval-freq", type=int, help="env steps between curve evaluations (0: none)")
     p.add_argument("--curve-episodes", type=int, help="episodes per curve evaluation")
@@ -1182,6 +1642,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--predict-calls", type=int, help="timed predict() calls (0: none)")
     p.add_argument("--predict-warmup", type=int, help="untimed predict() calls first")
     p.add_argument("--skip", type=int, help="learning env steps (times the UTD) left out of the steady state")
+    p.add_argument("--chunks", type=int, help="interleaved: timed chunks per model (default 7)")
+    p.add_argument("--chunk-steps", type=int, help="interleaved: env steps per chunk (default 300 / UTD, >= 15)")
+    p.add_argument("--device-seeds", help="device: seeds per program (1: one model; more: train_seeds)")
+    p.add_argument("--vec-steps", type=int, help="device: timed vec-env steps per configuration")
+    p.add_argument("--device-chunk", type=int, help="device: vec-env steps per compiled chunk")
+    p.add_argument("--host-steps", type=int, help="device: timed env steps of each host driver")
+    p.add_argument("--utd-matched", action="store_true", help="device: gradient_steps = n_envs (UTD 1 everywhere)")
     p.add_argument("--threads", type=int, help="CPU threads of every library")
     p.add_argument("--cpu-jobs", type=int, help="CPU-only runs at a time, each on its own cores")
     p.add_argument("--gpu-jobs", type=int, help="runs using the GPU at a time")
@@ -1189,7 +1656,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--budget-s", type=float, help="start no run after this many seconds; kill one that would pass it (0: none)"
     )
     p.add_argument("--min-run-s", type=float, default=20.0, help="don't start a run with less than this left (default 20)")
-    p.add_argument("--jax-platform", help="JAX platform of sbx_fast and SBX: cpu or cuda")
+    p.add_argument("--jax-platform", help="JAX platform(s) of sbx_fast and SBX: cpu, cuda, or cuda,cpu")
     p.add_argument("--torch-device", help="comma-separated torch devices for SB3: cpu, cuda, or both")
     p.add_argument("--torch-compile", action="store_true", default=None, help="also SB3's SAC with torch.compile")
     p.add_argument("--no-torch-compile", dest="torch_compile", action="store_false")
@@ -1217,17 +1684,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--dry-run", action="store_true", help="print the runs and core slots, run nothing")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
-    preset = PRESETS[args.preset]
-    for key, value in preset.items():
+    for key, value in PRESETS[args.preset].items():
         if getattr(args, key, None) is None:
             setattr(args, key, value)
-    for key in ("ppo_steps", "torch_compile", "small_nets", "gradient_steps"):
+    for key in ("ppo_steps", "torch_compile", "small_nets", "droq_steps"):
         if getattr(args, key, None) is None:
-            setattr(args, key, 0 if key in ("ppo_steps", "gradient_steps") else False)
+            setattr(args, key, 0 if key in ("ppo_steps", "droq_steps") else False)
     args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
     args.algos = [a.strip() for a in args.algos.split(",") if a.strip()]
     args.libs = [lib.strip() for lib in args.libs.split(",") if lib.strip()]
-    args.seeds = [int(s) for s in str(args.seeds).split(",") if s.strip()]
+    args.seeds = _ints(args.seeds)
+    args.utds = [args.gradient_steps] if args.gradient_steps else _ints(args.utds)
+    args.n_envs = _ints(args.n_envs) or [1]
+    args.device_seeds = _ints(args.device_seeds) or [1]
     args.torch_device = [d.strip() for d in args.torch_device.split(",") if d.strip()]
     args.jax_platform = [d.strip() for d in args.jax_platform.split(",") if d.strip()]
     for a in args.algos:
@@ -1237,23 +1706,23 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if lib not in LIBS:
             p.error(f"unknown library {lib!r}; choose from {', '.join(LIBS)}")
     args.previous = []
-    args.ppo_note = ""
+    args.notes = []
     return args
-
-
-def ppo_available() -> bool:
-    try:
-        import sbx_fast
-    except ImportError:
-        return False
-    return getattr(sbx_fast, "PPO", None) is not None
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["--worker"]:
         spec = json.loads(argv[1])
-        print(TAG + json.dumps(run_worker(spec)), flush=True)
+        if spec.get("cores"):
+            os.sched_setaffinity(0, spec["cores"])
+        mode = spec.get("mode", "run")
+        if mode == "interleaved":
+            records = interleaved_worker(spec)
+        else:
+            records = [(device_worker if mode == "device" else run_worker)(spec)]
+        for record in records:
+            print(TAG + json.dumps(record), flush=True)
         return 0
     args = parse_args(argv)
     command = " ".join(["python", "bench/suite.py"] + [shlex.quote(a) for a in argv])
@@ -1267,22 +1736,29 @@ def main(argv: list[str] | None = None) -> int:
         args.algos = [a for a in ALGOS if any(r["algo"] == a for r in results)] or args.algos
         args.name = os.path.splitext(os.path.basename(args.report))[0].removeprefix("suite_")
         args.out_dir = os.path.dirname(os.path.abspath(args.report))
-        machine = info.get("machine") or sp.machine_info()
+        args.utds = args.utds if isinstance(args.utds, list) else []
+        machine = info.get("machine") or machine_info()
         made = info.get("command", "?")
         for path in write_outputs(args, machine, f"{made}` (report redrawn by `{command}`)", results, plots=True):
             print(path)
         return 0
-    if "ppo" in args.algos and "sbx_fast" in args.libs and not ppo_available():
-        args.algos = [a for a in args.algos if a != "ppo"]
-        args.ppo_note = "PPO rows left out: this sbx_fast has no PPO yet (`sbx_fast.PPO` not found)."
-        print(args.ppo_note, flush=True)
+    if "sbx_fast" in args.libs:
+        missing = [a for a in args.algos if not sbx_fast_has(ALGORITHMS[a].cls)]
+        if missing:
+            args.algos = [a for a in args.algos if a not in missing]
+            classes = ", ".join(ALGORITHMS[a].cls for a in missing)
+            args.notes.append(f"Left out: {', '.join(missing)} (this sbx_fast has no {classes} yet).")
+            print(args.notes[-1], flush=True)
     if args.dry_run:
         specs = plan(args)
         print(f"core slots: {core_slots(args, {s['pool'] for s in specs})}")
         for s in specs:
-            label = runner_label(s["runner"])
-            print(f"{s['pool']:3s} seed {s['seed']} {s['env']:30s} {s['algo']:6s} {label:20s} {s['steps']} steps")
-        print(f"{len(specs)} runs")
+            what = s.get("label") if s["mode"] != "device" else f"{s['driver']} n_envs {s['n_envs']} seeds {s['n_seeds']}"
+            who = runner_label(s["runner"])
+            print(f"{s['pool']:3s} seed {s['seed']} {s['env']:30s} {what:22s} {who:20s} {s.get('steps', '')}")
+        print(f"{len(specs)} processes")
+        for note in args.notes:
+            print(note)
         return 0
     if args.append is not None:
         path = args.append or os.path.join(args.out_dir, f"suite_{args.name}.jsonl")
@@ -1290,8 +1766,7 @@ def main(argv: list[str] | None = None) -> int:
             with open(path) as f:  # only the ok runs: failed and budget-cut ones run again
                 args.previous = [r for r in map(json.loads, filter(str.strip, f)) if r.get("status") == "ok"]
     results = run_suite(args, command)
-    prefix = os.path.join(args.out_dir, f"suite_{args.name}")
-    with open(prefix + ".md") as f:
+    with open(os.path.join(args.out_dir, f"suite_{args.name}.md")) as f:
         print("\n" + f.read())
     return 0 if any(r.get("status") == "ok" for r in results) else 1
 

@@ -82,12 +82,12 @@ def test_plan_alternates_and_leaves_out_what_a_library_lacks():
 
 
 def test_core_slots_are_disjoint(monkeypatch):
-    monkeypatch.setattr(suite.sp, "usable_cores", lambda: list(range(16)))
+    monkeypatch.setattr(suite, "usable_cores", lambda: list(range(16)))
     args = suite.parse_args(["--preset", "gpu"])
     slots = suite.core_slots(args, {"gpu", "cpu"})
     used = [c for pool in slots.values() for s in pool for c in s]
     assert len(used) == len(set(used)) and len(slots["gpu"]) == 1 and len(slots["cpu"]) == 6
-    monkeypatch.setattr(suite.sp, "usable_cores", lambda: [0, 1])
+    monkeypatch.setattr(suite, "usable_cores", lambda: [0, 1])
     slots = suite.core_slots(suite.parse_args(["--preset", "gpu"]), {"gpu", "cpu"})
     assert len(slots["cpu"]) == 1
 
@@ -132,7 +132,7 @@ def test_report_and_plots_on_synthetic_runs(tmp_path):
     results.append(dict(runner="sb3-cpu", lib="sb3", device="cpu", algo="tqc", env="Pendulum-v1", seed=0,
                         status="failed", reason="boom"))  # fmt: skip
     args = suite.parse_args(["--preset", "cpu", "--out-dir", str(tmp_path), "--name", "synthetic", "--algos", "sac,tqc"])
-    written = suite.write_outputs(args, suite.sp.machine_info(), "python bench/suite.py --test", results, plots=True)
+    written = suite.write_outputs(args, suite.machine_info(), "python bench/suite.py --test", results, plots=True)
     text = (tmp_path / "suite_synthetic.md").read_text()
     assert "| sbx_fast / SB3 (cpu) | sbx_fast / SB3 (cuda) | sbx_fast / SB3 best | sbx_fast / SBX |" in text
     assert "| 10.00x | 20.00x | 10.00x | 2.00x | higher |" in text  # env steps/s ratios
