@@ -8,11 +8,11 @@ light: subprocess env workers and ``sbx-fast --help`` never load JAX.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 # Registers the gymnasium ids of the elastic robots (sbx_fast/ElasticQuadruped-v0, ...); loads neither MuJoCo nor JAX.
 import sbx_fast.envs  # noqa: E402,F401,I001
+from sbx_fast.common._compat import HER_NOT_OFFERED, missing_names
 from sbx_fast.version import __version__
 
 # Public name -> module that defines it. New algorithms register here.
@@ -25,7 +25,7 @@ _ALGORITHMS = {
 }
 
 # Public functions -> their module (imported on first access too).
-_FUNCTIONS = {"train_seeds": "sbx_fast.drivers.seeds"}
+_FUNCTIONS = {"train_seeds": "sbx_fast.drivers.seeds", "get_system_info": "sbx_fast.common.utils"}
 
 __all__ = [*_ALGORITHMS, *_FUNCTIONS, "__version__"]
 
@@ -37,12 +37,17 @@ if TYPE_CHECKING:
     from sbx_fast.agents.tqc.model import TQC  # noqa: F401 (re-exported lazily by __getattr__)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _ALGORITHMS:
-        return getattr(importlib.import_module(_ALGORITHMS[name]), name)
-    if name in _FUNCTIONS:
-        return getattr(importlib.import_module(_FUNCTIONS[name]), name)
-    raise AttributeError(f"module 'sbx_fast' has no attribute {name!r}")
+# Imports the algorithms and functions on first access; SB3's top-level names that sbx_fast does not offer
+# raise an error that says so (see sbx_fast.common._compat).
+__getattr__ = missing_names(
+    __name__,
+    {
+        "HerReplayBuffer": HER_NOT_OFFERED,
+        "HER": "SB3 replaced the HER class by the replay buffer class HerReplayBuffer in 2.1; " + HER_NOT_OFFERED,
+        "version_file": "it is the path of SB3's version.txt; sbx_fast.__version__ is sbx_fast's version",
+    },
+    lazy={**_ALGORITHMS, **_FUNCTIONS},
+)
 
 
 def __dir__() -> list[str]:

@@ -521,3 +521,7 @@ class BaseAlgorithm(ABC):
         if force_reset:
             model._last_obs = None
         return model
+
+
+# SB3's module-level name for it
+maybe_make_env = BaseAlgorithm._maybe_make_env

@@ -24,8 +24,12 @@ import numpy as np
 from flax import struct
 from gymnasium import spaces
 
+from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
+
+# SB3 has the rollout buffers here too; sbx_fast keeps them (host numpy storage) in their own module
+from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer  # noqa: F401
 
 tree_map = jax.tree_util.tree_map
 
@@ -508,3 +512,14 @@ def norm_stats_from_env(env: Any) -> NormStats | None:
         clip_reward=np.float32(env.clip_reward),
         epsilon=np.float32(env.epsilon),
     )
+
+
+__getattr__ = missing_names(
+    __name__,
+    {
+        "BaseBuffer": (
+            "sbx_fast's ReplayBuffer (device arrays, sampled inside the compiled training step) and RolloutBuffer "
+            "(host arrays of one rollout) share no base class; subclass the one you need"
+        ),
+    },
+)

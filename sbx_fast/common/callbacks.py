@@ -11,17 +11,29 @@ import os
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from sbx_fast.common._compat import missing_names
 from sbx_fast.common.evaluation import evaluate_policy
 from sbx_fast.common.logger import Logger
 from sbx_fast.common.vec_env import DummyVecEnv, VecEnv, is_vec_env_like, sync_envs_normalization
 
-if TYPE_CHECKING:
-    from sbx_fast.common.base_class import BaseAlgorithm
+# The algorithm a callback is bound to (a BaseAlgorithm), typed loosely: base_class imports this module, so this
+# module imports nothing from base_class, not even for type checking (that would be an import cycle).
+_Model = Any
+
+__getattr__ = missing_names(
+    __name__,
+    {
+        "LogEveryNTimesteps": (
+            "not implemented yet: sbx_fast's algorithms have no public dump_logs(); learn(log_interval=...) sets how "
+            "often the logs are written"
+        ),
+    },
+)
 
 
 class BaseCallback(ABC):
@@ -35,7 +47,7 @@ class BaseCallback(ABC):
     """
 
     # set by init_callback; not before, so that using a callback before learn() fails loudly
-    model: "BaseAlgorithm"
+    model: _Model
 
     def __init__(self, verbose: int = 0):
         super().__init__()
@@ -63,7 +75,7 @@ class BaseCallback(ABC):
         """The model's logger."""
         return self.model.logger
 
-    def init_callback(self, model: "BaseAlgorithm") -> None:
+    def init_callback(self, model: _Model) -> None:
         """
         Bind the callback to the model (called at the start of ``learn()``).
 
@@ -167,7 +179,7 @@ class EventCallback(BaseCallback):
         if callback is not None:
             callback.parent = self
 
-    def init_callback(self, model: "BaseAlgorithm") -> None:
+    def init_callback(self, model: _Model) -> None:
         super().init_callback(model)
         if self.callback is not None:
             self.callback.init_callback(self.model)

@@ -4,45 +4,24 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import Any
 
 import gymnasium as gym
 
+from sbx_fast.common._compat import NO_ATARI, missing_names
 from sbx_fast.common.monitor import Monitor
+from sbx_fast.common.vec_env.base_vec_env import VecEnv
+from sbx_fast.common.vec_env.dummy_vec_env import DummyVecEnv
 
-if TYPE_CHECKING:
-    from sbx_fast.common.vec_env.base_vec_env import VecEnv
+# Defined with the vec envs, which need them too (env_util builds on the vec envs, never the other way round)
+from sbx_fast.common.vec_env.util import is_wrapped, unwrap_wrapper
 
 __all__ = ["is_wrapped", "make_vec_env", "unwrap_wrapper"]
 
-WrapperT = TypeVar("WrapperT", bound=gym.Wrapper)
-
-
-def unwrap_wrapper(env: gym.Env, wrapper_class: type[WrapperT]) -> WrapperT | None:
-    """
-    Retrieve a ``gym.Wrapper`` object by recursively searching.
-
-    :param env: Environment to unwrap
-    :param wrapper_class: Wrapper to look for
-    :return: Environment unwrapped till ``wrapper_class`` if it has been wrapped with it
-    """
-    env_tmp = env
-    while isinstance(env_tmp, gym.Wrapper):
-        if isinstance(env_tmp, wrapper_class):
-            return env_tmp
-        env_tmp = env_tmp.env
-    return None
-
-
-def is_wrapped(env: gym.Env, wrapper_class: type[gym.Wrapper]) -> bool:
-    """
-    Check if a given environment has been wrapped with a given wrapper.
-
-    :param env: Environment to check
-    :param wrapper_class: Wrapper class to look for
-    :return: True if environment has been wrapped with ``wrapper_class``.
-    """
-    return unwrap_wrapper(env, wrapper_class) is not None
+__getattr__ = missing_names(
+    __name__,
+    {"make_atari_env": NO_ATARI + ", e.g. make_vec_env(env_id, wrapper_class=gymnasium.wrappers.AtariPreprocessing)"},
+)
 
 
 def make_vec_env(
@@ -86,9 +65,6 @@ def make_vec_env(
     :param wrapper_kwargs: Keyword arguments to pass to the ``Wrapper`` class constructor.
     :return: The wrapped environment
     """
-    # Imported here: the vec_env package imports this module
-    from sbx_fast.common.vec_env.dummy_vec_env import DummyVecEnv
-
     env_kwargs = env_kwargs or {}
     vec_env_kwargs = vec_env_kwargs or {}
     monitor_kwargs = monitor_kwargs or {}

@@ -10,7 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
 
+from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError
+
+# Defined with the vec envs, which need it without importing JAX
+from sbx_fast.common.vec_env.util import check_for_nested_spaces  # noqa: F401 (SB3 has it here)
 
 SUPPORTED_OBS_SPACES = (spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary, spaces.Dict)
 
@@ -173,3 +177,72 @@ def action_dim(space: gym.Space) -> int:
     :return: its flat size.
     """
     return int(np.prod(space.shape))
+
+
+# SB3's helpers of the same names, for code written against them.
+
+
+def is_image_space_channels_first(observation_space: spaces.Box) -> bool:
+    """Whether an image space is channel-first (C, H, W): its smallest dimension comes first.
+
+    :param observation_space: an image space (see :func:`is_image_space`).
+    :return: True for channel-first, False for channel-last (H, W, C).
+    """
+    return int(np.argmin(observation_space.shape)) == 0
+
+
+def get_obs_shape(observation_space: gym.Space) -> tuple[int, ...] | dict[str, tuple[int, ...]]:
+    """Shape of one observation as SB3's buffers store it: a Discrete one is (1,), a MultiDiscrete one (len(nvec),).
+
+    :param observation_space: the observation space.
+    :return: the shape, or a dict of shapes for a Dict space.
+    """
+    if isinstance(observation_space, (spaces.Box, spaces.MultiBinary)):
+        return tuple(observation_space.shape)
+    if isinstance(observation_space, spaces.Discrete):
+        return (1,)
+    if isinstance(observation_space, spaces.MultiDiscrete):
+        return (len(observation_space.nvec),)
+    if isinstance(observation_space, spaces.Dict):
+        return {key: get_obs_shape(sub) for key, sub in observation_space.spaces.items()}  # type: ignore[misc]
+    raise UnsupportedSpaceError(f"Observation space {observation_space} is not supported")
+
+
+def get_flattened_obs_dim(observation_space: gym.Space) -> int:
+    """Size of a flattened observation: one-hot for Discrete and MultiDiscrete entries (gymnasium's ``flatdim``).
+
+    :param observation_space: the observation space.
+    :return: the flat size.
+    """
+    if isinstance(observation_space, spaces.MultiDiscrete):
+        return int(np.sum(observation_space.nvec))
+    return int(spaces.flatdim(observation_space))
+
+
+def get_action_dim(action_space: gym.Space) -> int:
+    """Number of numbers in one action: a Box's flat size, 1 for Discrete, len(nvec) for MultiDiscrete, n for MultiBinary.
+
+    :param action_space: the action space.
+    :return: the action dimension.
+    """
+    if isinstance(action_space, spaces.Box):
+        return int(np.prod(action_space.shape))
+    if isinstance(action_space, spaces.Discrete):
+        return 1
+    if isinstance(action_space, spaces.MultiDiscrete):
+        return len(action_space.nvec)
+    if isinstance(action_space, spaces.MultiBinary):
+        if not isinstance(action_space.n, (int, np.integer)):
+            raise UnsupportedSpaceError(f"Multi-dimensional MultiBinary({action_space.n}) action spaces are not supported")
+        return int(action_space.n)
+    raise UnsupportedSpaceError(f"Action space {action_space} is not supported")
+
+
+__getattr__ = missing_names(
+    __name__,
+    {
+        "maybe_transpose": (
+            "sbx_fast has no CNN policies, so image observations are never transposed (there is no VecTransposeImage)"
+        ),
+    },
+)

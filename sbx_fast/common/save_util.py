@@ -23,6 +23,7 @@ from typing import Any
 import cloudpickle
 import numpy as np
 
+from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SaveFileError, SbxFastInputError
 from sbx_fast.version import __version__
 
@@ -240,3 +241,66 @@ def check_same_structure(current: Any, new: Any, path: str = "") -> None:
         return
     if np.shape(current) != np.shape(new):
         raise SbxFastInputError(f"Parameter {path} has shape {np.shape(new)}, expected {np.shape(current)}")
+
+
+def is_json_serializable(item: Any) -> bool:
+    """Whether ``item`` can be written as JSON as it is (:func:`data_to_json` pickles the others).
+
+    :param item: the value.
+    :return: True if ``json.dumps`` accepts it.
+    """
+    return _is_json_plain(item)
+
+
+def save_to_pkl(path: str | pathlib.Path | io.BufferedIOBase, obj: Any, verbose: int = 0) -> None:
+    """SB3's name for :func:`save_pickle` (".pkl" is appended to a path without suffix).
+
+    :param path: destination path or binary file object.
+    :param obj: the object.
+    :param verbose: unused (SB3 compatibility).
+    """
+    save_pickle(path, obj)
+
+
+def load_from_pkl(path: str | pathlib.Path | io.BufferedIOBase, verbose: int = 0) -> Any:
+    """SB3's name for :func:`load_pickle`.
+
+    :param path: source path (".pkl" tried if missing) or binary file object.
+    :param verbose: unused (SB3 compatibility).
+    :return: the object.
+    """
+    return load_pickle(path)
+
+
+def recursive_getattr(obj: Any, attr: str, *args: Any) -> Any:
+    """``getattr`` through a dotted path: ``recursive_getattr(model, "policy.observation_space")``.
+
+    :param obj: the object to start from.
+    :param attr: attribute names joined by dots.
+    :param args: an optional default, used for any missing attribute along the path (as ``getattr``'s).
+    :return: the attribute.
+    """
+    for name in attr.split("."):
+        obj = getattr(obj, name, *args)
+    return obj
+
+
+def recursive_setattr(obj: Any, attr: str, value: Any) -> None:
+    """``setattr`` through a dotted path: ``recursive_setattr(model, "policy.squash_output", False)``.
+
+    :param obj: the object to start from.
+    :param attr: attribute names joined by dots.
+    :param value: the new value.
+    """
+    parent, _, last = attr.rpartition(".")
+    setattr(recursive_getattr(obj, parent) if parent else obj, last, value)
+
+
+_OPENS_ITSELF = (
+    "it is SB3's helper to open files for its save and load functions; sbx_fast's take a path or a file object "
+    "and open it themselves (use open() or pathlib for your own files)"
+)
+
+__getattr__ = missing_names(
+    __name__, {"open_path": _OPENS_ITSELF, "open_path_str": _OPENS_ITSELF, "open_path_pathlib": _OPENS_ITSELF}
+)

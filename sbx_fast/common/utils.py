@@ -4,15 +4,20 @@ from __future__ import annotations
 
 import glob
 import os
+import platform
 import random
 from collections.abc import Iterable
+from importlib import metadata
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 
+from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.type_aliases import Schedule, TrainFreq, TrainFrequencyUnit
+from sbx_fast.version import __version__
 
 
 class ConstantSchedule:
@@ -213,3 +218,147 @@ def check_for_correct_spaces(env: Any, observation_space: gym.Space, action_spac
         raise SbxFastInputError(f"Observation spaces do not match: {observation_space} != {env.observation_space}")
     if action_space != env.action_space:
         raise SbxFastInputError(f"Action spaces do not match: {action_space} != {env.action_space}")
+
+
+def check_shape_equal(space1: gym.Space, space2: gym.Space) -> None:
+    """Raise unless two Box spaces have the same shape; Dict spaces must have the same keys, checked entry by entry.
+    Other spaces are not checked.
+
+    :param space1: a space.
+    :param space2: the other space.
+    """
+    if isinstance(space1, spaces.Dict):
+        check(isinstance(space2, spaces.Dict), f"spaces must be of the same type: {type(space1)} != {type(space2)}")
+        check(
+            space1.spaces.keys() == space2.spaces.keys(),
+            f"spaces must have the same keys: {list(space1.spaces)} != {list(space2.spaces)}",
+        )
+        for key, subspace in space1.spaces.items():
+            check_shape_equal(subspace, space2.spaces[key])
+    elif isinstance(space1, spaces.Box):
+        check(space1.shape == space2.shape, f"spaces must have the same shape: {space1.shape} != {space2.shape}")
+
+
+def explained_variance(y_pred: np.ndarray, y_true: np.ndarray) -> float:
+    """Fraction of the variance of ``y_true`` that ``y_pred`` explains: 1 - Var[y_true - y_pred] / Var[y_true].
+
+    1 is a perfect prediction, 0 no better than a constant, below 0 worse; NaN when ``y_true`` is constant.
+
+    :param y_pred: the predictions (1-D).
+    :param y_true: the targets (1-D).
+    :return: the explained variance.
+    """
+    y_pred, y_true = np.asarray(y_pred), np.asarray(y_true)
+    check(y_true.ndim == 1 and y_pred.ndim == 1, f"expected 1-D arrays, got shapes {y_pred.shape} and {y_true.shape}")
+    var_y = np.var(y_true)
+    return float("nan") if var_y == 0 else float(1 - np.var(y_true - y_pred) / var_y)
+
+
+_VECTORIZABLE_SPACES = (spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary, spaces.Dict)
+
+
+def is_vectorized_observation(observation: Any, observation_space: gym.Space) -> bool:
+    """Whether ``observation`` is a batch (one observation per env) rather than a single observation.
+
+    :param observation: the observation (an array, or a dict of arrays for a Dict space).
+    :param observation_space: the space of one observation.
+    :return: True for a batch, False for one observation; a shape that is neither raises a ValueError.
+    """
+    from sbx_fast.common.preprocessing import batch_observation  # imports JAX, which this module does not need
+
+    if not isinstance(observation_space, _VECTORIZABLE_SPACES):
+        raise SbxFastInputError(
+            f"Cannot tell whether an observation of {observation_space} is vectorized: "
+            "supported spaces are Box, Discrete, MultiDiscrete, MultiBinary and Dict"
+        )
+    return batch_observation(observation, observation_space)[1]
+
+
+def is_vectorized_box_observation(observation: np.ndarray, observation_space: spaces.Box) -> bool:
+    """:func:`is_vectorized_observation` for a Box space."""
+    return is_vectorized_observation(observation, observation_space)
+
+
+def is_vectorized_discrete_observation(observation: int | np.ndarray, observation_space: spaces.Discrete) -> bool:
+    """:func:`is_vectorized_observation` for a Discrete space."""
+    return is_vectorized_observation(observation, observation_space)
+
+
+def is_vectorized_multidiscrete_observation(observation: np.ndarray, observation_space: spaces.MultiDiscrete) -> bool:
+    """:func:`is_vectorized_observation` for a MultiDiscrete space."""
+    return is_vectorized_observation(observation, observation_space)
+
+
+def is_vectorized_multibinary_observation(observation: np.ndarray, observation_space: spaces.MultiBinary) -> bool:
+    """:func:`is_vectorized_observation` for a MultiBinary space."""
+    return is_vectorized_observation(observation, observation_space)
+
+
+def is_vectorized_dict_observation(observation: dict[str, Any], observation_space: spaces.Dict) -> bool:
+    """:func:`is_vectorized_observation` for a Dict space."""
+    return is_vectorized_observation(observation, observation_space)
+
+
+def zip_strict(*iterables: Iterable) -> Iterable:
+    """``zip`` that raises a ValueError when the iterables have different lengths.
+
+    :param iterables: the iterables.
+    :return: the zip.
+    """
+    return zip(*iterables, strict=True)
+
+
+def _installed_version(distribution: str) -> str:
+    try:
+        return metadata.version(distribution)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def get_system_info(print_info: bool = True) -> tuple[dict[str, str], str]:
+    """The versions that matter for a bug report: OS, Python, sbx_fast, JAX, jaxlib, NumPy, Gymnasium.
+
+    Reads the installed versions without importing JAX (no device is set up).
+
+    :param print_info: also print them.
+    :return: name -> version, and the same as a Markdown list ("- name: version" lines).
+    """
+    env_info = {
+        "OS": platform.platform(),
+        "Python": platform.python_version(),
+        "sbx_fast": __version__,
+        "JAX": _installed_version("jax"),
+        "jaxlib": _installed_version("jaxlib"),
+        "Numpy": np.__version__,
+        "Gymnasium": gym.__version__,
+    }
+    env_info_str = "".join(f"- {key}: {value}\n" for key, value in env_info.items())
+    if print_info:
+        print(env_info_str)
+    return env_info, env_info_str
+
+
+__getattr__ = missing_names(
+    __name__,
+    {
+        "get_device": (
+            "it returns a torch device; JAX puts arrays on its default device (jax.devices() lists them; "
+            "JAX_PLATFORMS=cpu forces the CPU), and the algorithms' device argument is accepted for SB3 compatibility"
+        ),
+        "get_parameters_by_name": (
+            "it reads torch modules; model.get_parameters() returns all of a model's parameters as nested dicts "
+            "of numpy arrays"
+        ),
+        "obs_as_tensor": (
+            "it makes torch tensors; sbx_fast takes numpy observations (jax.numpy.asarray makes JAX arrays of them)"
+        ),
+        "polyak_update": (
+            "it updates torch tensors in place, and JAX arrays are immutable: sbx_fast.agents.state.soft_update"
+            "(params, target_params, tau) (or optax.incremental_update) returns the new target parameters"
+        ),
+        "update_learning_rate": (
+            "it sets a torch optimizer's learning rate; sbx_fast's optimizers are optax ones whose learning rate "
+            "follows the algorithm's learning_rate, a number or a schedule (a function of progress_remaining)"
+        ),
+    },
+)

@@ -5,8 +5,7 @@ from __future__ import annotations
 from copy import deepcopy
 from typing import Any, TypeVar
 
-# env_util imports the vec envs only inside make_vec_env(), so there is no import cycle
-from sbx_fast.common.env_util import make_vec_env
+from sbx_fast.common._compat import VEC_WRAPPERS, missing_names
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.vec_env.base_vec_env import (
     CloudpickleWrapper,
@@ -113,3 +112,8 @@ __all__ = [
     "unwrap_vec_normalize",
     "unwrap_vec_wrapper",
 ]
+
+# SB3's vec wrappers that sbx_fast lacks explain themselves. make_vec_env (an sbx_fast extra here: SB3 has it in
+# common.env_util only) is imported on first access, because env_util builds on the vec envs: importing it here
+# would make an import cycle.
+__getattr__ = missing_names(__name__, VEC_WRAPPERS, lazy={"make_vec_env": "sbx_fast.common.env_util"})

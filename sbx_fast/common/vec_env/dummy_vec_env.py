@@ -11,22 +11,15 @@ import numpy as np
 
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
-from sbx_fast.common.vec_env.util import copy_obs, copy_obs_dict, dict_to_obs, obs_space_info
-
-
-def _get_env_attr(env: gym.Env, attr_name: str) -> Any:
-    """Read an attribute through the wrappers (gymnasium >= 1.0 no longer forwards them)."""
-    if hasattr(env, "get_wrapper_attr"):
-        return env.get_wrapper_attr(attr_name)
-    return getattr(env, attr_name)
-
-
-def _set_env_attr(env: gym.Env, attr_name: str, value: Any) -> None:
-    """Set an attribute on the outermost wrapper or env that defines it (else on the outermost one)."""
-    if hasattr(env, "set_wrapper_attr"):
-        env.set_wrapper_attr(attr_name, value)
-    else:
-        setattr(env, attr_name, value)
+from sbx_fast.common.vec_env.util import (
+    copy_obs,
+    copy_obs_dict,
+    dict_to_obs,
+    get_env_attr,
+    is_wrapped,
+    obs_space_info,
+    set_env_attr,
+)
 
 
 def _make_envs(env_fns: Sequence[Callable[[], gym.Env]], vec_env_name: str) -> list[gym.Env]:
@@ -155,22 +148,19 @@ class DummyVecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """Return attribute from vectorized environment (see base class)."""
-        return [_get_env_attr(env_i, attr_name) for env_i in self._get_target_envs(indices)]
+        return [get_env_attr(env_i, attr_name) for env_i in self._get_target_envs(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         """Set attribute inside vectorized environments (see base class)."""
         for env_i in self._get_target_envs(indices):
-            _set_env_attr(env_i, attr_name, value)
+            set_env_attr(env_i, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
         """Call instance methods of vectorized environments."""
-        return [_get_env_attr(env_i, method_name)(*method_args, **method_kwargs) for env_i in self._get_target_envs(indices)]
+        return [get_env_attr(env_i, method_name)(*method_args, **method_kwargs) for env_i in self._get_target_envs(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         """Check if worker environments are wrapped with a given wrapper"""
-        # Imported here: env_util imports the vec envs
-        from sbx_fast.common.env_util import is_wrapped
-
         return [is_wrapped(env_i, wrapper_class) for env_i in self._get_target_envs(indices)]
 
     def _get_target_envs(self, indices: VecEnvIndices) -> list[gym.Env]:

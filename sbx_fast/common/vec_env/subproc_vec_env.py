@@ -21,15 +21,11 @@ from sbx_fast.common.vec_env.base_vec_env import (
     VecEnvObs,
     VecEnvStepReturn,
 )
-from sbx_fast.common.vec_env.util import copy_obs, stack_obs
+from sbx_fast.common.vec_env.util import copy_obs, get_env_attr, is_wrapped, set_env_attr, stack_obs
 
 
 def _worker(remote: Connection, parent_remote: Connection, env_fn_wrapper: CloudpickleWrapper) -> None:
     """Run one env in a subprocess, answering the commands that come through ``remote``."""
-    # Imported here so that the subprocess pays for the imports only once it runs
-    from sbx_fast.common.env_util import is_wrapped
-    from sbx_fast.common.vec_env.dummy_vec_env import _get_env_attr, _set_env_attr
-
     parent_remote.close()
     try:
         env = env_fn_wrapper.var()
@@ -69,12 +65,12 @@ def _worker(remote: Connection, parent_remote: Connection, env_fn_wrapper: Cloud
             elif cmd == "get_spaces":
                 remote.send((env.observation_space, env.action_space))
             elif cmd == "env_method":
-                method = _get_env_attr(env, data[0])
+                method = get_env_attr(env, data[0])
                 remote.send(method(*data[1], **data[2]))
             elif cmd == "get_attr":
-                remote.send(_get_env_attr(env, data))
+                remote.send(get_env_attr(env, data))
             elif cmd == "set_attr":
-                remote.send(_set_env_attr(env, data[0], data[1]))
+                remote.send(set_env_attr(env, data[0], data[1]))
             elif cmd == "is_wrapped":
                 remote.send(is_wrapped(env, data))
             else:

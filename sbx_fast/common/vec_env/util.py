@@ -1,14 +1,70 @@
-"""Helpers to store the observations of several envs, whatever their space (Box, Dict, Tuple...)."""
+"""Helpers the vec envs share: storing the observations of several envs, whatever their space (Box, Dict,
+Tuple...), and reaching through an env's gymnasium wrappers (``is_wrapped``, attributes)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, TypeVar
 
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from sbx_fast.common.vec_env.base_vec_env import VecEnvObs
+
+WrapperT = TypeVar("WrapperT", bound=gym.Wrapper)
+
+
+def unwrap_wrapper(env: gym.Env, wrapper_class: type[WrapperT]) -> WrapperT | None:
+    """
+    Retrieve a ``gym.Wrapper`` object by recursively searching (SB3's ``common.env_util.unwrap_wrapper``).
+
+    :param env: Environment to unwrap
+    :param wrapper_class: Wrapper to look for
+    :return: Environment unwrapped till ``wrapper_class`` if it has been wrapped with it
+    """
+    env_tmp = env
+    while isinstance(env_tmp, gym.Wrapper):
+        if isinstance(env_tmp, wrapper_class):
+            return env_tmp
+        env_tmp = env_tmp.env
+    return None
+
+
+def is_wrapped(env: gym.Env, wrapper_class: type[gym.Wrapper]) -> bool:
+    """
+    Check if a given environment has been wrapped with a given wrapper (SB3's ``common.env_util.is_wrapped``).
+
+    :param env: Environment to check
+    :param wrapper_class: Wrapper class to look for
+    :return: True if environment has been wrapped with ``wrapper_class``.
+    """
+    return unwrap_wrapper(env, wrapper_class) is not None
+
+
+def get_env_attr(env: gym.Env, attr_name: str) -> Any:
+    """Read an attribute through the wrappers (gymnasium >= 1.0 no longer forwards them).
+
+    :param env: the (wrapped) env
+    :param attr_name: the attribute
+    :return: its value
+    """
+    if hasattr(env, "get_wrapper_attr"):
+        return env.get_wrapper_attr(attr_name)
+    return getattr(env, attr_name)
+
+
+def set_env_attr(env: gym.Env, attr_name: str, value: Any) -> None:
+    """Set an attribute on the outermost wrapper or env that defines it (else on the outermost one).
+
+    :param env: the (wrapped) env
+    :param attr_name: the attribute
+    :param value: its new value
+    """
+    if hasattr(env, "set_wrapper_attr"):
+        env.set_wrapper_attr(attr_name, value)
+    else:
+        setattr(env, attr_name, value)
 
 
 def check_for_nested_spaces(obs_space: spaces.Space) -> None:

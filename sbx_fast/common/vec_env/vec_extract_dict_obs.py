@@ -1,0 +1,5 @@
+"""SB3's ``common.vec_env.vec_extract_dict_obs``, whose ``VecExtractDictObs`` sbx_fast does not offer (the error says why)."""
+
+from sbx_fast.common._compat import VEC_WRAPPERS, missing_names
+
+__getattr__ = missing_names(__name__, {"VecExtractDictObs": VEC_WRAPPERS["VecExtractDictObs"]})
