@@ -22,7 +22,7 @@ from contextlib import contextmanager
 from types import FrameType
 from typing import Any
 
-__all__ = ["critical_section", "interrupt_guard"]
+__all__ = ["critical_section", "guarded_section", "interrupt_guard"]
 
 
 class _Guard:
@@ -71,21 +71,46 @@ def interrupt_guard() -> Iterator[None]:
             _deliver(*pending)
 
 
-@contextmanager
-def critical_section() -> Iterator[None]:
-    """Defer SIGINT until the block ends: wrap a donating compiled call together with the assignment of its results."""
-    if not _Guard.installed:
-        if not _in_main_thread():
-            yield
+class _Section:
+    """A critical section (a class, not a generator: it is entered on every env step inside ``learn()``)."""
+
+    __slots__ = ("_install", "_owns", "_active")
+
+    def __init__(self, install: bool) -> None:
+        self._install = install
+        self._owns = False
+        self._active = False
+
+    def __enter__(self) -> None:
+        if not _Guard.installed:
+            if not (self._install and _in_main_thread()):
+                return
+            _Guard.previous = signal.signal(signal.SIGINT, _handle)
+            _Guard.installed = self._owns = True
+        _Guard.depth += 1
+        self._active = True
+
+    def __exit__(self, *exc: object) -> None:
+        if not self._active:
             return
-        with interrupt_guard(), critical_section():
-            yield
-        return
-    _Guard.depth += 1
-    try:
-        yield
-    finally:
+        self._active = False
         _Guard.depth -= 1
+        if self._owns:
+            signal.signal(signal.SIGINT, _Guard.previous)
+            _Guard.installed = self._owns = False
         if _Guard.depth == 0 and _Guard.pending is not None:
             pending, _Guard.pending = _Guard.pending, None
             _deliver(*pending)
+
+
+def critical_section() -> _Section:
+    """Defer SIGINT until the block ends: wrap a donating compiled call together with the assignment of its results
+    (outside :func:`interrupt_guard` the section installs the handler itself, at the cost of two system calls)."""
+    return _Section(install=True)
+
+
+def guarded_section() -> _Section:
+    """:func:`critical_section` inside a guard, nothing outside one: for calls that donate nothing but whose
+    dispatch runs Python callbacks (static arguments' ``__eq__``, pytree flattening) in which JAX would turn a
+    KeyboardInterrupt into a ValueError; ``predict()`` outside ``learn()`` stays free of system calls."""
+    return _Section(install=False)

@@ -17,7 +17,7 @@ import numpy as np
 from sbx_fast.common.buffers import norm_stats_from_env
 from sbx_fast.common.flat_state import FlatSpec, flatten, unflatten
 from sbx_fast.common.host_transfer import compute_platform, host_result_sharding, pack, start_host_copy, to_host_result
-from sbx_fast.common.interrupts import critical_section
+from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
 from sbx_fast.drivers.schedule import current_learning_rate
@@ -100,18 +100,19 @@ class HostOffPolicyDriver:
     # -- acting --------------------------------------------------------------------------------
     def predict_scaled(self, model: OffPolicyAlgorithm, obs: Any, deterministic: bool) -> np.ndarray:
         """Actions in the policy's space for a batch of observations (advances the model's key when sampling)."""
-        if deterministic:
-            return np.asarray(self.jit_act_deterministic(model._actor_params(), obs))
-        if model.use_sde:
-            actions, model._sde_noise, key = self.jit_act_sde(
-                model._actor_params(), obs, model.state.key, model._sde_noise, np.bool_(model._sde_resample)
-            )
-            model._sde_resample = False
+        with guarded_section():  # inside learn(), a Ctrl-C waits for the dispatch to finish
+            if deterministic:
+                return np.asarray(self.jit_act_deterministic(model._actor_params(), obs))
+            if model.use_sde:
+                actions, model._sde_noise, key = self.jit_act_sde(
+                    model._actor_params(), obs, model.state.key, model._sde_noise, np.bool_(model._sde_resample)
+                )
+                model._sde_resample = False
+                model.state = model.state.replace(key=key)
+                return np.asarray(actions)
+            actions, key = self.jit_act_stochastic(model._actor_params(), obs, model.state.key)
             model.state = model.state.replace(key=key)
             return np.asarray(actions)
-        actions, key = self.jit_act_stochastic(model._actor_params(), obs, model.state.key)
-        model.state = model.state.replace(key=key)
-        return np.asarray(actions)
 
     # -- training ------------------------------------------------------------------------------
     def train(self, model: OffPolicyAlgorithm, gradient_steps: int) -> None:
@@ -122,37 +123,39 @@ class HostOffPolicyDriver:
         """
         learning_rate = current_learning_rate(model)
         model.logger.record("train/learning_rate", learning_rate)
-        buffer = model.replay_buffer
-        chunk, count, chunk_pos = buffer.take_chunk()
-        next_obs, _ = batch_observation(model._last_obs, model.observation_space)
-        counters = np.array([count, chunk_pos, buffer.pos, buffer.full, gradient_steps], np.int32)
-        host_inputs, layout = pack(
-            (chunk, counters, np.float32(learning_rate), norm_stats_from_env(model._vec_normalize_env), next_obs)
-        )
-        static_steps = gradient_steps if gradient_steps == self.static_steps else None
-        # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
-        # no device sync); a phase without one logs no policy-step metric, as SB3's delayed algorithms.
-        metric_spec = model._fns.metrics
-        delay = metric_spec.policy_delay
-        policy_steps = policy_steps_in(model._n_updates, gradient_steps, delay)
-        flat_state, spec = model._state.flat()
-        ahead = None
-        if self.act_ahead and not _actor_changes(model, gradient_steps, delay):
-            # The actor leaves this phase as it enters it: draw the next action from it now, so the next env step
-            # need not wait for the updates and the host's work overlaps them (see act_after_updates).
-            ahead = self.jit_act_ahead(spec, flat_state, next_obs, np.int32(gradient_steps))
-        with critical_section():  # state and storage are donated: a Ctrl-C waits until the new ones are held
+        # From taking the staged rows to holding the new state and storage (both donated to the call), a Ctrl-C
+        # waits: an interrupt in between would lose the rows or leave the model with deleted buffers.
+        with critical_section():
+            buffer = model.replay_buffer
+            chunk, count, chunk_pos = buffer.take_chunk()
+            next_obs, _ = batch_observation(model._last_obs, model.observation_space)
+            counters = np.array([count, chunk_pos, buffer.pos, buffer.full, gradient_steps], np.int32)
+            host_inputs, layout = pack(
+                (chunk, counters, np.float32(learning_rate), norm_stats_from_env(model._vec_normalize_env), next_obs)
+            )
+            static_steps = gradient_steps if gradient_steps == self.static_steps else None
+            # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
+            # no device sync); a phase without one logs no policy-step metric, as SB3's delayed algorithms.
+            metric_spec = model._fns.metrics
+            delay = metric_spec.policy_delay
+            policy_steps = policy_steps_in(model._n_updates, gradient_steps, delay)
+            flat_state, spec = model._state.flat()
+            ahead = None
+            if self.act_ahead and not _actor_changes(model, gradient_steps, delay):
+                # The actor leaves this phase as it enters it: draw the next action from it now, so the next env step
+                # need not wait for the updates and the host's work overlaps them (see act_after_updates).
+                ahead = self.jit_act_ahead(spec, flat_state, next_obs, np.int32(gradient_steps))
             flat_state, buffer.data, metrics, actions, sde_noise = self.jit_train(
                 layout, static_steps, spec, flat_state, buffer.data, host_inputs, model._sde_noise
             )
             model._state.set_flat(flat_state, spec)
             if model.use_sde:
                 model._sde_noise, model._sde_resample, model._sde_noise_fresh = sde_noise, False, True
-        actions = actions if ahead is None else ahead
-        start_host_copy(actions)  # the next env step reads it: start its copy as soon as it is computed
-        # Valid only while the envs still show this observation (checked by identity in _sample_action).
-        model._prefetched_action = (model._last_obs, actions)
-        model._n_updates += gradient_steps
+            actions = actions if ahead is None else ahead
+            start_host_copy(actions)  # the next env step reads it: start its copy as soon as it is computed
+            # Valid only while the envs still show this observation (checked by identity in _sample_action).
+            model._prefetched_action = (model._last_obs, actions)
+            model._n_updates += gradient_steps
         model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
         record_train_metrics(model.logger, metric_spec, metrics, policy_steps > 0)
 

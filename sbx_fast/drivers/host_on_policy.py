@@ -13,7 +13,7 @@ import jax
 import numpy as np
 
 from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
-from sbx_fast.common.interrupts import critical_section
+from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.type_aliases import MaybeCallback
 
@@ -61,24 +61,27 @@ class HostOnPolicyDriver:
     # -- acting ----------------------------------------------------------------------------------
     def predict_scaled(self, model: OnPolicyAlgorithm, obs: Any, deterministic: bool) -> np.ndarray:
         """Actions for a batch of observations (advances the model's key when sampling)."""
-        params = model.state.policy.params
-        if deterministic:
-            return np.asarray(self.jit_act_deterministic(params, obs))
-        actions, key = self.jit_act_stochastic(params, obs, model.state.key)
-        model.state = model.state.replace(key=key)
-        return np.asarray(actions)
+        with guarded_section():  # inside learn(), a Ctrl-C waits for the dispatch to finish
+            params = model.state.policy.params
+            if deterministic:
+                return np.asarray(self.jit_act_deterministic(params, obs))
+            actions, key = self.jit_act_stochastic(params, obs, model.state.key)
+            model.state = model.state.replace(key=key)
+            return np.asarray(actions)
 
     def on_rollout_start(self, model: OnPolicyAlgorithm) -> None:
         """Draw the rollout's key (its steps' keys and gSDE's matrices fold into it)."""
-        key, model._rollout_key = jax.random.split(model.state.key)
-        model.state = model.state.replace(key=key)
+        with guarded_section():
+            key, model._rollout_key = jax.random.split(model.state.key)
+            model.state = model.state.replace(key=key)
 
     def collect_actions(self, model: OnPolicyAlgorithm, obs: Any, step: int) -> np.ndarray:
         """The sampled actions of rollout step ``step``."""
         noise_index = step // model.sde_sample_freq if model.use_sde and model.sde_sample_freq > 0 else 0
-        return np.asarray(
-            self.jit_collect(model.state.policy.params, obs, model._rollout_key, np.int32(step), np.int32(noise_index))
-        )
+        with guarded_section():
+            return np.asarray(
+                self.jit_collect(model.state.policy.params, obs, model._rollout_key, np.int32(step), np.int32(noise_index))
+            )
 
     # -- training and the loop -------------------------------------------------------------------
     def train(self, model: OnPolicyAlgorithm) -> None:
@@ -87,9 +90,9 @@ class HostOnPolicyDriver:
         last_obs, _ = batch_observation(model._last_obs, model.observation_space)
         last_dones = np.asarray(model._last_episode_starts, np.float32)
         jit_train = model._driver.jit_train  # _hyperparams may have rebuilt the driver (target_kl changed)
-        with critical_section():  # the state is donated: a Ctrl-C waits until the new one is held
+        with critical_section():  # the state is donated: a Ctrl-C waits until the new one is held and counted
             model.state, metrics = jit_train(model.state, model.rollout_buffer.data(), last_obs, last_dones, hp)
-        model._record_update(hp, metrics)
+            model._record_update(hp, metrics)
 
     def learn(
         self,
