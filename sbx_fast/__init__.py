@@ -22,6 +22,7 @@ _ALGORITHMS = {
     "DroQ": "sbx_fast.agents.droq",
     "CrossQ": "sbx_fast.agents.crossq",
     "PPO": "sbx_fast.agents.ppo",
+    "A2C": "sbx_fast.agents.a2c",
 }
 
 # Public functions -> their module (imported on first access too).
@@ -30,6 +31,7 @@ _FUNCTIONS = {"train_seeds": "sbx_fast.drivers.seeds", "get_system_info": "sbx_f
 __all__ = [*_ALGORITHMS, *_FUNCTIONS, "__version__"]
 
 if TYPE_CHECKING:
+    from sbx_fast.agents.a2c.model import A2C  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.crossq.model import CrossQ  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.droq.model import DroQ  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.ppo.model import PPO  # noqa: F401 (re-exported lazily by __getattr__)

@@ -29,7 +29,9 @@ import optax
 from gymnasium import spaces
 
 from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError
+from sbx_fast.common.preprocessing import flat_obs_dim
 from sbx_fast.nets.distributions import gaussian_entropy, gaussian_log_prob
+from sbx_fast.nets.gsde import GSDEConfig
 from sbx_fast.nets.mlp import Linear
 from sbx_fast.nets.policies import resolve_activation
 
@@ -277,7 +279,7 @@ def _is_adam(optimizer_class: Any) -> bool:
 
 
 def parse_on_policy_kwargs(policy_kwargs: dict[str, Any] | None) -> OnPolicyNetSpec:
-    """Parse SB3-style ``policy_kwargs`` for PPO.
+    """Parse SB3-style ``policy_kwargs`` for PPO and A2C.
 
     :param policy_kwargs: the user's dict (net_arch, activation_fn, ortho_init, log_std_init, optimizer_class,
         optimizer_kwargs, normalize_images, dtype, and gSDE's full_std / use_expln / squash_output).
@@ -331,5 +333,43 @@ def parse_on_policy_kwargs(policy_kwargs: dict[str, Any] | None) -> OnPolicyNetS
     )
     kwargs.pop("use_sde", None)  # the algorithm's own argument decides
     if kwargs:
-        raise SbxFastInputError(f"Unsupported policy_kwargs for PPO: {sorted(kwargs)}")
+        raise SbxFastInputError(f"Unsupported policy_kwargs for PPO and A2C: {sorted(kwargs)}")
     return spec
+
+
+def build_actor_critic(
+    spec: OnPolicyNetSpec, observation_space: gym.Space, action_space: gym.Space, use_sde: bool
+) -> tuple[ActorCritic, ActionDistribution, GSDEConfig | None]:
+    """The network, the action distribution and gSDE's options of an on-policy model (PPO, A2C).
+
+    :param spec: the parsed ``policy_kwargs``.
+    :param observation_space: the observation space (its flat size is gSDE's latent size without hidden layers).
+    :param action_space: the action space.
+    :param use_sde: gSDE (Box actions only; the actions are not squashed).
+    :return: (network, distribution, gSDE's options or None without gSDE).
+    """
+    dist = make_action_distribution(action_space)
+    log_std_shape = (dist.n_outputs,) if dist.kind == "gaussian" else ()
+    gsde_config = None
+    if use_sde:
+        if dist.kind != "gaussian":
+            raise SbxFastInputError(f"gSDE (use_sde=True) needs a Box action space, got {action_space}")
+        if spec.gsde.get("squash_output", False):
+            raise SbxFastInputError("PPO's and A2C's gSDE do not squash actions: remove squash_output from policy_kwargs")
+        full_std = bool(spec.gsde.get("full_std", True))
+        gsde_config = GSDEConfig(full_std=full_std, use_expln=bool(spec.gsde.get("use_expln", False)))
+        latent_dim = spec.pi_arch[-1] if spec.pi_arch else flat_obs_dim(observation_space)
+        log_std_shape = (latent_dim, dist.n_outputs if full_std else 1)
+    elif spec.gsde.get("squash_output", False):
+        raise SbxFastInputError("squash_output=True is only available when using gSDE (use_sde=True)")
+    network = ActorCritic(
+        pi_arch=spec.pi_arch,
+        vf_arch=spec.vf_arch,
+        n_outputs=dist.n_outputs,
+        activation_fn=spec.activation_fn,
+        ortho_init=spec.ortho_init,
+        log_std_shape=log_std_shape,
+        log_std_init=spec.log_std_init,
+        dtype=spec.dtype,
+    )
+    return network, dist, gsde_config

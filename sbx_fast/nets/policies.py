@@ -79,8 +79,12 @@ def _torch_optimizer(name: str, kwargs: dict[str, Any]) -> tuple[Callable, dict[
         out["weight_decay"] = kwargs.pop("weight_decay", 0.01)
         factory = optax.adamw
     elif name == "rmsprop":
+        # torch: square average from 0, eps added outside the square root: optax's initial_scale 0, eps_in_sqrt False.
+        if kwargs.pop("weight_decay", 0.0):
+            raise SbxFastInputError("RMSprop with weight_decay (L2 in the gradient) is not supported")
         out["decay"] = kwargs.pop("alpha", 0.99)
         out.setdefault("eps", 1e-8)
+        out["eps_in_sqrt"] = False
         out["momentum"] = kwargs.pop("momentum", 0.0) or None
         out["centered"] = kwargs.pop("centered", False)
         factory = optax.rmsprop

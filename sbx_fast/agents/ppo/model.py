@@ -45,13 +45,11 @@ from sbx_fast.agents.ppo.core import (
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.host_transfer import compute_platform
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
-from sbx_fast.common.preprocessing import flat_obs_dim
 from sbx_fast.common.rollout_buffer import RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import get_schedule_fn
 from sbx_fast.drivers.train_log import record_train_metrics
-from sbx_fast.nets.actor_critic import ActorCritic, make_action_distribution, parse_on_policy_kwargs
-from sbx_fast.nets.gsde import GSDEConfig
+from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
 
 __all__ = ["PPO", "PPOBatch", "PPOFunctions", "PPOHyperparams", "PPOState", "bootstrap_timeouts", "compute_gae"]
 
@@ -215,30 +213,7 @@ class PPO(OnPolicyAlgorithm):
 
     def _build_functions(self) -> PPOFunctions:
         spec = parse_on_policy_kwargs(self.policy_kwargs)
-        dist = make_action_distribution(self.action_space)
-        log_std_shape = (dist.n_outputs,) if dist.kind == "gaussian" else ()
-        gsde_config = None
-        if self.use_sde:
-            if dist.kind != "gaussian":
-                raise SbxFastInputError(f"gSDE (use_sde=True) needs a Box action space, got {self.action_space}")
-            if spec.gsde.get("squash_output", False):
-                raise SbxFastInputError("PPO's gSDE does not squash its actions: remove squash_output from policy_kwargs")
-            full_std = bool(spec.gsde.get("full_std", True))
-            gsde_config = GSDEConfig(full_std=full_std, use_expln=bool(spec.gsde.get("use_expln", False)))
-            latent_dim = spec.pi_arch[-1] if spec.pi_arch else flat_obs_dim(self.observation_space)
-            log_std_shape = (latent_dim, dist.n_outputs if full_std else 1)
-        elif spec.gsde.get("squash_output", False):
-            raise SbxFastInputError("squash_output=True is only available when using gSDE (use_sde=True)")
-        network = ActorCritic(
-            pi_arch=spec.pi_arch,
-            vf_arch=spec.vf_arch,
-            n_outputs=dist.n_outputs,
-            activation_fn=spec.activation_fn,
-            ortho_init=spec.ortho_init,
-            log_std_shape=log_std_shape,
-            log_std_init=spec.log_std_init,
-            dtype=spec.dtype,
-        )
+        network, dist, gsde_config = build_actor_critic(spec, self.observation_space, self.action_space, self.use_sde)
         tx = make_ppo_optimizer(spec.optimizer_class, spec.optimizer_kwargs, self.lr_schedule(1.0), float(self.max_grad_norm))
         config = PPOConfig(
             n_epochs=int(self.n_epochs),
