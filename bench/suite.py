@@ -112,12 +112,11 @@ class Algo(NamedTuple):
 
 _DROQ_NAMES = {"dropout_rate": "policy_kwargs.dropout_rate", "layer_norm": "policy_kwargs.layer_norm"}
 
-# One line per algorithm. A new one (say TD3, once `from sbx_fast import TD3` works) is one more line; the rows
-# below are ready for the algorithms being added (SBX has TD3, DDPG, DQN; SB3 all four):
+# One line per algorithm. A new one is one more line, added once `from sbx_fast import <Class>` works (SBX has TD3,
+# DDPG and DQN, SB3 all of them):
 #     "td3": Algo("TD3"),
 #     "ddpg": Algo("DDPG"),
 #     "dqn": Algo("DQN", action="discrete"),
-#     "a2c": Algo("A2C", sbx=None, kind="on", action="any", why_not={"sbx": "SBX has no A2C"}),
 ALGORITHMS: dict[str, Algo] = {
     "sac": Algo("SAC"),
     "tqc": Algo("TQC", sb3="sb3_contrib", hp=dict(top_quantiles_to_drop_per_net=2)),
@@ -132,6 +131,7 @@ ALGORITHMS: dict[str, Algo] = {
         why_not={"sb3": "SB3 / sb3-contrib have no DroQ (no dropout or layer norm in their critics)"},
     ),
     "ppo": Algo("PPO", kind="on", action="any", hp=dict(batch_size=64, n_epochs=10, net_arch=[64, 64])),
+    "a2c": Algo("A2C", sbx=None, kind="on", action="any", hp=dict(n_steps=5), why_not={"sbx": "SBX has no A2C"}),
 }
 ALGOS = tuple(ALGORITHMS)
 Target = Any
@@ -278,7 +278,8 @@ def canonical_hp(algo: str, env_id: str, args: argparse.Namespace, utd: int | No
         hp["buffer_size"] = max(total_steps(algo, args, hp["gradient_steps"], n_envs), 1)
     if args.small_nets:  # smoke: cheap networks and batches (the same for every library)
         hp["net_arch"] = [64, 64]
-        hp["batch_size"] = 64 if a.kind == "off" else 32
+        if a.kind == "off" or "batch_size" in hp:
+            hp["batch_size"] = 64 if a.kind == "off" else 32
     return hp
 
 
