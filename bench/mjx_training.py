@@ -138,7 +138,7 @@ DIFFERENCES = {
     ],
     "seeds": [
         "Same SAC hyperparameters as the sac part, own n_envs; `train_seeds` vmaps one compiled chunk over the "
-        "seeds; the first chunk (compile) is left out, as bench/device_driver.py does; target on a GPU: "
+        "seeds; the first chunk (compile) is left out, as bench/suite.py --preset device does; target on a GPU: "
         "wall(16) / wall(1) <= 2.",
     ],
 }
@@ -511,8 +511,8 @@ def _brax_progress(
 ) -> tuple[list[tuple[int, float]], Callable[[int, Any], None]]:
     """A progress_fn keeping (env steps, training/sps) of each training epoch (evaluation-only calls skipped).
 
-    :param epoch_hook: called with the number of epochs done after each one (bench/ppo_mjx_trace.py starts and
-        stops a profiler trace there).
+    :param epoch_hook: called with the number of epochs done after each one (to start and stop a profiler trace
+        around one epoch, say).
     """
     epochs: list[tuple[int, float]] = []
 
