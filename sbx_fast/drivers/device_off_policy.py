@@ -11,7 +11,7 @@ the same transitions. Between chunks the host replays the chunk's per-step recor
 
 What differs from the host loop, on purpose:
 
-- callbacks and the logger see the model as it is at the end of its chunk (``model.devicechunk_steps_for``,
+- callbacks and the logger see the model as it is at the end of its chunk (``model.device_chunk_steps``,
   default ``min(1000, steps / 4)`` vec-env steps, bounds that lag); a callback that stops training stops it
   at the end of the chunk;
 - the learning-rate schedule is evaluated on the host for every step of the chunk and passed in, so any
@@ -349,10 +349,10 @@ def fresh_carry(model: Any, env_states: State, key: jax.Array) -> OffPolicyCarry
 
 
 def chunk_steps_for(model: Any, remaining_vec_steps: int) -> int:
-    chosen = getattr(model, "devicechunk_steps_for", None)
+    chosen = getattr(model, "device_chunk_steps", None)
     if chosen is not None:
         if not isinstance(chosen, (int, np.integer)) or chosen < 1:
-            raise SbxFastInputError(f"devicechunk_steps_for must be an int >= 1, got {chosen!r}")
+            raise SbxFastInputError(f"device_chunk_steps must be an int >= 1, got {chosen!r}")
         return int(chosen)
     return int(min(1000, max(1, -(-remaining_vec_steps // 4))))
 

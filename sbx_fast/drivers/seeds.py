@@ -150,7 +150,7 @@ def train_seeds(
     env_states = jax.jit(jax.vmap(batched.reset_fn))(env_keys)
     carries = []
     for i, (model, seed) in enumerate(zip(models, seeds, strict=True)):
-        model.devicechunk_steps_for = chunk_steps
+        model.device_chunk_steps = chunk_steps
         model._total_timesteps = int(total_timesteps)
         model.start_time = time.time_ns()
         carries.append(

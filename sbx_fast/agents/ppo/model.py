@@ -32,16 +32,8 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from sbx_fast.agents.ppo.core import (
-    PPOBatch,
-    PPOConfig,
-    PPOFunctions,
-    PPOHyperparams,
-    PPOState,
-    bootstrap_timeouts,
-    compute_gae,
-    make_ppo_optimizer,
-)
+from sbx_fast.agents.ppo.core import PPOBatch, PPOConfig, PPOFunctions, PPOHyperparams, PPOState
+from sbx_fast.agents.ppo.losses import bootstrap_timeouts, compute_gae, make_ppo_optimizer
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.host_transfer import compute_platform
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
