@@ -179,3 +179,16 @@ def test_cli_help_lists_bench(capsys):
     with pytest.raises(SystemExit):
         cli_main(["--help"])
     assert "bench" in capsys.readouterr().out
+
+
+def test_results_md_is_what_the_records_give():
+    """bench/RESULTS.md is regenerated from the committed raw records (python bench/results.py --write)."""
+    spec = importlib.util.spec_from_file_location("bench_results", os.path.join(ROOT, "bench", "results.py"))
+    results = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(results)
+    with open(os.path.join(ROOT, "bench", "RESULTS.md")) as f:
+        assert f.read() == results.results_md(), "bench/RESULTS.md is stale: python bench/results.py --write"
+    readme = results.readme_md().splitlines()
+    assert readme[0] == "## Results" and len(readme) <= 25
+    for path in {s.path for s in results.SOURCES.values()}:
+        assert os.path.exists(os.path.join(ROOT, "bench", "results", path)), path
