@@ -190,5 +190,13 @@ def test_results_md_is_what_the_records_give():
         assert f.read() == results.results_md(), "bench/RESULTS.md is stale: python bench/results.py --write"
     readme = results.readme_md().splitlines()
     assert readme[0] == "## Results" and len(readme) <= 25
+    with open(os.path.join(ROOT, "README.md")) as f:
+        lines = f.read().splitlines()
+    start = lines.index("## Results")
+    end = next(i for i in range(start + 1, len(lines)) if lines[i].startswith("## "))
+    section = lines[start:end]
+    while section and not section[-1]:
+        section.pop()
+    assert section == readme, "README.md's Results section: python bench/results.py --readme"
     for path in {s.path for s in results.SOURCES.values()}:
         assert os.path.exists(os.path.join(ROOT, "bench", "results", path)), path
