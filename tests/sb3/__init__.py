@@ -1,0 +1,1 @@
+"""Stable-Baselines3's tests, vendored (see README.md here)."""
