@@ -270,6 +270,7 @@ def trace_lines(trace_dir: str, top: int, window_s: float | None = None) -> list
             f"| {t['thread'][:70]} | {t['events']:,} | {t['sum_ms']:,.2f} | {t['union_ms']:,.2f} | {t['span_ms']:,.2f} "
             f"| {t['union_ms'] / max(span, 1e-9):.0%} |"
         )
+    lines += ["", "busy: the union over the traced window (or, without one, over the thread's span)."]
     lines += ["", f"largest events of `{s['busiest']}`:", "", "| event | ms | count |", "|---|---:|---:|"]
     lines += [f"| `{op['name']}` | {op['ms']:,.3f} | {op['count']:,} |" for op in s["ops"]]
     return lines
