@@ -26,9 +26,10 @@ from gymnasium import spaces
 from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.continuity import ContinuityTracker, make_tracker
 from sbx_fast.common.env_inspect import find_vec_normalize, is_monitored
-from sbx_fast.common.errors import SaveFileError, SbxFastInputError, UnsupportedSpaceError
+from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError
+from sbx_fast.common.model_file import load_model, read_parameters
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
-from sbx_fast.common.save_util import check_same_structure, load_from_zip_file, merge_parameters, save_to_zip_file
+from sbx_fast.common.save_util import check_same_structure, merge_parameters, save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import check_for_correct_spaces, check_learning_rate, get_schedule_fn, safe_mean, set_random_seed
 from sbx_fast.common.vec_env.base_vec_env import is_vec_env_like
@@ -400,22 +401,24 @@ class BaseAlgorithm(ABC):
         load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any],
         exact_match: bool = True,
         device: str = "auto",
+        allow_pickle: bool = False,
     ) -> None:
         """Replace the state with one from :meth:`get_parameters` or from a model file.
+
+        A file's parameters are data (flax msgpack), checked against this model's (structure, shapes, dtypes)
+        before anything is assigned; its other entries are not decoded at all.
 
         :param load_path_or_dict: a dict from ``get_parameters()`` or a path to a model file.
         :param exact_match: require the same entries and shapes (with False, missing entries keep their value).
         :param device: accepted for SB3 compatibility.
+        :param allow_pickle: accepted for symmetry with :meth:`load`; never needed, since nothing is unpickled here.
         """
-        if isinstance(load_path_or_dict, dict):
-            params = load_path_or_dict
-        else:
-            _, state_bytes, _ = load_from_zip_file(load_path_or_dict)
-            params = serialization.msgpack_restore(state_bytes)
+        from_file = not isinstance(load_path_or_dict, dict)
+        params = read_parameters(load_path_or_dict, self.algo_name) if from_file else load_path_or_dict
         current = serialization.to_state_dict(self.state)
         if not exact_match:
             params = merge_parameters(current, params)
-        check_same_structure(current, params)
+        check_same_structure(current, params, check_dtypes=from_file)
         restored = serialization.from_state_dict(self.state, params)
         self.state = jax.tree_util.tree_map(jnp.asarray, restored)
 
@@ -460,7 +463,7 @@ class BaseAlgorithm(ABC):
         excluded -= set(include or [])
         data = {key: value for key, value in self.__dict__.items() if key not in excluded and not key.startswith("_jit")}
         data["algo_name"] = self.algo_name
-        save_to_zip_file(path, data, serialization.to_bytes(self.state))
+        save_to_zip_file(path, data, serialization.to_bytes(self.state), self._current_progress_remaining)
 
     @classmethod
     def load(
@@ -471,56 +474,26 @@ class BaseAlgorithm(ABC):
         custom_objects: dict[str, Any] | None = None,
         print_system_info: bool = False,
         force_reset: bool = True,
+        allow_pickle: bool = False,
         **kwargs: Any,
     ) -> SelfBaseAlgorithm:
-        """Load a model saved by :meth:`save`.
+        """Load a model saved by :meth:`save`, decoding only data (see SECURITY.md).
+
+        The file's algorithm, format version and parameters (structure, shapes and dtypes of the model its settings
+        build) are checked before anything is assigned; entries the model does not use are ignored, not decoded.
 
         :param path: the model file.
         :param env: the env to train on next (its spaces must match); None to only predict.
         :param device: accepted for SB3 compatibility.
-        :param custom_objects: attribute -> value replacing saved ones without unpickling them.
+        :param custom_objects: attribute -> value replacing saved ones, which are then not decoded.
         :param print_system_info: print the system that saved the model.
         :param force_reset: reset the env at the next ``learn()``.
+        :param allow_pickle: also decode the pickled entries of files written by sbx_fast 0.1. Unpickling runs code
+            stored in the file: only for files you trust (without it, such a file is an error that says so).
         :param kwargs: attributes to override after loading (e.g. ``learning_starts=0``).
         :return: the model.
         """
-        data, state_bytes, version = load_from_zip_file(path, custom_objects)
-        saved_algo = data.pop("algo_name", None)
-        if saved_algo is not None and saved_algo != cls.algo_name:
-            raise SaveFileError(f"{path!s} holds a {saved_algo} model, not {cls.algo_name}: use {saved_algo}.load()")
-        if print_system_info:
-            print(f"== SAVED MODEL (sbx_fast {version}) ==")
-        if "policy_kwargs" in kwargs and kwargs["policy_kwargs"] != data.get("policy_kwargs"):
-            raise ValueError(
-                "The specified policy kwargs do not equal the stored policy kwargs. "
-                f"Stored kwargs: {data.get('policy_kwargs')}, "
-                f"specified kwargs: {kwargs['policy_kwargs']}"
-            )
-        for required in ("observation_space", "action_space", "policy_alias"):
-            if required not in data:
-                raise SaveFileError(f"{path!s} is not a complete sbx_fast model file (no {required!r})")
-        model = cls(policy=data["policy_alias"], env=None, device=device, _init_setup_model=False)
-        model.__dict__.update(data)
-        model.__dict__.update(kwargs)
-        if env is not None:
-            n_envs = model.n_envs if is_jax_env(env) else None
-            env = model._wrap_env(model._maybe_make_env(env, data.get("verbose", 0)), data.get("verbose", 0), n_envs=n_envs)
-            check_for_correct_spaces(env, data["observation_space"], data["action_space"])
-            model._check_n_envs(env.num_envs)
-            model.n_envs = env.num_envs
-            model.env = env
-            model._vec_normalize_env = find_vec_normalize(env)
-        model._setup_model()
-        try:
-            model.state = serialization.from_bytes(model.state, state_bytes)
-        except Exception as e:
-            raise SaveFileError(
-                f"The parameters in {path!s} do not fit this model (corrupt file or other architecture): {e}"
-            ) from e
-        model.state = jax.tree_util.tree_map(jnp.asarray, model.state)
-        if force_reset:
-            model._last_obs = None
-        return model
+        return load_model(cls, path, env, device, custom_objects, allow_pickle, print_system_info, force_reset, kwargs)
 
 
 # SB3's module-level name for it

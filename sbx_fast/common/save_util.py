@@ -1,28 +1,40 @@
 """Model files: a zip holding JSON data and the serialized state pytree, written atomically.
 
 Layout (``model.zip``):
-  data                  JSON: hyperparameters and attributes; objects JSON cannot hold (spaces,
-                        schedules, classes) are cloudpickled and base64-encoded, as in SB3
-  state.msgpack         the algorithm state (parameters, optimizer states, targets, counters)
-  _sbx_fast_version     the version that wrote the file
-  system_info.txt       OS, Python, JAX versions (for bug reports)
+  data                      JSON: hyperparameters and attributes; objects JSON cannot hold (spaces, schedules,
+                            classes, arrays) are encoded as data by :mod:`sbx_fast.common.save_codec`, never pickled
+  state.msgpack             the algorithm state (parameters, optimizer states, targets, counters; flax msgpack)
+  _sbx_fast_version         the version that wrote the file
+  _sbx_fast_format_version  the version of this layout (:data:`FORMAT_VERSION`); files without it are sbx_fast
+                            0.1's, whose data entries may be cloudpickled (read only with ``allow_pickle=True``)
+  system_info.txt           OS, Python, JAX versions (for bug reports)
+
+Reading a file decodes only data: pickled entries of old files are decoded only with ``allow_pickle=True``
+(and only the entries the model uses). See SECURITY.md.
 """
 
 from __future__ import annotations
 
 import base64
+import contextlib
 import io
 import json
 import os
 import pathlib
 import platform
+import re
 import tempfile
+import time
+import warnings
 import zipfile
-from typing import Any
+from collections.abc import Collection, Iterator
+from dataclasses import dataclass
+from typing import IO, Any
 
 import cloudpickle
 import numpy as np
 
+from sbx_fast.common import save_codec
 from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SaveFileError, SbxFastInputError
 from sbx_fast.version import __version__
@@ -30,7 +42,18 @@ from sbx_fast.version import __version__
 DATA_FILE = "data"
 STATE_FILE = "state.msgpack"
 VERSION_FILE = "_sbx_fast_version"
+FORMAT_FILE = "_sbx_fast_format_version"
 SYSTEM_INFO_FILE = "system_info.txt"
+# The version of the data-only layout of every file sbx_fast writes (model zips, replay buffers, VecNormalize).
+# A file of a newer major version is refused with a clear error; minor versions only add what older readers skip.
+FORMAT_VERSION = "1.0.0"
+# Temporary files of a save killed mid-way older than this are removed by the next save of the same target.
+STALE_TMP_SECONDS = 30.0
+
+PICKLE_HELP = (
+    "Unpickling runs code stored in the file: pass allow_pickle=True (sbx-fast enjoy --allow-pickle) only for a file "
+    "you trust, then save it again to get a data-only file (see SECURITY.md)."
+)
 
 
 def _is_json_plain(value: Any) -> bool:
@@ -41,50 +64,120 @@ def _is_json_plain(value: Any) -> bool:
         return False
 
 
-def data_to_json(data: dict[str, Any]) -> str:
-    """Encode attributes as JSON; values JSON cannot hold are cloudpickled into base64 strings.
+def data_to_json(data: dict[str, Any], progress_remaining: float = 1.0) -> str:
+    """Encode attributes as JSON data (:mod:`sbx_fast.common.save_codec`); nothing is pickled.
+
+    A value the codec cannot hold is saved as a placeholder with a warning: a schedule (a lambda) as its value at
+    ``progress_remaining``, anything else (a custom class) is left out when loading (pass it in ``custom_objects``).
 
     :param data: attribute name -> value.
+    :param progress_remaining: where training stands (the value an unstorable schedule is saved at).
     :return: the JSON text.
     """
     encoded: dict[str, Any] = {}
     for key, value in data.items():
-        if _is_json_plain(value):
-            encoded[key] = value
-        else:
-            encoded[key] = {
-                ":type:": str(type(value)),
-                ":serialized:": base64.b64encode(cloudpickle.dumps(value)).decode(),
-                ":repr:": repr(value)[:200],
-            }
+        try:
+            encoded[key] = save_codec.encode(value)
+        except save_codec.NotStorable as e:
+            constant = _schedule_value(key, value, progress_remaining)
+            encoded[key] = save_codec.encode_unstorable(value, constant)
+            kept = f"its current value {constant} is saved instead" if constant is not None else "it is left out"
+            warnings.warn(
+                f"{key!r} ({e}, {value!r:.100}) cannot be stored as data, and sbx_fast never pickles: {kept}; "
+                f"pass custom_objects={{{key!r}: ...}} to load() to restore it",
+                UserWarning,
+                stacklevel=4,  # the caller of model.save()
+            )
     return json.dumps(encoded, indent=2, allow_nan=True)
 
 
-def json_to_data(text: str, custom_objects: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Decode :func:`data_to_json`; entries named in ``custom_objects`` are replaced without being unpickled
-    (SB3's way to load a file whose pickled objects no longer load, e.g. a schedule from another version).
+def _schedule_value(key: str, value: Any, progress_remaining: float) -> float | None:
+    if key not in save_codec.SCHEDULE_KEYS or not callable(value) or isinstance(value, type):
+        return None
+    try:
+        result = float(value(progress_remaining))
+    except Exception:  # not a schedule after all
+        return None
+    return result
+
+
+def json_to_data(
+    text: str,
+    custom_objects: dict[str, Any] | None = None,
+    allow_pickle: bool = False,
+    keys: Collection[str] | None = None,
+    required: Collection[str] = (),
+    source: str = "the file",
+) -> dict[str, Any]:
+    """Decode :func:`data_to_json` (and the data of sbx_fast 0.1's files, whose entries may be cloudpickled).
 
     :param text: the JSON text.
-    :param custom_objects: attribute name -> replacement value.
+    :param custom_objects: attribute name -> value used instead of the stored one, which is not decoded.
+    :param allow_pickle: decode pickled entries (this runs code stored in the file: trusted files only).
+    :param keys: the attributes to decode (None: all); the others are ignored, not decoded.
+    :param required: attributes without which the file is unusable: an entry that cannot be decoded is an error
+        (for the others, a warning, and the attribute keeps its default).
+    :param source: the file's name, for the messages.
     :return: attribute name -> value.
     """
+    try:
+        raw = json.loads(text)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise SaveFileError(f"The data entry of {source} is damaged (not JSON): {e}") from None
+    if not isinstance(raw, dict):
+        raise SaveFileError(f"The data entry of {source} is damaged (not a JSON object)")
+    return decode_entries(raw, custom_objects, allow_pickle, keys, required, source)
+
+
+def decode_entries(
+    raw: dict[str, Any],
+    custom_objects: dict[str, Any] | None = None,
+    allow_pickle: bool = False,
+    keys: Collection[str] | None = None,
+    required: Collection[str] = (),
+    source: str = "the file",
+) -> dict[str, Any]:
+    """:func:`json_to_data` on parsed JSON."""
     custom_objects = custom_objects or {}
-    raw = json.loads(text)
+    wanted = [key for key in raw if keys is None or key in keys or key in required]
+    pickled = [key for key in wanted if key not in custom_objects and _holds_pickle(raw[key])]
+    if pickled and not allow_pickle:
+        raise SaveFileError(
+            f"{source} stores {sorted(pickled)} as pickles (a file written by sbx_fast 0.1 or by Stable-Baselines3). "
+            + PICKLE_HELP
+        )
     data: dict[str, Any] = {}
-    for key, value in raw.items():
+    for key in wanted:
         if key in custom_objects:
             data[key] = custom_objects[key]
-        elif isinstance(value, dict) and ":serialized:" in value:
-            try:
-                data[key] = cloudpickle.loads(base64.b64decode(value[":serialized:"]))
-            except Exception as e:  # an old or foreign pickle: tell the user which entry and how to bypass it
-                raise SaveFileError(
-                    f"Could not deserialize the saved attribute {key!r} ({value.get(':type:')}): {e}. "
-                    f"Pass custom_objects={{{key!r}: <value>}} to load() to replace it."
-                ) from e
-        else:
-            data[key] = value
+            continue
+        try:
+            data[key] = _decode_pickled(raw[key]) if key in pickled else save_codec.decode(raw[key])
+        except (save_codec.UndecodableEntry, Exception) as e:
+            if key in required:
+                raise SaveFileError(f"The entry {key!r} of {source} cannot be read: {e}") from None
+            warnings.warn(
+                f"Could not decode the saved attribute {key!r} of {source} ({e}); it keeps its default value. "
+                f"Pass custom_objects={{{key!r}: <value>}} to load() to set it.",
+                UserWarning,
+                stacklevel=3,
+            )
     return data
+
+
+def _holds_pickle(value: Any) -> bool:
+    if isinstance(value, dict):
+        return save_codec.LEGACY_PICKLE in value or any(_holds_pickle(v) for v in value.values())
+    if isinstance(value, list):
+        return any(_holds_pickle(v) for v in value)
+    return False
+
+
+def _decode_pickled(value: Any) -> Any:
+    """Only reached with allow_pickle=True."""
+    if isinstance(value, dict) and save_codec.LEGACY_PICKLE in value:
+        return cloudpickle.loads(base64.b64decode(value[save_codec.LEGACY_PICKLE]))
+    return value
 
 
 def _system_info() -> str:
@@ -106,23 +199,62 @@ def _with_zip_suffix(path: str | pathlib.Path) -> pathlib.Path:
     return path if path.suffix else path.with_suffix(".zip")
 
 
-def atomic_write_bytes(path: str | pathlib.Path, payload: bytes) -> None:
-    """Write ``payload`` to ``path`` so that a crash never leaves a half-written file: write a temporary file
-    in the same folder, fsync it, then rename it over the target.
+_OPEN_TMP_FILES: set[str] = set()  # temporary files this process is writing (never removed as stale)
+
+
+def _tmp_pattern(path: pathlib.Path) -> re.Pattern[str]:
+    """The names :func:`atomic_writer` gives its temporary files for ``path`` (mkstemp's 8 random characters)."""
+    return re.compile(rf"^\.{re.escape(path.name)}\.[A-Za-z0-9_]{{8}}\.tmp$")
+
+
+def remove_stale_tmp_files(path: str | pathlib.Path, older_than: float = STALE_TMP_SECONDS) -> list[pathlib.Path]:
+    """Remove what a save of ``path`` killed mid-way (SIGKILL, power loss) left: its temporary files, matched by
+    their exact name pattern, not written to for ``older_than`` seconds and not open in this process.
+
+    :param path: the save target.
+    :param older_than: the age in seconds from which a temporary file is stale.
+    :return: the files removed.
+    """
+    path = pathlib.Path(path)
+    pattern, removed = _tmp_pattern(path), []
+    try:
+        candidates = [entry for entry in os.scandir(path.parent) if pattern.match(entry.name)]
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in candidates:
+        try:
+            if entry.path in _OPEN_TMP_FILES or not entry.is_file(follow_symlinks=False):
+                continue
+            if now - entry.stat(follow_symlinks=False).st_mtime >= older_than:
+                os.remove(entry.path)
+                removed.append(pathlib.Path(entry.path))
+        except OSError:  # removed meanwhile, or not ours to remove
+            continue
+    return removed
+
+
+@contextlib.contextmanager
+def atomic_writer(path: str | pathlib.Path) -> Iterator[IO[bytes]]:
+    """A binary file that replaces ``path`` only once it is completely written: a temporary file in the same
+    folder (``.NAME.XXXXXXXX.tmp``), fsynced, then renamed over the target; on error it is removed and the target
+    is untouched. Stale temporary files of the same target from a killed save are removed first.
 
     :param path: destination.
-    :param payload: the bytes.
+    :return: the file to write to.
     """
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_tmp_files(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    _OPEN_TMP_FILES.add(tmp)
     umask = os.umask(0)
     os.umask(umask)
     try:
         # mkstemp creates the file 0600; give it the permissions a plain open() would have.
         os.chmod(tmp, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as f:
-            f.write(payload)
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -130,20 +262,39 @@ def atomic_write_bytes(path: str | pathlib.Path, payload: bytes) -> None:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
+    finally:
+        _OPEN_TMP_FILES.discard(tmp)
 
 
-def save_to_zip_file(save_path: str | pathlib.Path | io.BufferedIOBase, data: dict[str, Any], state_bytes: bytes) -> None:
+def atomic_write_bytes(path: str | pathlib.Path, payload: bytes) -> None:
+    """Write ``payload`` to ``path`` so that a crash never leaves a half-written file (see :func:`atomic_writer`).
+
+    :param path: destination.
+    :param payload: the bytes.
+    """
+    with atomic_writer(path) as f:
+        f.write(payload)
+
+
+def save_to_zip_file(
+    save_path: str | pathlib.Path | io.BufferedIOBase,
+    data: dict[str, Any],
+    state_bytes: bytes,
+    progress_remaining: float = 1.0,
+) -> None:
     """Write a model file (atomically when ``save_path`` is a path).
 
     :param save_path: a path (".zip" is appended if it has no suffix) or a writable binary file object.
-    :param data: attributes to store as JSON.
+    :param data: attributes to store as JSON data.
     :param state_bytes: the serialized state.
+    :param progress_remaining: where training stands (see :func:`data_to_json`).
     """
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, mode="w", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(DATA_FILE, data_to_json(data))
+        archive.writestr(DATA_FILE, data_to_json(data, progress_remaining))
         archive.writestr(STATE_FILE, state_bytes)
         archive.writestr(VERSION_FILE, __version__)
+        archive.writestr(FORMAT_FILE, FORMAT_VERSION)
         archive.writestr(SYSTEM_INFO_FILE, _system_info())
     if isinstance(save_path, (str, pathlib.Path)):
         atomic_write_bytes(_with_zip_suffix(save_path), buffer.getvalue())
@@ -151,14 +302,65 @@ def save_to_zip_file(save_path: str | pathlib.Path | io.BufferedIOBase, data: di
         save_path.write(buffer.getvalue())
 
 
-def load_from_zip_file(
-    load_path: str | pathlib.Path | io.BufferedIOBase, custom_objects: dict[str, Any] | None = None
-) -> tuple[dict[str, Any], bytes, str]:
-    """Read a model file, with a clear error for a missing, corrupt or foreign file.
+def _major(version: str, what: str, source: str) -> int:
+    try:
+        return int(str(version).strip().split(".")[0])
+    except ValueError:
+        raise SaveFileError(f"{source} is damaged: its {what} {version!r} is not a version number") from None
+
+
+def check_file_version(format_version: str | None, writer_version: str | None, source: str) -> None:
+    """Refuse a file of a newer major format version, or written by a newer major version of sbx_fast.
+
+    :param format_version: the file's format version (None: a file from before format versions, sbx_fast 0.1).
+    :param writer_version: the sbx_fast version that wrote it (None if unknown).
+    :param source: the file's name, for the message.
+    """
+    if format_version is not None and _major(format_version, "format version", source) > _major(FORMAT_VERSION, "", ""):
+        raise SaveFileError(
+            f"{source} has format version {format_version}, newer than the {FORMAT_VERSION} this sbx_fast "
+            f"({__version__}) reads: upgrade sbx_fast to load it"
+        )
+    known = writer_version is not None and writer_version != "unknown"
+    if known and _major(writer_version, "sbx_fast version", source) > _major(__version__, "", ""):
+        raise SaveFileError(
+            f"{source} was written by sbx_fast {writer_version}, a newer major version than this one ({__version__}): "
+            "upgrade sbx_fast to load it"
+        )
+
+
+@dataclass
+class ModelFile:
+    """A model file's members, read but not decoded (see :func:`read_model_file`)."""
+
+    raw_data: dict[str, Any]
+    state_bytes: bytes
+    version: str
+    format_version: str | None
+    source: str
+
+    def decode(
+        self,
+        custom_objects: dict[str, Any] | None = None,
+        allow_pickle: bool = False,
+        keys: Collection[str] | None = None,
+        required: Collection[str] = (),
+    ) -> dict[str, Any]:
+        """The data entries named in ``keys`` (all if None), decoded (see :func:`json_to_data`)."""
+        return decode_entries(self.raw_data, custom_objects, allow_pickle, keys, required, self.source)
+
+    def plain_string(self, key: str) -> str | None:
+        """An entry stored as a plain JSON string (``algo_name``, ``policy_alias``), never decoding anything."""
+        value = self.raw_data.get(key)
+        return value if isinstance(value, str) else None
+
+
+def read_model_file(load_path: str | pathlib.Path | io.BufferedIOBase) -> ModelFile:
+    """Read a model file's members and check its versions, decoding nothing: a missing, damaged, foreign or newer
+    file is a clear error (:class:`SaveFileError`, or FileNotFoundError), never a zipfile or JSON traceback.
 
     :param load_path: a path (".zip" is tried if the path does not exist) or a readable binary file object.
-    :param custom_objects: see :func:`json_to_data`.
-    :return: (data, state bytes, version that wrote the file).
+    :return: the members.
     """
     if isinstance(load_path, (str, pathlib.Path)):
         path = pathlib.Path(load_path)
@@ -169,25 +371,71 @@ def load_from_zip_file(
         source: Any = path
     else:
         source = load_path
+    name = str(load_path) if isinstance(load_path, (str, pathlib.Path)) else "the model file"
     try:
         with zipfile.ZipFile(source) as archive:
             names = set(archive.namelist())
             if "policy.pth" in names or "pytorch_variables.pth" in names:
                 raise SaveFileError(
-                    f"{load_path!s} is a Stable-Baselines3 (PyTorch) model file. sbx_fast cannot read PyTorch weights: "
+                    f"{name} is a Stable-Baselines3 (PyTorch) model file. sbx_fast cannot read PyTorch weights: "
                     "load it with stable_baselines3, or retrain with sbx_fast."
                 )
             missing = {DATA_FILE, STATE_FILE} - names
             if missing:
-                raise SaveFileError(f"{load_path!s} is not an sbx_fast model file (missing {sorted(missing)})")
-            data = json_to_data(archive.read(DATA_FILE).decode(), custom_objects)
+                raise SaveFileError(f"{name} is not an sbx_fast model file (missing {sorted(missing)})")
+            text = archive.read(DATA_FILE)
             state_bytes = archive.read(STATE_FILE)
             version = archive.read(VERSION_FILE).decode() if VERSION_FILE in names else "unknown"
-    except zipfile.BadZipFile as e:
-        raise SaveFileError(f"{load_path!s} is not a valid model file (not a zip archive, or truncated): {e}") from e
-    except json.JSONDecodeError as e:
-        raise SaveFileError(f"The data entry of {load_path!s} is corrupt: {e}") from e
-    return data, state_bytes, version
+            format_version = archive.read(FORMAT_FILE).decode() if FORMAT_FILE in names else None
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, UnicodeDecodeError, ValueError) as e:
+        if isinstance(e, SaveFileError):
+            raise
+        raise SaveFileError(f"{name} is damaged (not a zip archive, truncated or corrupt): {e}") from None
+    except OSError as e:  # a zip member that does not decompress (zlib.error is not an OSError, BadZipFile covers it)
+        raise SaveFileError(f"{name} is damaged: {e}") from None
+    check_file_version(format_version, version, name)
+    try:
+        raw = json.loads(text)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise SaveFileError(f"The data entry of {name} is damaged (not JSON): {e}") from None
+    if not isinstance(raw, dict):
+        raise SaveFileError(f"The data entry of {name} is damaged (not a JSON object)")
+    return ModelFile(raw, state_bytes, version, format_version, name)
+
+
+def load_from_zip_file(
+    load_path: str | pathlib.Path | io.BufferedIOBase,
+    custom_objects: dict[str, Any] | None = None,
+    allow_pickle: bool = False,
+) -> tuple[dict[str, Any], bytes, str]:
+    """Read a model file and decode all its data entries (``BaseAlgorithm.load`` decodes only those it uses).
+
+    :param load_path: a path (".zip" is tried if the path does not exist) or a readable binary file object.
+    :param custom_objects: see :func:`json_to_data`.
+    :param allow_pickle: decode pickled entries of old files (runs code stored in the file: trusted files only).
+    :return: (data, state bytes, version that wrote the file).
+    """
+    model_file = read_model_file(load_path)
+    return model_file.decode(custom_objects, allow_pickle), model_file.state_bytes, model_file.version
+
+
+def restore_state_dict(state_bytes: bytes, source: str = "the model file") -> Any:
+    """The parameter tree of a state member (flax msgpack: data only), with a clear error for a damaged one.
+
+    :param state_bytes: the member's bytes.
+    :param source: the file's name, for the message.
+    :return: nested dicts of numpy arrays.
+    """
+    from flax import serialization
+
+    try:
+        tree = serialization.msgpack_restore(state_bytes)
+    except Exception as e:  # msgpack's many error types: ExtraData, UnpackValueError, ValueError ...
+        reason = f"{type(e).__name__}: {e}"
+        raise SaveFileError(f"The parameters of {source} are damaged (truncated or corrupt): {reason}") from None
+    if not isinstance(tree, dict):
+        raise SaveFileError(f"The parameters of {source} are damaged (not a tree of arrays)")
+    return tree
 
 
 def save_pickle(path: str | pathlib.Path | io.BufferedIOBase, obj: Any) -> None:
@@ -222,29 +470,43 @@ def load_pickle(path: str | pathlib.Path | io.BufferedIOBase) -> Any:
 def merge_parameters(current: Any, new: Any) -> Any:
     """``current`` with the entries that ``new`` has replaced (``set_parameters(exact_match=False)``)."""
     if isinstance(current, dict) and isinstance(new, dict):
+        unknown = sorted(set(new) - set(current))
+        if unknown:  # SB3 raises ValueError for names the model does not have, even with exact_match=False
+            raise ValueError(f"Key(s) {unknown} are invalid parameter names (known: {sorted(current)})")
         return {key: merge_parameters(value, new[key]) if key in new else value for key, value in current.items()}
     return new
 
 
-def check_same_structure(current: Any, new: Any, path: str = "") -> None:
-    """Raise a clear error unless ``new`` has the nested keys and the shapes of ``current``."""
+def check_same_structure(
+    current: Any, new: Any, path: str = "", check_dtypes: bool = False, error: type[Exception] = SbxFastInputError
+) -> None:
+    """Raise a clear error unless ``new`` has the nested keys and the shapes (and dtypes) of ``current``.
+
+    :param current: the model's parameter tree.
+    :param new: the tree to check.
+    :param path: where in the tree (for the message).
+    :param check_dtypes: also require equal dtypes.
+    :param error: the exception class raised.
+    """
     if isinstance(current, dict):
         if not isinstance(new, dict):
-            raise SbxFastInputError(f"Parameter entry {path or '/'} should be a dict, got {type(new).__name__}")
+            raise error(f"Parameter entry {path or '/'} should be a dict, got {type(new).__name__}")
         missing, extra = set(current) - set(new), set(new) - set(current)
         if missing or extra:
-            raise SbxFastInputError(
-                f"Parameter entries differ at {path or '/'}: missing {sorted(missing)}, unexpected {sorted(extra)}"
-            )
+            raise error(f"Parameter entries differ at {path or '/'}: missing {sorted(missing)}, unexpected {sorted(extra)}")
         for key in current:
-            check_same_structure(current[key], new[key], f"{path}/{key}")
+            check_same_structure(current[key], new[key], f"{path}/{key}", check_dtypes, error)
         return
+    if isinstance(new, dict):
+        raise error(f"Parameter {path} should be an array, got a dict")
     if np.shape(current) != np.shape(new):
-        raise SbxFastInputError(f"Parameter {path} has shape {np.shape(new)}, expected {np.shape(current)}")
+        raise error(f"Parameter {path} has shape {np.shape(new)}, expected {np.shape(current)}")
+    if check_dtypes and np.result_type(current) != np.result_type(new):
+        raise error(f"Parameter {path} has dtype {np.result_type(new)}, expected {np.result_type(current)}")
 
 
 def is_json_serializable(item: Any) -> bool:
-    """Whether ``item`` can be written as JSON as it is (:func:`data_to_json` pickles the others).
+    """Whether ``item`` can be written as JSON as it is (:func:`data_to_json` encodes the others as data).
 
     :param item: the value.
     :return: True if ``json.dumps`` accepts it.
