@@ -26,7 +26,7 @@ from gymnasium import spaces
 from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.continuity import ContinuityTracker, make_tracker
 from sbx_fast.common.env_inspect import find_vec_normalize, is_monitored
-from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError
+from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError, check
 from sbx_fast.common.model_file import load_model, read_parameters
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
 from sbx_fast.common.save_util import check_same_structure, merge_parameters, save_to_zip_file
@@ -245,7 +245,12 @@ class BaseAlgorithm(ABC):
         env = self._wrap_env(self._maybe_make_env(env, self.verbose), self.verbose, n_envs=n_envs)
         check_for_correct_spaces(env, self.observation_space, self.action_space)
         self._check_n_envs(env.num_envs)
-        self.n_envs = env.num_envs
+        check(
+            env.num_envs == self.n_envs,
+            f"The number of environments to be set is different from the number of environments in the model: "
+            f"({env.num_envs} != {self.n_envs}), whereas `set_env` requires them to be the same (as in SB3). To load a "
+            "model with a different number of environments, pass the env to load(): Algorithm.load(path, env=env)",
+        )
         self.env = env
         self._vec_normalize_env = find_vec_normalize(env)
         if force_reset:
@@ -380,11 +385,16 @@ class BaseAlgorithm(ABC):
         :param deterministic: return the mode of the action distribution instead of a sample.
         :return: (actions in the env's bounds, the state).
         """
+        if isinstance(observation, tuple) and len(observation) == 2 and isinstance(observation[1], dict):
+            raise SbxFastInputError(
+                "You have passed a tuple to the predict() function instead of a Numpy array or a Dict. You are probably "
+                "mixing Gym API with SB3 VecEnv API: `obs, info = env.reset()` (Gym) vs `obs = vec_env.reset()` (VecEnv)"
+            )
         obs, vectorized = batch_observation(observation, self.observation_space)
-        actions = self._to_env_actions(self._predict_scaled(obs, deterministic))
-        actions = actions.reshape((-1, *self.action_space.shape)).astype(self.action_space.dtype, copy=False)
+        actions = np.asarray(self._predict_scaled(obs, deterministic)).reshape((-1, *self.action_space.shape))
+        actions = self._to_env_actions(actions).astype(self.action_space.dtype, copy=False)
         if not vectorized:
-            actions = actions[0]
+            actions = actions.squeeze(axis=0)  # an ndarray (0-d for Discrete), not a numpy scalar, as SB3's
         return actions, state
 
     def _to_env_actions(self, actions: np.ndarray) -> np.ndarray:

@@ -195,6 +195,8 @@ class CallbackList(BaseCallback):
     def _init_callback(self) -> None:
         for callback in self.callbacks:
             callback.init_callback(self.model)
+            # The list's parent is its children's too (a list as EvalCallback's callback_on_new_best), as in SB3.
+            callback.parent = self.parent
 
     def _on_training_start(self) -> None:
         for callback in self.callbacks:

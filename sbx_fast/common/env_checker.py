@@ -79,6 +79,12 @@ def _check_unsupported_spaces(env: gym.Env, observation_space: spaces.Space, act
     :return: True if the observation space is so unusual that the remaining checks are skipped
     """
     should_skip = False
+    # Graph and Sequence spaces inside a Dict or a Tuple are reported as the top-level ones (as SB3 does).
+    inner = ()
+    if isinstance(observation_space, (spaces.Dict, spaces.Tuple)):
+        inner = tuple(observation_space.spaces.values() if isinstance(observation_space, spaces.Dict) else observation_space)
+    sequence_space = isinstance(observation_space, spaces.Sequence) or any(isinstance(s, spaces.Sequence) for s in inner)
+    graph_space = isinstance(observation_space, spaces.Graph) or any(isinstance(s, spaces.Graph) for s in inner)
     if isinstance(observation_space, spaces.Dict):
         nested_dict = False
         for key, space in observation_space.spaces.items():
@@ -119,8 +125,16 @@ def _check_unsupported_spaces(env: gym.Env, observation_space: spaces.Space, act
         )
         should_skip = True
 
-    if isinstance(observation_space, spaces.Sequence):
+    if sequence_space:
         _warn("Sequence observation space is not supported. You can pad your observation to have a fixed size instead.")
+        should_skip = True
+
+    if graph_space:
+        _warn("Graph observation space is not supported. Note: the checks for returned values are skipped.")
+        should_skip = True
+
+    if type(observation_space).__name__ == "OneOf":  # gymnasium >= 1.0
+        _warn("OneOf observation space is not supported. Note: the checks for returned values are skipped.")
         should_skip = True
 
     if isinstance(action_space, spaces.Discrete) and action_space.start != 0:
@@ -243,13 +257,13 @@ def _check_obs(obs: tuple | dict | np.ndarray | int, observation_space: spaces.S
             lower_bounds, upper_bounds = observation_space.low, observation_space.high
             invalid_indices = np.where(np.logical_or(obs < lower_bounds, obs > upper_bounds))
             if len(invalid_indices[0]) > 0:
-                # All the invalid entries at once (at most 10 listed)
+                # All the invalid entries at once (every one listed, as SB3 does)
                 message = (
                     f"The observation returned by the `{method_name}()` method does not match the bounds "
                     f"of the given observation space {observation_space}. \n"
                     f"{len(invalid_indices[0])} invalid indices: \n"
                 )
-                for index in list(zip(*invalid_indices, strict=True))[:10]:
+                for index in zip(*invalid_indices, strict=True):
                     index_str = ",".join(map(str, index))
                     message += (
                         f"Expected: {lower_bounds[index]} <= obs[{index_str}] <= {upper_bounds[index]}, "

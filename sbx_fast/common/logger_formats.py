@@ -346,6 +346,27 @@ class CSVOutputFormat(KVWriter):
         self.file.close()
 
 
+def _write_synchronously(writer: Any) -> None:
+    """Make ``writer`` write each event to the file at once, so that ``flush()`` puts it on disk (as SB3's torch writer).
+
+    tensorboardX queues events for a background thread and its ``flush()`` does not drain that queue, so an event
+    reached the disk only at ``close()`` or after ``flush_secs`` (120 s). Here the thread is stopped (after writing
+    what it holds) and events go straight to the file writer. Private attributes: left asynchronous if they change.
+    """
+    try:
+        event_file_writer = writer._get_file_writer().event_writer
+        records, worker = event_file_writer._ev_writer, event_file_writer._worker
+    except AttributeError:
+        return
+    worker.stop()  # writes the queued events first (the queue is FIFO), then ends
+
+    def add_event(event: Any) -> None:
+        if not event_file_writer._closed:
+            records.write_event(event)
+
+    event_file_writer.add_event = add_event
+
+
 class TensorBoardOutputFormat(KVWriter):
     """
     Write key/value pairs as TensorBoard events (through ``tensorboardX``).
@@ -364,6 +385,7 @@ class TensorBoardOutputFormat(KVWriter):
                 "TensorBoard logging needs the tensorboardX package, install it with `pip install sbx_fast[tensorboard]`"
             ) from e
         self.writer = SummaryWriter(log_dir=folder)
+        _write_synchronously(self.writer)
 
     def write(self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]], step: int = 0) -> None:
         key_values = to_host(key_values)

@@ -137,11 +137,6 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         check(is_int(self.buffer_size) and self.buffer_size >= 1, f"buffer_size must be an int >= 1, got {self.buffer_size!r}")
         check(is_int(self.batch_size) and self.batch_size >= 1, f"batch_size must be an int >= 1, got {self.batch_size!r}")
         check(
-            self.batch_size <= self.buffer_size,
-            f"batch_size ({self.batch_size}) must not be larger than buffer_size ({self.buffer_size}): "
-            "every minibatch is drawn from the replay buffer",
-        )
-        check(
             is_int(self.learning_starts) and self.learning_starts >= 0,
             f"learning_starts must be an int >= 0, got {self.learning_starts!r}",
         )
@@ -228,6 +223,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         return zeros(spec)
 
     def _setup_model(self) -> None:
+        self.train_freq = convert_train_freq(self.train_freq)  # SB3 converts here too: load(..., train_freq=4) gives an int
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         spec = self._parse_policy_kwargs()
