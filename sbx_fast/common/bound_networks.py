@@ -44,6 +44,17 @@ class Policy:
         low, high = self.action_space.low, self.action_space.high
         return low + 0.5 * (scaled_action + 1.0) * (high - low)
 
+    def reset_noise(self, n_envs: int = 1) -> None:
+        """gSDE: draw new exploration matrices (SB3's ``policy.reset_noise``).
+
+        Off-policy models draw them at the next stochastic action; on-policy models draw them inside the compiled
+        rollout (at its start and every ``sde_sample_freq`` steps), so there is nothing to do for them.
+
+        :param n_envs: accepted for SB3 compatibility (the matrices are drawn for the model's envs).
+        """
+        if getattr(self._model, "use_sde", False) and hasattr(self._model, "_sde_resample"):
+            self._model._sde_resample = True
+
     def set_training_mode(self, mode: bool) -> None:
         """Kept for SB3 compatibility: modes are arguments of the compiled functions here."""
 

@@ -356,6 +356,11 @@ class ReplayBuffer:
         self.data = self._empty(self.buffer_size, with_next=not self.optimize_memory_usage)
         self._new_chunk()
 
+    def extend(self, *args: Any, **kwargs: Any) -> None:
+        """Add a batch of transitions, one ``add`` per entry along the first axis (SB3's ``extend``)."""
+        for data in zip(*args, strict=True):
+            self.add(*data)
+
     def add(
         self, obs: Any, next_obs: Any, action: np.ndarray, reward: np.ndarray, done: np.ndarray, infos: list[dict]
     ) -> None:

@@ -258,6 +258,8 @@ def load_results(path: str) -> Any:
             header = json.loads(first_line[1:])
             headers.append(header)
             reader = csv.DictReader(file_handler)
+            for key in reader.fieldnames or ():  # the columns even of a file without rows (as SB3's r, l, t)
+                columns.setdefault(key, [])
             for index, row in enumerate(reader):
                 row_index.append(index)
                 for key in reader.fieldnames or ():
