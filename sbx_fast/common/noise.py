@@ -8,8 +8,6 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from sbx_fast.common.errors import check
-
 
 class ActionNoise(ABC):
     """Base class: ``noise()`` returns one sample; ``reset()`` is called at each episode's end."""
@@ -88,8 +86,12 @@ class VectorizedActionNoise(ActionNoise):
     """
 
     def __init__(self, base_noise: ActionNoise, n_envs: int) -> None:
-        check(int(n_envs) > 0, f"Expected n_envs > 0, got {n_envs}")
-        self.n_envs = int(n_envs)
+        try:  # a ValueError for any wrong n_envs (None included), as SB3
+            self.n_envs = int(n_envs)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"Expected n_envs=int > 0, got {n_envs!r}") from e
+        if self.n_envs <= 0:
+            raise ValueError(f"Expected n_envs=int > 0, got {n_envs!r}")
         self.base_noise = base_noise
         self.noises = [copy.deepcopy(base_noise) for _ in range(self.n_envs)]
 

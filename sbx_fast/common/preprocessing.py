@@ -19,19 +19,24 @@ from sbx_fast.common.vec_env.util import check_for_nested_spaces  # noqa: F401 (
 SUPPORTED_OBS_SPACES = (spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary, spaces.Dict)
 
 
-def is_image_space(space: gym.Space) -> bool:
+def is_image_space(space: gym.Space, check_channels: bool = False, normalized_image: bool = False) -> bool:
     """A uint8 Box of rank 3 with values in [0, 255] (channel-first or channel-last), as SB3 defines it.
 
     :param space: the observation space.
+    :param check_channels: also require 1, 3 or 4 channels (grayscale, RGB, RGBD).
+    :param normalized_image: the image is already normalized: only the rank is checked (no dtype or bounds).
     :return: whether it is an image space.
     """
-    return (
-        isinstance(space, spaces.Box)
-        and space.dtype == np.uint8
-        and len(space.shape) == 3
-        and bool(np.all(space.low == 0))
-        and bool(np.all(space.high == 255))
-    )
+    if not (isinstance(space, spaces.Box) and len(space.shape) == 3):
+        return False
+    if not normalized_image and not (
+        space.dtype == np.uint8 and bool(np.all(space.low == 0)) and bool(np.all(space.high == 255))
+    ):
+        return False
+    if not check_channels:
+        return True
+    n_channels = space.shape[0] if is_image_space_channels_first(space) else space.shape[-1]
+    return n_channels in (1, 3, 4)
 
 
 def check_observation_space(space: gym.Space, policy: str) -> None:
