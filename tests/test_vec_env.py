@@ -394,7 +394,9 @@ def test_vec_normalize_loads_stable_baselines3_files(tmp_path):
     assert b"sbx_fast" not in data
     path = tmp_path / "sb3_vecnormalize.pkl"
     path.write_bytes(data)
-    loaded = VecNormalize.load(path, _dummy(2))
+    with pytest.raises(ValueError, match="allow_pickle=True"):  # a pickle: only on request (tests/test_loading_safety.py)
+        VecNormalize.load(path, _dummy(2))
+    loaded = VecNormalize.load(path, _dummy(2), allow_pickle=True)
     assert isinstance(loaded.obs_rms, RunningMeanStd)
     np.testing.assert_array_equal(loaded.obs_rms.mean, venv.obs_rms.mean)
 

@@ -10,6 +10,7 @@ ever recompiles. Training metrics stay on the device until the logger dumps them
 from __future__ import annotations
 
 import copy
+import io
 import pathlib
 from functools import partial
 from typing import Any, ClassVar, TypeVar
@@ -21,6 +22,7 @@ from gymnasium import spaces
 
 from sbx_fast.common.base_class import BaseAlgorithm
 from sbx_fast.common.bound_networks import BoundNetwork, Policy
+from sbx_fast.common.buffer_file import load_buffer, save_buffer
 from sbx_fast.common.buffers import (
     DictReplayBuffer,
     NStepReplayBuffer,
@@ -31,7 +33,6 @@ from sbx_fast.common.flat_state import StateHolder
 from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
-from sbx_fast.common.save_util import load_pickle, save_pickle
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
 from sbx_fast.drivers import select_driver
@@ -451,21 +452,27 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             )
 
     # -- replay buffer files -------------------------------------------------------------------
-    def save_replay_buffer(self, path: str | pathlib.Path) -> None:
-        """Save the replay buffer (atomically; ".pkl" is appended if the path has no suffix).
+    def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """Save the replay buffer as data (``.npy`` arrays and JSON in a zip, never a pickle; atomically; ".pkl" is
+        appended if the path has no suffix, as in SB3).
 
-        :param path: destination.
+        :param path: destination path or binary file object.
         """
         check(self.replay_buffer is not None, "The replay buffer is not defined")
-        save_pickle(path, self.replay_buffer)
+        save_buffer(self.replay_buffer, path)
 
-    def load_replay_buffer(self, path: str | pathlib.Path, truncate_last_traj: bool = True) -> None:
+    def load_replay_buffer(
+        self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True, allow_pickle: bool = False
+    ) -> None:
         """Load a replay buffer saved by :meth:`save_replay_buffer`.
 
-        :param path: the file.
+        :param path: the file (path or binary file object).
         :param truncate_last_traj: accepted for SB3 compatibility (only HER buffers use it).
+        :param allow_pickle: also load the pickled buffers of sbx_fast 0.1. Unpickling runs code stored in the file:
+            only for files you trust (without it, such a file is an error that says so).
         """
-        buffer = load_pickle(path)
+        candidates = [c for c in (self.replay_buffer_class, type(self.replay_buffer)) if isinstance(c, type)]
+        buffer = load_buffer(path, allow_pickle=allow_pickle, candidates=candidates)
         if not isinstance(buffer, ReplayBuffer):
             raise SbxFastInputError(f"{path!s} does not hold an sbx_fast ReplayBuffer (got {type(buffer).__name__})")
         if buffer.n_envs != self.n_envs:

@@ -5,14 +5,13 @@ from __future__ import annotations
 import inspect
 import os
 import pickle
-import uuid
 from copy import deepcopy
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
-from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.errors import SaveFileError, SbxFastInputError
 from sbx_fast.common.running_mean_std import RunningMeanStd
 from sbx_fast.common.vec_env.base_vec_env import VecEnv, VecEnvObs, VecEnvStepReturn, VecEnvWrapper
 from sbx_fast.common.vec_env.util import is_image_space
@@ -356,19 +355,34 @@ class VecNormalize(VecEnvWrapper):
         return self.normalize_obs(obs)
 
     @staticmethod
-    def load(load_path: str | os.PathLike, venv: VecEnv) -> VecNormalize:
+    def load(load_path: str | os.PathLike, venv: VecEnv, allow_pickle: bool = False) -> VecNormalize:
         """
         Loads a saved VecNormalize object.
 
-        Files saved by Stable-Baselines3's ``VecNormalize.save()`` load too (without
-        stable_baselines3 installed).
+        Files written by :meth:`save` hold data only. Pickled files (sbx_fast 0.1's, and
+        Stable-Baselines3's ``VecNormalize.save()``, which load without stable_baselines3 installed)
+        load only with ``allow_pickle=True``: unpickling runs code stored in the file.
 
         :param load_path: the path to load from.
         :param venv: the VecEnv to wrap.
+        :param allow_pickle: also load pickled files (trusted files only; see SECURITY.md).
         :return: the VecNormalize, wrapping ``venv``
         """
+        from sbx_fast.common.vec_env.vec_normalize_file import is_pickle, load_vec_normalize, pickle_refused
+
         with open(load_path, "rb") as file_handler:
-            vec_normalize = _Unpickler(file_handler).load()
+            try:
+                pickled = is_pickle(file_handler)
+            except SbxFastInputError as e:
+                raise type(e)(f"{load_path}: {e}") from None
+            if not pickled:
+                return load_vec_normalize(file_handler, os.fspath(load_path), venv, VecNormalize, _check_shape_equal)
+            if not allow_pickle:
+                raise pickle_refused(os.fspath(load_path))
+            try:
+                vec_normalize = _Unpickler(file_handler).load()
+            except Exception as e:
+                raise SaveFileError(f"{load_path} is damaged (truncated or corrupt pickle): {type(e).__name__}: {e}") from None
         if not isinstance(vec_normalize, VecNormalize):
             raise TypeError(f"{load_path} does not hold a VecNormalize object, but a {type(vec_normalize).__name__}.")
         vec_normalize.set_venv(venv)
@@ -377,24 +391,13 @@ class VecNormalize(VecEnvWrapper):
     def save(self, save_path: str | os.PathLike) -> None:
         """
         Save current VecNormalize object with
-        all running statistics and settings (e.g. clip_obs)
+        all running statistics and settings (e.g. clip_obs), as data (JSON in a zip, never a pickle).
 
         The file is written to a temporary file first, then moved in place, so that a crash
         never leaves a truncated file behind.
 
         :param save_path: The path to save to
         """
-        save_path = os.fspath(save_path)
-        os.makedirs(os.path.dirname(os.path.abspath(save_path)), exist_ok=True)
-        # Same folder, so that os.replace() is an atomic rename; "x" mode: a fresh file, with the usual permissions
-        tmp_path = f"{save_path}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
-        try:
-            with open(tmp_path, "xb") as file_handler:
-                pickle.dump(self, file_handler)
-                file_handler.flush()
-                os.fsync(file_handler.fileno())
-            os.replace(tmp_path, save_path)
-        except BaseException:
-            if os.path.exists(tmp_path):
-                os.remove(tmp_path)
-            raise
+        from sbx_fast.common.vec_env.vec_normalize_file import save_vec_normalize
+
+        save_vec_normalize(self, save_path)
