@@ -296,7 +296,7 @@ def enjoy(args: argparse.Namespace) -> int:
     from sbx_fast.common.vec_env import DummyVecEnv
 
     try:
-        model = algo_cls.load(model_path)
+        model = algo_cls.load(model_path, allow_pickle=args.allow_pickle)
     except SbxFastInputError as e:
         raise CliError(f"cannot load {model_path}: {e}") from None
     try:
@@ -448,6 +448,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of taking the mode")
     p.add_argument("--render", action="store_true", help="show the episodes (needs a display)")
+    p.add_argument(
+        "--allow-pickle",
+        action="store_true",
+        help="also load model files of sbx_fast 0.1, whose entries are pickled: unpickling runs code stored in the file, "
+        "so only for files you trust (see SECURITY.md)",
+    )
     p.set_defaults(func=enjoy)
 
     commands.add_parser(
