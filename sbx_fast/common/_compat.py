@@ -122,10 +122,6 @@ VEC_WRAPPERS = {
     "VecTransposeImage": (
         "sbx_fast has no CNN policies, so images are never transposed: its MLP policies flatten image observations"
     ),
-    "VecCheckNan": (
-        "not implemented yet; sbx_fast.common.env_checker.check_env checks an env's outputs, and "
-        "jax.config.update('jax_debug_nans', True) stops at the first NaN of the compiled training step"
-    ),
     "VecExtractDictObs": (
         "not implemented yet; policy='MultiInputPolicy' reads Dict observations, or wrap each env in a "
         "gymnasium.ObservationWrapper that returns the entry you want"

@@ -391,6 +391,8 @@ class BaseAlgorithm(ABC):
                 "mixing Gym API with SB3 VecEnv API: `obs, info = env.reset()` (Gym) vs `obs = vec_env.reset()` (VecEnv)"
             )
         obs, vectorized = batch_observation(observation, self.observation_space)
+        if (next(iter(obs.values())) if isinstance(obs, dict) else obs).shape[0] == 0:  # an empty batch, as SB3
+            return np.zeros((0, *self.action_space.shape), self.action_space.dtype), state
         actions = np.asarray(self._predict_scaled(obs, deterministic)).reshape((-1, *self.action_space.shape))
         actions = self._to_env_actions(actions).astype(self.action_space.dtype, copy=False)
         if not vectorized:

@@ -27,13 +27,16 @@ class Policy:
         return self._model.predict(observation, state, episode_start, deterministic)
 
     def scale_action(self, action: np.ndarray) -> np.ndarray:
-        """Map actions from [low, high] to [-1, 1].
+        """Map actions from [low, high] to [-1, 1] (a dimension with low == high, a constant, maps to 0).
 
         :param action: actions in the env's bounds.
         :return: scaled actions.
         """
         low, high = self.action_space.low, self.action_space.high
-        return 2.0 * ((action - low) / (high - low)) - 1.0
+        span = high - low
+        if np.all(span > 0):
+            return 2.0 * ((action - low) / span) - 1.0
+        return np.where(span > 0, 2.0 * ((action - low) / np.where(span > 0, span, 1.0)) - 1.0, 0.0)
 
     def unscale_action(self, scaled_action: np.ndarray) -> np.ndarray:
         """Map actions from [-1, 1] to [low, high].

@@ -16,6 +16,7 @@ import numpy as np
 
 from sbx_fast.common._compat import missing_names
 from sbx_fast.common.callback_base import BaseCallback, CallbackList, ConvertCallback, EventCallback
+from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.evaluation import evaluate_policy
 from sbx_fast.common.vec_env import DummyVecEnv, VecEnv, is_vec_env_like, sync_envs_normalization
 
@@ -74,6 +75,10 @@ class CheckpointCallback(BaseCallback):
         verbose: int = 0,
     ):
         super().__init__(verbose)
+        if not isinstance(save_freq, (int, np.integer)) or isinstance(save_freq, bool) or save_freq < 1:
+            raise SbxFastInputError(  # SB3 fails with a ZeroDivisionError inside learn() for save_freq=0
+                f"CheckpointCallback's save_freq must be an int >= 1 (calls of the callback), got {save_freq!r}"
+            )
         self.save_freq = save_freq
         self.save_path = save_path
         self.name_prefix = name_prefix

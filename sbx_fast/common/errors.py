@@ -19,6 +19,11 @@ class SaveFileError(SbxFastInputError):
     """A save file that is corrupt, truncated, or was not written by sbx_fast."""
 
 
+class SbxFastNonFiniteError(ValueError):
+    """A NaN or an infinity in an observation, reward or action, or in a training loss or the parameters
+    (see :mod:`sbx_fast.common.finite`; ``sbx_fast.common.utils.set_nonfinite_policy("warn")`` only warns)."""
+
+
 def check(condition: bool, message: str, error: type[Exception] = SbxFastInputError) -> None:
     """Raise ``error(message)`` unless ``condition`` holds (an ``assert`` that survives ``python -O``)."""
     if not condition:

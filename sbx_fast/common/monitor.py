@@ -15,6 +15,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.core import ActType, ObsType
 
+from sbx_fast.common.errors import SbxFastInputError
+
 
 class Monitor(gym.Wrapper[ObsType, ActType, ObsType, ActType]):
     """
@@ -100,7 +102,14 @@ class Monitor(gym.Wrapper[ObsType, ActType, ObsType, ActType]):
         if self.needs_reset:
             raise RuntimeError("Tried to step environment that needs reset")
         observation, reward, terminated, truncated, info = self.env.step(action)
-        self.rewards.append(float(reward))
+        try:
+            self.rewards.append(float(reward))
+        except (TypeError, ValueError) as error:
+            raise SbxFastInputError(
+                f"The env's reward must be one number (a float), got {type(reward).__name__} "
+                f"{'of shape ' + str(np.shape(reward)) + ' ' if np.ndim(reward) else ''}{reward!r:.80}: "
+                "a gymnasium env returns a scalar reward per step (sum or select the components you want)"
+            ) from error
         if terminated or truncated:
             self.needs_reset = True
             ep_rew = sum(self.rewards)

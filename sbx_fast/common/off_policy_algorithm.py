@@ -29,6 +29,7 @@ from sbx_fast.common.buffers import (
     ReplayBuffer,
 )
 from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.finite import check_host_values
 from sbx_fast.common.flat_state import StateHolder
 from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
@@ -224,6 +225,11 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         return zeros(spec)
 
     def _setup_model(self) -> None:
+        check(  # SB3 fails with an AttributeError here
+            self.observation_space is not None and self.action_space is not None,
+            f"{type(self).__name__} needs an environment to build its networks: pass env= (a gymnasium.Env, an env "
+            "id or a VecEnv); env=None is only for load()",
+        )
         self.train_freq = convert_train_freq(self.train_freq)  # SB3 converts here too: load(..., train_freq=4) gives an int
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
@@ -330,10 +336,13 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             reward_ = self._vec_normalize_env.get_original_reward()
         else:
             self._last_original_obs, new_obs_, reward_ = self._last_obs, new_obs, reward
+        check_host_values(self, "observation", new_obs_, "returned by env.step")
+        check_host_values(self, "reward", reward_, "returned by env.step")
         next_obs = copy.deepcopy(new_obs_)
         for i, done in enumerate(dones):
             if done and infos[i].get("terminal_observation") is not None:
                 terminal = infos[i]["terminal_observation"]
+                check_host_values(self, "terminal observation", _one_row(terminal), "in infos", env_index=i)
                 if self._vec_normalize_env is not None:
                     # Our VecNormalize keeps the raw terminal observation; SB3's only has the normalized one.
                     raw = infos[i].get("original_terminal_observation")
@@ -385,6 +394,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
                 # Also every sde_sample_freq steps within the rollout (step 0 is its start, handled above).
                 self._sde_resample = self._sde_resample or num_collected_steps > 0
             actions, buffer_actions = self._sample_action(learning_starts, action_noise, env.num_envs)
+            check_host_values(self, "action", actions, "about to be sent to env.step")
             new_obs, rewards, dones, infos = env.step(actions)
             if continuity is not None:
                 continuity.add(actions, dones)
@@ -480,6 +490,13 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         if buffer.observation_space != self.observation_space or buffer.action_space != self.action_space:
             raise SbxFastInputError("The replay buffer's spaces do not match the model's")
         self.replay_buffer = buffer
+
+
+def _one_row(obs: Any) -> Any:
+    """One env's observation as a batch of one (a dict of them for Dict observations)."""
+    if isinstance(obs, dict):
+        return {key: np.asarray(value)[None] for key, value in obs.items()}
+    return np.asarray(obs)[None]
 
 
 SelfOffPolicyAlgorithm = TypeVar("SelfOffPolicyAlgorithm", bound="OffPolicyAlgorithm")

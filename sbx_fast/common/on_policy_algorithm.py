@@ -15,7 +15,8 @@ from gymnasium import spaces
 
 from sbx_fast.common.base_class import BaseAlgorithm
 from sbx_fast.common.bound_networks import Policy
-from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.finite import check_host_values
 from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
@@ -155,6 +156,11 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         )
 
     def _setup_model(self) -> None:
+        check(  # SB3 fails with an AttributeError here
+            self.observation_space is not None and self.action_space is not None,
+            f"{type(self).__name__} needs an environment to build its networks: pass env= (a gymnasium.Env, an env "
+            "id or a VecEnv); env=None is only for load()",
+        )
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self._fns = self._build_functions()
@@ -204,7 +210,9 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         continuity = self._continuity
         while n_steps < n_rollout_steps:
             obs, _ = batch_observation(self._last_obs, obs_space)
+            check_host_values(self, "observation", obs, "returned by the env")
             actions = self._collect_actions(obs, n_steps)
+            check_host_values(self, "action", actions, "about to be sent to env.step")
             # Box actions are sampled from an unbounded Gaussian: the env gets them clipped, the buffer unclipped.
             clipped_actions = np.clip(actions, low, high) if is_box else actions
             new_obs, rewards, dones, infos = env.step(clipped_actions)
@@ -216,6 +224,7 @@ class OnPolicyAlgorithm(BaseAlgorithm):
                 return False
             self._update_info_buffer(infos, dones)
             n_steps += 1
+            check_host_values(self, "reward", rewards, "returned by env.step")
             rollout_buffer.add(obs, actions, rewards, self._last_episode_starts)
             for idx, done in enumerate(dones):
                 # Time-outs are bootstrapped with gamma * V(terminal obs) in the training call (SB3 issue #633).

@@ -45,6 +45,10 @@ def check_observation_space(space: gym.Space, policy: str) -> None:
     :param space: the observation space.
     :param policy: the policy name the user chose ("MlpPolicy", "MultiInputPolicy").
     """
+    if policy == "MultiInputPolicy" and not isinstance(space, spaces.Dict):
+        raise UnsupportedSpaceError(  # SB3 fails later with an AttributeError
+            f"policy='MultiInputPolicy' is for Dict observation spaces; use policy='MlpPolicy' for {space}"
+        )
     if isinstance(space, spaces.Dict):
         if policy != "MultiInputPolicy":
             raise UnsupportedSpaceError(
@@ -137,13 +141,37 @@ def obs_storage_spec(space: gym.Space) -> Any:
     return _single_shape(space), _storage_dtype(space)
 
 
+def _check_discrete_values(arr: np.ndarray, space: gym.Space, where: str) -> None:
+    """Refuse Discrete / MultiDiscrete / MultiBinary observations that are not whole numbers within the space
+    (their one-hot encoding would silently be wrong): one vectorized comparison, Box observations skip it."""
+    if isinstance(space, spaces.Discrete):
+        low, high = int(space.start), int(space.start) + int(space.n) - 1
+    elif isinstance(space, spaces.MultiDiscrete):
+        low, high = space.start, space.start + space.nvec - 1
+    elif isinstance(space, spaces.MultiBinary):
+        low, high = 0, 1
+    else:
+        return
+    if arr.dtype.kind in "iub" and np.all(arr >= low) and np.all(arr <= high):
+        return
+    if arr.dtype.kind in "iubf" and np.all(arr >= low) and np.all(arr <= high) and np.all(np.floor(arr) == arr):
+        return
+    raise SbxFastInputError(
+        f"Observation{where} {arr.tolist()!r} is not in {space}: values must be whole numbers in [{low}, {high}]"
+        if np.isscalar(low)
+        else f"Observation{where} {arr.tolist()!r} is not in {space}: values must be whole numbers in [start, start + nvec)"
+    )
+
+
 def _batch_one(obs: Any, space: gym.Space, key: str | None = None) -> tuple[np.ndarray, bool]:
     arr = np.asarray(obs)
     shape = _single_shape(space)
     where = f" for key {key!r}" if key is not None else ""
     if arr.shape == shape:
+        _check_discrete_values(arr, space, where)
         return arr.reshape((1, *shape)).astype(_storage_dtype(space), copy=False), False
     if arr.ndim == len(shape) + 1 and arr.shape[1:] == shape:
+        _check_discrete_values(arr, space, where)
         return arr.astype(_storage_dtype(space), copy=False), True
     name = type(space).__name__
     raise SbxFastInputError(

@@ -16,6 +16,7 @@ from gymnasium import spaces
 
 from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.finite import get_nonfinite_policy, set_nonfinite_policy  # noqa: F401 (what NaN/inf do)
 from sbx_fast.common.type_aliases import Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.version import __version__
 
@@ -96,18 +97,36 @@ def get_schedule_fn(value_schedule: Schedule | float, name: str = "learning_rate
     )
 
 
+# Where schedules are checked: the ends and 19 points between (a schedule that dips below zero mid-run is caught).
+SCHEDULE_CHECK_POINTS = tuple(float(p) for p in np.round(np.linspace(1.0, 0.0, 21), 4))
+
+
+def check_schedule(schedule: Schedule, name: str, strictly_positive: bool = False) -> None:
+    """Reject a schedule that returns a negative (or, with ``strictly_positive``, zero) or non-finite value at any
+    of :data:`SCHEDULE_CHECK_POINTS` of ``progress_remaining``.
+
+    :param schedule: the schedule to check.
+    :param name: the argument's name, for the error message.
+    :param strictly_positive: also refuse 0.
+    """
+    for progress in SCHEDULE_CHECK_POINTS:
+        value = float(schedule(progress))
+        ok = np.isfinite(value) and (value > 0 if strictly_positive else value >= 0)
+        check(
+            ok,
+            f"{name} must be a finite number {'> 0' if strictly_positive else '>= 0'} (a schedule must return one at "
+            f"every progress_remaining in [0, 1]), got {value} at progress_remaining={progress}",
+        )
+
+
 def check_learning_rate(schedule: Schedule, name: str = "learning_rate") -> None:
-    """Reject a learning rate that is negative or not finite at the start and end of training.
+    """Reject a learning rate that is negative or not finite anywhere in training (a negative rate is gradient
+    ascent): checked at the start, the end and 19 points between.
 
     :param schedule: the schedule to check.
     :param name: the argument's name, for the error message.
     """
-    for progress in (1.0, 0.0):
-        value = float(schedule(progress))
-        check(
-            np.isfinite(value) and value >= 0,
-            f"{name} must be a finite number >= 0 (a schedule must return one), got {value} at progress_remaining={progress}",
-        )
+    check_schedule(schedule, name)
 
 
 def convert_train_freq(train_freq: int | tuple[int, str] | TrainFreq) -> TrainFreq:

@@ -40,12 +40,13 @@ from flax import struct
 
 from sbx_fast.common.buffers import ReplayData, insert_chunk
 from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.finite import check_device_code, get_nonfinite_policy
 from sbx_fast.common.interrupts import critical_section
 from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
 from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
 from sbx_fast.drivers.host_off_policy import HostOffPolicyDriver
 from sbx_fast.drivers.schedule import learning_rates_after
-from sbx_fast.drivers.train_call import train_phase
+from sbx_fast.drivers.train_call import NONFINITE, train_phase
 from sbx_fast.drivers.train_log import phase_means, record_train_metrics
 from sbx_fast.envs.batched import BatchedJaxEnv
 from sbx_fast.envs.jax_env import State
@@ -177,7 +178,9 @@ def off_policy_chunk(
         algo, policy_action = jax.lax.switch(branch, (uniform, prefetched, sample), light.algo)
         # The host's round trip: predict() unscales to the env's bounds, the buffer keeps it rescaled to [-1, 1].
         unscaled = low + 0.5 * (policy_action + 1.0) * (high - low)
-        buffer_action = 2.0 * ((unscaled - low) / (high - low)) - 1.0
+        # A dimension with low == high is the constant low: scaled to 0, no 0 / 0 (as Policy.scale_action).
+        span = high - low
+        buffer_action = jnp.where(span > 0, 2.0 * ((unscaled - low) / jnp.where(span > 0, span, 1.0)) - 1.0, 0.0)
         env_action = low + 0.5 * (buffer_action + 1.0) * (high - low)
 
         env_state = spec.env.step_fn(light.env, env_action)
@@ -430,6 +433,11 @@ def _record_train(model: Any, metrics: dict, trained: np.ndarray, lrs: np.ndarra
     model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
     spec = model._fns.metrics
     record_train_metrics(model.logger, spec, phase_means(spec, metrics, phases, had_policy), bool(had_policy.any()))
+    codes = np.asarray(metrics.get(NONFINITE, np.zeros(len(trained), np.int32)))[phases]
+    if codes.any() and get_nonfinite_policy(model) != "off":  # NaN/inf in a loss or a parameter (train_phase's flag)
+        first = int(np.flatnonzero(codes)[0])
+        bad = {name: np.asarray(value)[phases[first]] for name, value in metrics.items()}
+        check_device_code(model, int(codes[first]), bad, int(before[first] + gradient_steps), model.num_timesteps)
 
 
 class DeviceOffPolicyDriver(HostOffPolicyDriver):

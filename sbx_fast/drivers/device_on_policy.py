@@ -37,6 +37,7 @@ import numpy as np
 from flax import struct
 
 from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.finite import check_device_code, get_nonfinite_policy, nonfinite_code
 from sbx_fast.common.rollout_buffer import RolloutData
 from sbx_fast.common.type_aliases import MaybeCallback
 from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
@@ -116,6 +117,7 @@ def ppo_iteration(spec: OnPolicySpec, carry: OnPolicyCarry, hp: Any) -> tuple[On
 
     carry, (rollout, records) = jax.lax.scan(env_step, carry, jnp.arange(spec.n_steps))
     algo, metrics = fns.train_on_rollout(algo, rollout, carry.env.obs, carry.episode_starts, hp)
+    metrics = {**metrics, "nonfinite": nonfinite_code(metrics, algo)}  # NaN/inf in a loss or a parameter
     return carry.replace(algo=algo), records, metrics
 
 
@@ -264,7 +266,11 @@ def learn_on_policy(
             model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
             if log_interval is not None and iteration % log_interval == 0:
                 model.dump_logs(iteration)
-            model._record_update(hp, {name: value[k] for name, value in metrics.items()})
+            step_metrics = {name: value[k] for name, value in metrics.items()}
+            model._record_update(hp, step_metrics)
+            code = int(step_metrics.get("nonfinite", 0))
+            if code and get_nonfinite_policy(model) != "off":
+                check_device_code(model, code, step_metrics, model._n_updates, model.num_timesteps)
             if not continue_training:
                 break
         if not continue_training:

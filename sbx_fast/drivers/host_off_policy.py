@@ -15,13 +15,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from sbx_fast.common.buffers import norm_stats_from_env
+from sbx_fast.common.finite import NonFiniteMonitor
 from sbx_fast.common.flat_state import FlatSpec, flatten, unflatten
 from sbx_fast.common.host_transfer import compute_platform, host_result_sharding, pack, start_host_copy, to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
 from sbx_fast.drivers.schedule import current_learning_rate
-from sbx_fast.drivers.train_call import act_after_updates, matrices_for_batch, policy_steps_in, train_phase_packed
+from sbx_fast.drivers.train_call import NONFINITE, act_after_updates, matrices_for_batch, policy_steps_in, train_phase_packed
 from sbx_fast.drivers.train_log import record_train_metrics
 
 # The model: a sbx_fast.common.off_policy_algorithm.OffPolicyAlgorithm (drivers sit below the SB3 classes: never imported).
@@ -96,6 +97,7 @@ class HostOffPolicyDriver:
         # between two training calls is a sizeable part of an env step at UTD 1; with gSDE the phase also draws
         # the next rollout's exploration matrices, so it keeps the action drawn at its end.
         self.act_ahead = compute_platform() == "cpu" and not model.use_sde
+        self.nonfinite = NonFiniteMonitor()  # each training call's NaN/inf flag, read once computed
 
     # -- acting --------------------------------------------------------------------------------
     def predict_scaled(self, model: OffPolicyAlgorithm, obs: Any, deterministic: bool) -> np.ndarray:
@@ -158,6 +160,7 @@ class HostOffPolicyDriver:
             model._n_updates += gradient_steps
         model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
         record_train_metrics(model.logger, metric_spec, metrics, policy_steps > 0)
+        self.nonfinite.push(model, metrics[NONFINITE], metrics, model._n_updates)
 
     def learn(
         self,
@@ -190,6 +193,7 @@ class HostOffPolicyDriver:
                 gradient_steps = model.gradient_steps if model.gradient_steps >= 0 else rollout.episode_timesteps
                 if gradient_steps > 0:
                     model.train(batch_size=model.batch_size, gradient_steps=gradient_steps)
+        self.nonfinite.poll(model, block=True)
         callback.on_training_end()
         return model
 

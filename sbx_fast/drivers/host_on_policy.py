@@ -12,6 +12,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from sbx_fast.common.finite import NonFiniteMonitor, nonfinite_code
 from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
@@ -55,7 +56,14 @@ class HostOnPolicyDriver:
         self.jit_act_deterministic = jax.jit(act_deterministic)
         self.jit_act_stochastic = jax.jit(act_stochastic)
         self.jit_collect = jax.jit(collect)
-        self.jit_train = jax.jit(fns.train_on_rollout, donate_argnums=(0,))
+
+        def train(state: Any, rollout: Any, last_obs: Any, last_dones: jax.Array, hp: Any) -> tuple[Any, dict]:
+            state, metrics = fns.train_on_rollout(state, rollout, last_obs, last_dones, hp)
+            # One more scalar in the same call: NaN/inf in a loss or a parameter (sbx_fast.common.finite).
+            return state, {**metrics, "nonfinite": nonfinite_code(metrics, state)}
+
+        self.jit_train = jax.jit(train, donate_argnums=(0,))
+        self.nonfinite = NonFiniteMonitor()
         model._rollout_key = None
 
     # -- acting ----------------------------------------------------------------------------------
@@ -93,6 +101,7 @@ class HostOnPolicyDriver:
         with critical_section():  # the state is donated: a Ctrl-C waits until the new one is held and counted
             model.state, metrics = jit_train(model.state, model.rollout_buffer.data(), last_obs, last_dones, hp)
             model._record_update(hp, metrics)
+        model._driver.nonfinite.push(model, metrics["nonfinite"], metrics, model._n_updates)
 
     def learn(
         self,
@@ -118,5 +127,6 @@ class HostOnPolicyDriver:
             if log_interval is not None and iteration % log_interval == 0:
                 model.dump_logs(iteration)
             model.train()
+        model._driver.nonfinite.poll(model, block=True)
         callback.on_training_end()
         return model

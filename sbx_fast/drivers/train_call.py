@@ -21,11 +21,14 @@ from sbx_fast.common.buffers import (
     insert_chunk,
     sample_transitions,
 )
+from sbx_fast.common.finite import nonfinite_code
 from sbx_fast.common.host_transfer import (
     PackedLayout,
     unpack,
 )
 from sbx_fast.drivers.contract import OffPolicyCore
+
+NONFINITE = "nonfinite"  # the metric :func:`train_phase` adds: sbx_fast.common.finite.nonfinite_code of the phase
 
 
 def train_phase(
@@ -74,8 +77,8 @@ def train_phase(
         is used); None without gSDE.
     :param static_steps: None, or ``gradient_steps`` known at compile time (the caller guarantees they are equal):
         the loop then has a fixed trip count (see :func:`sbx_fast.drivers.host_off_policy.static_loop_length`).
-    :return: (state, storage, metrics averaged over the updates, actions in [-1, 1] for ``next_obs``, the fresh
-        gSDE matrices or None).
+    :return: (state, storage, metrics averaged over the updates (plus ``NONFINITE``), actions in [-1, 1] for
+        ``next_obs``, the fresh gSDE matrices or None).
     """
     data = insert_chunk(data, chunk, chunk_count, chunk_pos)
 
@@ -101,6 +104,9 @@ def train_phase(
     flag = metric_spec.policy_flag
     n_policy = jnp.maximum(sums.pop(flag, n_steps_done), 1.0) if flag in sums else n_steps_done
     means = {name: value / (n_policy if name in metric_spec.policy_step else n_steps_done) for name, value in sums.items()}
+    # One more scalar, in this same call: whether a loss or any parameter of the new state is NaN or inf (read by the
+    # drivers once computed: no extra device sync; see sbx_fast.common.finite).
+    means[NONFINITE] = nonfinite_code(means, state)
     key, act_key = jax.random.split(state.key)
     actor_variables = fns.actor_variables(state)
     if sde_noise is None:

@@ -39,7 +39,7 @@ from sbx_fast.common.host_transfer import compute_platform
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
 from sbx_fast.common.rollout_buffer import RolloutBuffer
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from sbx_fast.common.utils import get_schedule_fn
+from sbx_fast.common.utils import check_schedule, get_schedule_fn
 from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
 
@@ -199,8 +199,10 @@ class PPO(OnPolicyAlgorithm):
     # -- setup -----------------------------------------------------------------------------------
     def _setup_model(self) -> None:
         self.clip_range = get_schedule_fn(self.clip_range, "clip_range")
+        check_schedule(self.clip_range, "clip_range", strictly_positive=True)
         if self.clip_range_vf is not None:
             self.clip_range_vf = get_schedule_fn(self.clip_range_vf, "clip_range_vf")
+            check_schedule(self.clip_range_vf, "clip_range_vf", strictly_positive=True)
         super()._setup_model()
 
     def _build_functions(self) -> PPOFunctions:

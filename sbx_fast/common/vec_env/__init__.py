@@ -18,6 +18,7 @@ from sbx_fast.common.vec_env.base_vec_env import (
 )
 from sbx_fast.common.vec_env.dummy_vec_env import DummyVecEnv
 from sbx_fast.common.vec_env.subproc_vec_env import SubprocVecEnv
+from sbx_fast.common.vec_env.vec_check_nan import VecCheckNan
 from sbx_fast.common.vec_env.vec_monitor import VecMonitor
 from sbx_fast.common.vec_env.vec_normalize import VecNormalize
 
@@ -98,6 +99,7 @@ __all__ = [
     "CloudpickleWrapper",
     "DummyVecEnv",
     "SubprocVecEnv",
+    "VecCheckNan",
     "VecEnv",
     "VecEnvIndices",
     "VecEnvObs",

@@ -108,6 +108,17 @@ def _recv(remote: Connection) -> Any:
         ) from error
 
 
+def _send(remote: Connection, message: Any) -> None:
+    """Send a command to a worker; a worker that died (even while idle) gives an error that says so."""
+    try:
+        remote.send(message)
+    except (BrokenPipeError, ConnectionResetError, EOFError) as error:
+        raise RuntimeError(
+            "A SubprocVecEnv worker process died (killed, or crashed while idle): it can no longer step its env. "
+            "Close this SubprocVecEnv and make a new one"
+        ) from error
+
+
 def _check(result: Any) -> Any:
     """Raise in the main process the error a worker sent back."""
     if isinstance(result, _RemoteError):
@@ -171,13 +182,13 @@ class SubprocVecEnv(VecEnv):
             self.processes.append(process)
             work_remote.close()
 
-        self.remotes[0].send(("get_spaces", None))
+        _send(self.remotes[0], ("get_spaces", None))
         observation_space, action_space = _check(_recv(self.remotes[0]))
         super().__init__(n_envs, observation_space, action_space)
 
     def step_async(self, actions: np.ndarray) -> None:
         for remote, action in zip(self.remotes, actions, strict=True):
-            remote.send(("step", action))
+            _send(remote, ("step", action))
         self.waiting = True
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -195,7 +206,7 @@ class SubprocVecEnv(VecEnv):
 
     def reset(self) -> VecEnvObs:
         for env_idx, remote in enumerate(self.remotes):
-            remote.send(("reset", (self._seeds[env_idx], self._options[env_idx])))
+            _send(remote, ("reset", (self._seeds[env_idx], self._options[env_idx])))
         results = self._collect(self.remotes)
         obs, reset_infos = zip(*results, strict=True)
         self.reset_infos = list(reset_infos)
@@ -227,35 +238,35 @@ class SubprocVecEnv(VecEnv):
             )
             return [None for _ in self.remotes]
         for pipe in self.remotes:
-            pipe.send(("render", None))
+            _send(pipe, ("render", None))
         return self._collect(self.remotes)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """Return attribute from vectorized environment (see base class)."""
         target_remotes = self._get_target_remotes(indices)
         for remote in target_remotes:
-            remote.send(("get_attr", attr_name))
+            _send(remote, ("get_attr", attr_name))
         return self._collect(target_remotes)
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         """Set attribute inside vectorized environments (see base class)."""
         target_remotes = self._get_target_remotes(indices)
         for remote in target_remotes:
-            remote.send(("set_attr", (attr_name, value)))
+            _send(remote, ("set_attr", (attr_name, value)))
         self._collect(target_remotes)
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
         """Call instance methods of vectorized environments."""
         target_remotes = self._get_target_remotes(indices)
         for remote in target_remotes:
-            remote.send(("env_method", (method_name, method_args, method_kwargs)))
+            _send(remote, ("env_method", (method_name, method_args, method_kwargs)))
         return self._collect(target_remotes)
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         """Check if worker environments are wrapped with a given wrapper"""
         target_remotes = self._get_target_remotes(indices)
         for remote in target_remotes:
-            remote.send(("is_wrapped", wrapper_class))
+            _send(remote, ("is_wrapped", wrapper_class))
         return self._collect(target_remotes)
 
     def _collect(self, remotes: Sequence[Connection]) -> list[Any]:
