@@ -207,7 +207,10 @@ def train(args: argparse.Namespace) -> int:
 
 def _prepare_run_folder(args: argparse.Namespace, algo: str, policy: Any, hyperparams: dict[str, Any]) -> str:
     folder = run_folder(args.log_folder, algo, args.env, args.seed)
-    os.makedirs(folder, exist_ok=True)
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except (NotADirectoryError, FileExistsError, PermissionError) as e:
+        raise CliError(f"cannot create the run folder {folder!r} (--log-folder {args.log_folder!r}): {e.strerror}") from None
     # a rerun of the same (algo, env, seed) replaces the earlier one, and stale event files would mix two runs
     for entry in os.listdir(folder):
         if entry.startswith("events.out.tfevents."):
