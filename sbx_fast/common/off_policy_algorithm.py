@@ -47,6 +47,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
     """
 
     driver_family: ClassVar[str] = "off_policy"
+    # Arguments the algorithms set themselves and do not offer (hidden from their signatures, see common/signature.py).
+    internal_arguments: ClassVar[tuple[str, ...]] = ("support_multi_env", "monitor_wrapper", "supported_action_spaces")
 
     @property
     def state(self) -> Any:
@@ -438,24 +440,25 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     def learn(
-        self,
+        self: SelfOffPolicyAlgorithm,
         total_timesteps: int,
         callback: MaybeCallback = None,
         log_interval: int = 4,
-        tb_log_name: str = "run",
+        tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
-    ) -> OffPolicyAlgorithm:
+    ) -> SelfOffPolicyAlgorithm:
         """Train for ``total_timesteps`` env steps.
 
         :param total_timesteps: number of env steps (over all envs).
         :param callback: a callback, a list of them, or a function(locals, globals) -> bool.
         :param log_interval: dump logs every this many episodes.
-        :param tb_log_name: name of the tensorboard run.
+        :param tb_log_name: name of the tensorboard run (default: the algorithm's name, e.g. "SAC", as in SB3).
         :param reset_num_timesteps: restart the timestep count (False continues the previous run).
         :param progress_bar: show a progress bar.
         :return: self.
         """
+        tb_log_name = self.algo_name if tb_log_name is None else tb_log_name
         with interrupt_guard():  # one SIGINT handler for the run: donating calls defer a Ctrl-C to their end
             return self._driver.learn(
                 self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar

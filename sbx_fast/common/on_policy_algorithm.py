@@ -41,24 +41,33 @@ class OnPolicyPolicy(Policy):
 class OnPolicyAlgorithm(BaseAlgorithm):
     """Base of on-policy algorithms: rollout collection, the rollout buffer, training phases, logging.
 
-    Arguments are those of :class:`sbx_fast.PPO` (see there), with SB3's meaning and defaults.
+    Arguments are those of :class:`sbx_fast.PPO` (see there), with SB3's meaning and PPO's defaults.
     """
 
     driver_family: ClassVar[str] = "on_policy"
+    # Arguments the algorithms set themselves and do not offer (hidden from their signatures, see common/signature.py).
+    internal_arguments: ClassVar[tuple[str, ...]] = ("monitor_wrapper", "supported_action_spaces")
+    # The action spaces of SB3's actor-critic policies.
+    actor_critic_spaces: ClassVar[tuple[type[spaces.Space], ...]] = (
+        spaces.Box,
+        spaces.Discrete,
+        spaces.MultiDiscrete,
+        spaces.MultiBinary,
+    )
 
     def __init__(
         self,
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule,
-        n_steps: int,
-        gamma: float,
-        gae_lambda: float,
-        ent_coef: float,
-        vf_coef: float,
-        max_grad_norm: float,
-        use_sde: bool,
-        sde_sample_freq: int,
+        n_steps: int = 2048,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -253,24 +262,25 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         self._record_rollout_and_time()
 
     def learn(
-        self,
+        self: SelfOnPolicyAlgorithm,
         total_timesteps: int,
         callback: MaybeCallback = None,
         log_interval: int = 1,
-        tb_log_name: str = "OnPolicyAlgorithm",
+        tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
-    ) -> OnPolicyAlgorithm:
+    ) -> SelfOnPolicyAlgorithm:
         """Train for at least ``total_timesteps`` env steps (whole rollouts of n_steps * n_envs).
 
         :param total_timesteps: number of env steps (over all envs).
         :param callback: a callback, a list of them, or a function(locals, globals) -> bool.
         :param log_interval: dump logs every this many iterations (rollout + update).
-        :param tb_log_name: name of the tensorboard run.
+        :param tb_log_name: name of the tensorboard run (default: the algorithm's name, e.g. "SAC", as in SB3).
         :param reset_num_timesteps: restart the timestep count (False continues the previous run).
         :param progress_bar: show a progress bar.
         :return: self.
         """
+        tb_log_name = self.algo_name if tb_log_name is None else tb_log_name
         with interrupt_guard():  # one SIGINT handler for the run: donating calls defer a Ctrl-C to their end
             return self._driver.learn(
                 self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar

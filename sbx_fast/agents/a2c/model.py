@@ -17,13 +17,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 import optax
-from gymnasium import spaces
 
 from sbx_fast.agents.a2c.core import A2CConfig, A2CFunctions, A2CHyperparams, A2CState, torch_rmsprop_kwargs
 from sbx_fast.agents.ppo.losses import make_ppo_optimizer
 from sbx_fast.common.errors import check
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
-from sbx_fast.common.rollout_buffer import RolloutBuffer
+from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
@@ -79,55 +78,29 @@ class A2C(OnPolicyAlgorithm):
     algo_name: ClassVar[str] = "A2C"
     state: A2CState
 
+    @extends(OnPolicyAlgorithm.__init__, hide=OnPolicyAlgorithm.internal_arguments)
     def __init__(
         self,
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule = 7e-4,
+        *,
         n_steps: int = 5,
-        gamma: float = 0.99,
         gae_lambda: float = 1.0,
-        ent_coef: float = 0.0,
-        vf_coef: float = 0.5,
-        max_grad_norm: float = 0.5,
         rms_prop_eps: float = 1e-5,
         use_rms_prop: bool = True,
-        use_sde: bool = False,
-        sde_sample_freq: int = -1,
-        rollout_buffer_class: type[RolloutBuffer] | None = None,
-        rollout_buffer_kwargs: dict[str, Any] | None = None,
         normalize_advantage: bool = False,
-        stats_window_size: int = 100,
-        tensorboard_log: str | None = None,
-        policy_kwargs: dict[str, Any] | None = None,
-        verbose: int = 0,
-        seed: int | None = None,
-        device: str = "auto",
-        n_envs: int | None = None,
         _init_setup_model: bool = True,
+        **kwargs: Any,
     ) -> None:
         super().__init__(
             policy,
             env,
-            learning_rate=learning_rate,
+            learning_rate,
             n_steps=n_steps,
-            gamma=gamma,
             gae_lambda=gae_lambda,
-            ent_coef=ent_coef,
-            vf_coef=vf_coef,
-            max_grad_norm=max_grad_norm,
-            use_sde=use_sde,
-            sde_sample_freq=sde_sample_freq,
-            rollout_buffer_class=rollout_buffer_class,
-            rollout_buffer_kwargs=rollout_buffer_kwargs,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            n_envs=n_envs,
-            supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
+            supported_action_spaces=self.actor_critic_spaces,
+            **kwargs,
         )
         self.normalize_advantage = normalize_advantage
         # As SB3: RMSprop (the original implementation) unless the policy names its own optimizer. The optimizer

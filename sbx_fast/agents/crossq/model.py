@@ -13,10 +13,9 @@ from sbx_fast.agents.crossq.core import (
     CrossQState,
 )
 from sbx_fast.agents.sac.model import SAC
-from sbx_fast.common.buffers import ReplayBuffer
 from sbx_fast.common.errors import SbxFastInputError
-from sbx_fast.common.noise import ActionNoise
 from sbx_fast.common.preprocessing import action_dim
+from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.nets.batch_renorm import BRNQEnsemble, BRNSquashedGaussianActor
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
@@ -81,68 +80,19 @@ class CrossQ(SAC):
     algo_name: ClassVar[str] = "CrossQ"
     state: CrossQState
 
+    @extends(SAC.__init__, hide=("tau", "target_update_interval"))
     def __init__(
         self,
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule = 1e-3,
-        buffer_size: int = 1_000_000,
-        learning_starts: int = 100,
-        batch_size: int = 256,
-        gamma: float = 0.99,
-        train_freq: int | tuple[int, str] = 1,
-        gradient_steps: int = 1,
-        action_noise: ActionNoise | None = None,
-        replay_buffer_class: type[ReplayBuffer] | None = None,
-        replay_buffer_kwargs: dict[str, Any] | None = None,
-        optimize_memory_usage: bool = False,
-        n_steps: int = 1,
-        ent_coef: str | float = "auto",
-        target_entropy: str | float = "auto",
+        *,
         policy_delay: int = 3,
-        use_sde: bool = False,
-        sde_sample_freq: int = -1,
-        use_sde_at_warmup: bool = False,
-        stats_window_size: int = 100,
-        tensorboard_log: str | None = None,
-        policy_kwargs: dict[str, Any] | None = None,
-        verbose: int = 0,
-        seed: int | None = None,
-        device: str = "auto",
-        n_envs: int | None = None,
         _init_setup_model: bool = True,
+        **kwargs: Any,
     ) -> None:
-        super().__init__(
-            policy,
-            env,
-            learning_rate,
-            buffer_size,
-            learning_starts,
-            batch_size,
-            tau=1.0,  # no target networks (as sb3-contrib, which passes tau=1.0)
-            gamma=gamma,
-            train_freq=train_freq,
-            gradient_steps=gradient_steps,
-            action_noise=action_noise,
-            replay_buffer_class=replay_buffer_class,
-            replay_buffer_kwargs=replay_buffer_kwargs,
-            optimize_memory_usage=optimize_memory_usage,
-            n_steps=n_steps,
-            ent_coef=ent_coef,
-            target_entropy=target_entropy,
-            policy_delay=policy_delay,
-            use_sde=use_sde,
-            sde_sample_freq=sde_sample_freq,
-            use_sde_at_warmup=use_sde_at_warmup,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            n_envs=n_envs,
-            _init_setup_model=False,
-        )
+        # No target networks: tau = 1 (as sb3-contrib passes it), so the "target" is the critic itself.
+        super().__init__(policy, env, learning_rate, tau=1.0, policy_delay=policy_delay, _init_setup_model=False, **kwargs)
         if _init_setup_model:
             self._setup_model()
 
@@ -199,24 +149,3 @@ class CrossQ(SAC):
 
     def _critic_params(self) -> Any:
         return self._fns.critic_variables(self.state)
-
-    def learn(
-        self,
-        total_timesteps: int,
-        callback: Any = None,
-        log_interval: int = 4,
-        tb_log_name: str = "CrossQ",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> CrossQ:
-        """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
-
-        :param total_timesteps: number of env steps to train for.
-        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
-        :param log_interval: dump the logs every this many episodes.
-        :param tb_log_name: name of the tensorboard run.
-        :param reset_num_timesteps: restart the timestep count (False continues it).
-        :param progress_bar: show a progress bar (tqdm and rich).
-        :return: the trained model.
-        """
-        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)

@@ -9,9 +9,8 @@ from sbx_fast.agents.droq.core import (
     DroQFunctions,
 )
 from sbx_fast.agents.sac.model import SAC
-from sbx_fast.common.buffers import ReplayBuffer
 from sbx_fast.common.errors import SbxFastInputError
-from sbx_fast.common.noise import ActionNoise
+from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.nets.mlp import DROPOUT_RNGS, QEnsemble
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
@@ -65,71 +64,27 @@ class DroQ(SAC):
 
     algo_name: ClassVar[str] = "DroQ"
 
+    @extends(SAC.__init__)
     def __init__(
         self,
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule = 3e-4,
-        buffer_size: int = 1_000_000,
-        learning_starts: int = 100,
-        batch_size: int = 256,
-        tau: float = 0.005,
-        gamma: float = 0.99,
-        train_freq: int | tuple[int, str] = 1,
+        *,
         gradient_steps: int = 20,
-        action_noise: ActionNoise | None = None,
-        replay_buffer_class: type[ReplayBuffer] | None = None,
-        replay_buffer_kwargs: dict[str, Any] | None = None,
-        optimize_memory_usage: bool = False,
-        n_steps: int = 1,
-        ent_coef: str | float = "auto",
-        target_update_interval: int = 1,
-        target_entropy: str | float = "auto",
         policy_delay: int = 20,
         actor_q_reduction: str = "mean",
-        use_sde: bool = False,
-        sde_sample_freq: int = -1,
-        use_sde_at_warmup: bool = False,
-        stats_window_size: int = 100,
-        tensorboard_log: str | None = None,
-        policy_kwargs: dict[str, Any] | None = None,
-        verbose: int = 0,
-        seed: int | None = None,
-        device: str = "auto",
-        n_envs: int | None = None,
         _init_setup_model: bool = True,
+        **kwargs: Any,
     ) -> None:
         super().__init__(
             policy,
             env,
             learning_rate,
-            buffer_size,
-            learning_starts,
-            batch_size,
-            tau,
-            gamma,
-            train_freq,
-            gradient_steps,
-            action_noise=action_noise,
-            replay_buffer_class=replay_buffer_class,
-            replay_buffer_kwargs=replay_buffer_kwargs,
-            optimize_memory_usage=optimize_memory_usage,
-            n_steps=n_steps,
-            ent_coef=ent_coef,
-            target_update_interval=target_update_interval,
-            target_entropy=target_entropy,
+            gradient_steps=gradient_steps,
             policy_delay=policy_delay,
-            use_sde=use_sde,
-            sde_sample_freq=sde_sample_freq,
-            use_sde_at_warmup=use_sde_at_warmup,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            n_envs=n_envs,
             _init_setup_model=False,
+            **kwargs,
         )
         if actor_q_reduction not in ACTOR_Q_REDUCTIONS:
             raise SbxFastInputError(f"actor_q_reduction must be one of {ACTOR_Q_REDUCTIONS}, got {actor_q_reduction!r}")
@@ -165,24 +120,3 @@ class DroQ(SAC):
             dropout_rng=dropout_rng,
         )
         return DroQFunctions(**kwargs, actor_q_reduction=getattr(self, "actor_q_reduction", "mean"))
-
-    def learn(
-        self,
-        total_timesteps: int,
-        callback: Any = None,
-        log_interval: int = 4,
-        tb_log_name: str = "DroQ",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> DroQ:
-        """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
-
-        :param total_timesteps: number of env steps to train for.
-        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
-        :param log_interval: dump the logs every this many episodes.
-        :param tb_log_name: name of the tensorboard run.
-        :param reset_num_timesteps: restart the timestep count (False continues it).
-        :param progress_bar: show a progress bar (tqdm and rich).
-        :return: the trained model.
-        """
-        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)

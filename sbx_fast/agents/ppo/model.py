@@ -30,15 +30,14 @@ import warnings
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium import spaces
 
 from sbx_fast.agents.ppo.core import PPOBatch, PPOConfig, PPOFunctions, PPOHyperparams, PPOState
 from sbx_fast.agents.ppo.losses import bootstrap_timeouts, compute_gae, make_ppo_optimizer
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.host_transfer import compute_platform
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
-from sbx_fast.common.rollout_buffer import RolloutBuffer
-from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from sbx_fast.common.signature import extends
+from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.common.utils import check_schedule, get_schedule_fn
 from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
@@ -97,59 +96,23 @@ class PPO(OnPolicyAlgorithm):
     algo_name: ClassVar[str] = "PPO"
     state: PPOState
 
+    @extends(OnPolicyAlgorithm.__init__, hide=OnPolicyAlgorithm.internal_arguments)
     def __init__(
         self,
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule = 3e-4,
-        n_steps: int = 2048,
+        *,
         batch_size: int = 64,
         n_epochs: int = 10,
-        gamma: float = 0.99,
-        gae_lambda: float = 0.95,
         clip_range: float | Schedule = 0.2,
         clip_range_vf: float | Schedule | None = None,
         normalize_advantage: bool = True,
-        ent_coef: float = 0.0,
-        vf_coef: float = 0.5,
-        max_grad_norm: float = 0.5,
-        use_sde: bool = False,
-        sde_sample_freq: int = -1,
-        rollout_buffer_class: type[RolloutBuffer] | None = None,
-        rollout_buffer_kwargs: dict[str, Any] | None = None,
         target_kl: float | None = None,
-        stats_window_size: int = 100,
-        tensorboard_log: str | None = None,
-        policy_kwargs: dict[str, Any] | None = None,
-        verbose: int = 0,
-        seed: int | None = None,
-        device: str = "auto",
-        n_envs: int | None = None,
         _init_setup_model: bool = True,
+        **kwargs: Any,
     ) -> None:
-        super().__init__(
-            policy,
-            env,
-            learning_rate=learning_rate,
-            n_steps=n_steps,
-            gamma=gamma,
-            gae_lambda=gae_lambda,
-            ent_coef=ent_coef,
-            vf_coef=vf_coef,
-            max_grad_norm=max_grad_norm,
-            use_sde=use_sde,
-            sde_sample_freq=sde_sample_freq,
-            rollout_buffer_class=rollout_buffer_class,
-            rollout_buffer_kwargs=rollout_buffer_kwargs,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            n_envs=n_envs,
-            supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
-        )
+        super().__init__(policy, env, learning_rate, supported_action_spaces=self.actor_critic_spaces, **kwargs)
         self.batch_size = batch_size
         self.n_epochs = n_epochs
         self.clip_range = clip_range
@@ -266,27 +229,6 @@ class PPO(OnPolicyAlgorithm):
         self.logger.record("train/clip_range", float(hp.clip_range))
         if self.clip_range_vf is not None:
             self.logger.record("train/clip_range_vf", float(hp.clip_range_vf))
-
-    def learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 1,
-        tb_log_name: str = "PPO",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> PPO:
-        """Train the model (see :meth:`OnPolicyAlgorithm.learn`).
-
-        :param total_timesteps: number of env steps to train for (rounded up to whole rollouts).
-        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
-        :param log_interval: dump the logs every this many iterations.
-        :param tb_log_name: name of the tensorboard run.
-        :param reset_num_timesteps: restart the timestep count (False continues it).
-        :param progress_bar: show a progress bar (tqdm and rich).
-        :return: the trained model.
-        """
-        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
 
     def _check_n_envs(self, n_envs: int) -> None:
         super()._check_n_envs(n_envs)

@@ -12,11 +12,10 @@ from sbx_fast.agents.sac.core import (
     SACFunctions,
     SACState,
 )
-from sbx_fast.common.buffers import ReplayBuffer
 from sbx_fast.common.errors import SbxFastInputError
-from sbx_fast.common.noise import ActionNoise
 from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
 from sbx_fast.common.preprocessing import action_dim
+from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.nets.gsde import GSDEConfig
 from sbx_fast.nets.mlp import QEnsemble
@@ -126,66 +125,22 @@ class SAC(OffPolicyAlgorithm):
     algo_name: ClassVar[str] = "SAC"
     state: SACState
 
+    @extends(OffPolicyAlgorithm.__init__, hide=OffPolicyAlgorithm.internal_arguments)
     def __init__(
         self,
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule = 3e-4,
-        buffer_size: int = 1_000_000,
-        learning_starts: int = 100,
-        batch_size: int = 256,
-        tau: float = 0.005,
-        gamma: float = 0.99,
+        *,
         train_freq: int | tuple[int, str] = 1,
-        gradient_steps: int = 1,
-        action_noise: ActionNoise | None = None,
-        replay_buffer_class: type[ReplayBuffer] | None = None,
-        replay_buffer_kwargs: dict[str, Any] | None = None,
-        optimize_memory_usage: bool = False,
-        n_steps: int = 1,
         ent_coef: str | float = "auto",
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
         policy_delay: int = 1,
-        use_sde: bool = False,
-        sde_sample_freq: int = -1,
-        use_sde_at_warmup: bool = False,
-        stats_window_size: int = 100,
-        tensorboard_log: str | None = None,
-        policy_kwargs: dict[str, Any] | None = None,
-        verbose: int = 0,
-        seed: int | None = None,
-        device: str = "auto",
-        n_envs: int | None = None,
         _init_setup_model: bool = True,
+        **kwargs: Any,
     ) -> None:
-        super().__init__(
-            policy,
-            env,
-            learning_rate,
-            buffer_size,
-            learning_starts,
-            batch_size,
-            tau,
-            gamma,
-            train_freq,
-            gradient_steps,
-            action_noise=action_noise,
-            replay_buffer_class=replay_buffer_class,
-            replay_buffer_kwargs=replay_buffer_kwargs,
-            optimize_memory_usage=optimize_memory_usage,
-            n_steps=n_steps,
-            policy_kwargs=policy_kwargs,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            verbose=verbose,
-            device=device,
-            seed=seed,
-            n_envs=n_envs,
-            use_sde=use_sde,
-            sde_sample_freq=sde_sample_freq,
-            use_sde_at_warmup=use_sde_at_warmup,
-        )
+        super().__init__(policy, env, learning_rate, train_freq=train_freq, **kwargs)
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
         self.target_update_interval = target_update_interval
@@ -242,24 +197,3 @@ class SAC(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         return super()._excluded_save_params()
-
-    def learn(
-        self,
-        total_timesteps: int,
-        callback: Any = None,
-        log_interval: int = 4,
-        tb_log_name: str = "SAC",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SAC:
-        """Train the model (see :meth:`OffPolicyAlgorithm.learn`).
-
-        :param total_timesteps: number of env steps to train for.
-        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
-        :param log_interval: dump the logs every this many episodes.
-        :param tb_log_name: name of the tensorboard run.
-        :param reset_num_timesteps: restart the timestep count (False continues it).
-        :param progress_bar: show a progress bar (tqdm and rich).
-        :return: the trained model.
-        """
-        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)

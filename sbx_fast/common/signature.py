@@ -1,0 +1,51 @@
+"""One declaration of each constructor argument, however many algorithms take it.
+
+SB3's algorithms repeat their base class's twenty-odd arguments in every constructor. Here an algorithm's
+``__init__`` declares only the arguments it adds and those whose default it changes, takes the rest as
+``**kwargs`` and passes them on; :func:`extends` then gives it the complete signature (for ``help()``,
+``inspect.signature``, IDEs that read it, and the CLI's hyperparameter check), so users see exactly the
+arguments and defaults SB3 documents. ``tests/test_signatures.py`` compares them with SB3's, sb3-contrib's and
+SBX's.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from typing import TypeVar
+
+__all__ = ["extends"]
+
+F = TypeVar("F", bound=Callable)
+_VARIADIC = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+
+
+def extends(parent: Callable, hide: tuple[str, ...] = ()) -> Callable[[F], F]:
+    """Give an ``__init__`` that forwards ``**kwargs`` to ``parent`` the signature it really accepts.
+
+    The result lists the function's positional arguments first, then every other argument of ``parent`` in its
+    order, keyword-only since they travel in ``**kwargs`` (with the function's default where it declares one),
+    then the function's own keyword-only arguments; private arguments (``_init_setup_model``) come last.
+
+    :param parent: the ``__init__`` the arguments are passed on to (with a signature of its own, or from
+        :func:`extends`).
+    :param hide: arguments of ``parent`` the algorithm sets itself and does not offer (the base classes' internal ones).
+    :return: the decorator.
+    """
+
+    def decorate(init: F) -> F:
+        own = {p.name: p for p in inspect.signature(init).parameters.values() if p.kind not in _VARIADIC}
+        positional = [p for p in own.values() if p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD]
+        keyword = {name: p for name, p in own.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
+        rest = [
+            keyword.pop(p.name, p.replace(kind=inspect.Parameter.KEYWORD_ONLY))  # a new default keeps its place
+            for p in inspect.signature(parent).parameters.values()
+            if p.kind not in _VARIADIC and p.name not in hide and not any(q.name == p.name for q in positional)
+        ]
+        rest += keyword.values()  # arguments the parent does not have
+        public = [p for p in rest if not p.name.startswith("_")]
+        private = [p for p in rest if p.name.startswith("_")]
+        init.__signature__ = inspect.Signature([*positional, *public, *private])  # type: ignore[attr-defined]
+        return init
+
+    return decorate
