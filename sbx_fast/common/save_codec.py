@@ -378,7 +378,9 @@ def _decode_tagged(obj: dict[str, Any]) -> Any:
     if kind == "space":
         return _decode_space(obj)
     if kind == "schedule":
-        from sbx_fast.common.utils import ConstantSchedule, LinearSchedule
+        # by name, like the whitelist: common.utils reaches the vec envs, which load files through this module
+        utils = importlib.import_module("sbx_fast.common.utils")
+        ConstantSchedule, LinearSchedule = utils.ConstantSchedule, utils.LinearSchedule  # noqa: N806
 
         if obj["type"] == "constant":
             return ConstantSchedule(float(obj["value"]))
