@@ -34,6 +34,7 @@ from sbx_fast.common.flat_state import StateHolder
 from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
+from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
 from sbx_fast.drivers import select_driver
@@ -62,11 +63,13 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self._state = StateHolder(value)
         self._state_updates: int | None = None  # the state's update counter, read from it when next needed
 
+    @extends(BaseAlgorithm.__init__)
     def __init__(
         self,
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule,
+        *,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
         batch_size: int = 256,
@@ -79,36 +82,18 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
         n_steps: int = 1,
-        policy_kwargs: dict[str, Any] | None = None,
-        stats_window_size: int = 100,
-        tensorboard_log: str | None = None,
-        verbose: int = 0,
-        device: str = "auto",
         support_multi_env: bool = True,
-        monitor_wrapper: bool = True,
-        seed: int | None = None,
-        use_sde: bool = False,
-        sde_sample_freq: int = -1,
         use_sde_at_warmup: bool = False,
         supported_action_spaces: tuple[type[spaces.Space], ...] = (spaces.Box,),
-        n_envs: int | None = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__(
-            policy=policy,
-            env=env,
-            learning_rate=learning_rate,
-            policy_kwargs=policy_kwargs,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            verbose=verbose,
-            device=device,
+            policy,
+            env,
+            learning_rate,
             support_multi_env=support_multi_env,
-            monitor_wrapper=monitor_wrapper,
-            seed=seed,
-            use_sde=use_sde,
-            sde_sample_freq=sde_sample_freq,
             supported_action_spaces=supported_action_spaces,
-            n_envs=n_envs,
+            **kwargs,
         )
         self.buffer_size = buffer_size
         self.batch_size = batch_size

@@ -20,6 +20,7 @@ from sbx_fast.common.finite import check_host_values
 from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
+from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.drivers import select_driver
 
@@ -55,11 +56,13 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         spaces.MultiBinary,
     )
 
+    @extends(BaseAlgorithm.__init__, hide=("support_multi_env",))
     def __init__(
         self,
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule,
+        *,
         n_steps: int = 2048,
         gamma: float = 0.99,
         gae_lambda: float = 0.95,
@@ -67,35 +70,11 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
         use_sde: bool = False,
-        sde_sample_freq: int = -1,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
-        stats_window_size: int = 100,
-        tensorboard_log: str | None = None,
-        monitor_wrapper: bool = True,
-        policy_kwargs: dict[str, Any] | None = None,
-        verbose: int = 0,
-        seed: int | None = None,
-        device: str = "auto",
-        supported_action_spaces: tuple[type[spaces.Space], ...] | None = None,
-        n_envs: int | None = None,
+        **kwargs: Any,
     ) -> None:
-        super().__init__(
-            policy=policy,
-            env=env,
-            learning_rate=learning_rate,
-            policy_kwargs=policy_kwargs,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            verbose=verbose,
-            device=device,
-            support_multi_env=True,
-            monitor_wrapper=monitor_wrapper,
-            seed=seed,
-            sde_sample_freq=sde_sample_freq,
-            supported_action_spaces=supported_action_spaces,
-            n_envs=n_envs,
-        )
+        super().__init__(policy, env, learning_rate, support_multi_env=True, **kwargs)
         self.use_sde = use_sde  # gSDE is wired here, in the on-policy functions, not in the shell
         self.n_steps = n_steps
         self.gamma = gamma
