@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from sbx_fast.common.vec_env import DummyVecEnv
-VecCheckNan = absent('stable_baselines3.common.vec_env', 'VecCheckNan')
+from sbx_fast.common.vec_env import DummyVecEnv, VecCheckNan
 
 
 class NanAndInfEnv(gym.Env):

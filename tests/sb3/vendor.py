@@ -73,7 +73,7 @@ def rewrite(node: ast.Import | ast.ImportFrom) -> list[str] | None:
     for a in node.names:
         root = a.name.split(".")[0]
         if root == "stable_baselines3":
-            out.append(f"import sbx_fast{a.name[len('stable_baselines3'):]}" + (f" as {a.asname}" if a.asname else ""))
+            out.append(f"import sbx_fast{a.name[len('stable_baselines3') :]}" + (f" as {a.asname}" if a.asname else ""))
             changed = True
         elif root in OPTIONAL:
             if a.asname is None and "." in a.name:
@@ -94,9 +94,8 @@ def vendor_file(source: str) -> str:
             new = rewrite(node)
             if new is not None:
                 edits.append((node, new))
-    kept = [True] * len(lines)
-    result = list(lines)
-    for node, new in sorted(edits, key=lambda e: e[0].lineno, reverse=True):
+    replaced: dict[int, tuple[int, list[str]]] = {}  # first line -> (last line, new lines)
+    for node, new in edits:
         first, last = node.lineno - 1, node.end_lineno - 1
         line = lines[first]
         indent = line[: len(line) - len(line.lstrip())]
@@ -106,14 +105,22 @@ def vendor_file(source: str) -> str:
         if tail.strip() and not tail.strip().startswith("#"):
             raise SystemExit(f"line {node.lineno}: code after an import on the same line")
         comment = f"  {tail.strip()}" if tail.strip() else ""
-        result[first : last + 1] = [f"{indent}{stmt}{comment}\n" for stmt in new]
-        for i in range(first, last + 1):
-            kept[i] = False
-    # Every line outside the rewritten imports must come through unchanged, in order.
-    body_before = [ln for ln, k in zip(lines, kept) if k]
-    text = "".join(result)
-    if not all(ln in text for ln in body_before):
+        replaced[first] = (last, [f"{indent}{stmt}{comment}\n" for stmt in new])
+    out: list[tuple[str, bool]] = []  # (line, whether it is a rewritten import)
+    index = 0
+    while index < len(lines):
+        if index in replaced:
+            last, new_lines = replaced[index]
+            out.extend((ln, True) for ln in new_lines)
+            index = last + 1
+        else:
+            out.append((lines[index], False))
+            index += 1
+    # Every line outside the rewritten imports comes through unchanged and in order (checked, not assumed).
+    untouched = [ln for i, ln in enumerate(lines) if not any(f <= i <= la for f, (la, _) in replaced.items())]
+    if [ln for ln, rewritten in out if not rewritten] != untouched:
         raise SystemExit("a line outside the imports changed")
+    text = "".join(ln for ln, _ in out)
     return SUPPORT + text if edits else text
 
 
