@@ -26,6 +26,7 @@ from gymnasium import spaces
 
 from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.memory import check_buffer_memory, tree_nbytes
 from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
 
 # SB3 has the rollout buffers here too; sbx_fast keeps them (host numpy storage) in their own module
@@ -75,11 +76,28 @@ class NormStats(NamedTuple):
     epsilon: jax.Array
 
 
-def _zeros(spec: Any, lead: tuple[int, ...]) -> Any:
+def _zeros(spec: Any, lead: tuple[int, ...], make: Any = np.zeros) -> Any:
     if isinstance(spec, dict):
-        return {key: _zeros(sub, lead) for key, sub in spec.items()}
+        return {key: _zeros(sub, lead, make) for key, sub in spec.items()}
     shape, dtype = spec
-    return np.zeros((*lead, *shape), dtype=dtype)
+    return make((*lead, *shape), dtype=dtype)
+
+
+def _shape_struct(shape: tuple[int, ...], dtype: Any) -> jax.ShapeDtypeStruct:
+    return jax.ShapeDtypeStruct(shape, jax.dtypes.canonicalize_dtype(dtype))
+
+
+def _device_zeros(layout: Any) -> Any:
+    """Zeros of the shapes and dtypes of ``layout`` (a pytree of ``ShapeDtypeStruct``), written by XLA on the default
+    device: no host copy first (numpy zeros, then a transfer, reserved the storage twice)."""
+    leaves, treedef = jax.tree_util.tree_flatten(layout)
+    return _zeros_of(treedef, tuple((tuple(leaf.shape), np.dtype(leaf.dtype).name) for leaf in leaves))
+
+
+@partial(jax.jit, static_argnums=(0, 1))
+def _zeros_of(treedef: Any, leaves: tuple[tuple[tuple[int, ...], str], ...]) -> Any:
+    """One compiled program per storage layout (a second buffer of the same layout reuses it)."""
+    return jax.tree_util.tree_unflatten(treedef, [jnp.zeros(shape, dtype) for shape, dtype in leaves])
 
 
 def insert_chunk(data: ReplayData, chunk: ReplayData, count: jax.Array, pos: jax.Array) -> ReplayData:
@@ -290,22 +308,29 @@ class ReplayBuffer:
         self.pos = 0
         self.full = False
         self.chunk_size = int(chunk_size)
+        # Refuse (or warn) before allocating a storage the device or the host cannot hold (sbx_fast.common.memory).
+        check_buffer_memory(tree_nbytes(self._empty(self.buffer_size, with_next=not self.optimize_memory_usage, layout=True)))
         self.data = self._empty(self.buffer_size, with_next=not self.optimize_memory_usage)
         self._new_chunk()
         self._precompile_insert()
 
     # -- storage -------------------------------------------------------------------------------
-    def _empty(self, rows: int, with_next: bool, device: bool = True) -> ReplayData:
+    def _empty(self, rows: int, with_next: bool, device: bool = True, layout: bool = False) -> ReplayData:
+        """Zeroed storage: on the device (allocated there, see :func:`_device_zeros`), in host numpy arrays
+        (``device=False``), or only its layout (``layout=True``: ``ShapeDtypeStruct`` leaves, nothing allocated)."""
         lead = (rows, self.n_envs)
+        make = _shape_struct if (device or layout) else np.zeros
         data = ReplayData(
-            observations=_zeros(self.obs_spec, lead),
-            next_observations=_zeros(self.obs_spec, lead) if with_next else None,
-            actions=np.zeros((*lead, self.action_dim), np.float32),
-            rewards=np.zeros(lead, np.float32),
-            dones=np.zeros(lead, np.float32),
-            timeouts=np.zeros(lead, np.float32),
+            observations=_zeros(self.obs_spec, lead, make),
+            next_observations=_zeros(self.obs_spec, lead, make) if with_next else None,
+            actions=make((*lead, self.action_dim), np.float32),
+            rewards=make(lead, np.float32),
+            dones=make(lead, np.float32),
+            timeouts=make(lead, np.float32),
         )
-        return jax.device_put(data) if device else data
+        if layout or not device:
+            return data
+        return _device_zeros(data)
 
     def _new_chunk(self) -> None:
         self._chunk = self._empty(self.chunk_size, with_next=True, device=False)
