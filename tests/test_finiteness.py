@@ -125,7 +125,7 @@ def test_vec_check_nan_raises_with_origin():
     env = VecCheckNan(DummyVecEnv([NanAndInfEnv]), raise_exception=True)
     env.reset()
     env.step(np.array([[0.0]]))
-    with pytest.raises(ValueError, match=r"found nan in actions.*RL model"):
+    with pytest.raises(ValueError, match=r"(?s)found nan in actions.*RL model"):
         env.step(np.array([[np.nan]]))
     with pytest.raises(ValueError, match=r"found inf in actions"):
         env.step(np.array([[np.inf]]))
@@ -133,7 +133,7 @@ def test_vec_check_nan_raises_with_origin():
     venv.reset()
     venv.step_async(np.array([[np.nan]]))
     wrapped = VecCheckNan(venv, raise_exception=True)
-    with pytest.raises(ValueError, match=r"found nan in observations, found nan in rewards.*environment"):
+    with pytest.raises(ValueError, match=r"(?s)found nan in observations, found nan in rewards.*environment"):
         wrapped.step_wait()
 
 
