@@ -2,21 +2,115 @@
 
 Keys are reasons, values are patterns of test ids relative to ``tests/sb3/`` (``fnmatch``; a pattern without
 parameters matches every parametrization: ``test_run.py::test_a2c`` covers ``test_run.py::test_a2c[...]``).
+Order of application (``conftest.py``): EXCLUDED (skipped, with the reason), then NEEDS_TORCH (marked ``bench``),
+then SLOW (marked ``expensive``).
 """
 
 from __future__ import annotations
 
 # Whole files that cannot even be imported against sbx_fast (module-level use of a name sbx_fast lacks): file -> reason.
 EXCLUDED_FILES: dict[str, str] = {
-    "test_distributions.py": "torch distributions (SB3's common.distributions are torch modules; sbx_fast's are flax)",
-    "test_identity.py": "needs SB3's IdentityEnv test envs (not in sbx_fast yet)",
+    "test_distributions.py": "torch internals: SB3's common.distributions are torch distributions (sbx_fast's are flax/JAX)",
+    "test_identity.py": "not offered yet: SB3's test envs (IdentityEnv, IdentityEnvBox, ...) instantiated at import",
 }
 
+_TEST_ENVS = "not offered yet: SB3's test envs (common.envs: IdentityEnv, FakeImageEnv, BitFlippingEnv, SimpleMultiObsEnv)"
+
 # Skipped, with the reason.
-EXCLUDED: dict[str, list[str]] = {}
+EXCLUDED: dict[str, list[str]] = {
+    _TEST_ENVS: [
+        "test_envs.py::test_custom_envs",
+        "test_envs.py::test_bit_flipping",
+        "test_envs.py::test_high_dimension_action_space",
+        "test_envs.py::test_non_default_spaces",
+        "test_envs.py::test_non_default_action_spaces",
+        "test_envs.py::test_common_failures_reset",
+        "test_envs.py::test_common_failures_step",
+        "test_vec_monitor.py::test_vec_monitor_info_keywords",
+        "test_vec_normalize.py::test_vec_env",
+        "test_cnn.py::*",
+        "test_callbacks.py::test_callbacks",
+        "test_save_load.py::test_save_load_env_cnn",
+        "test_dict_env.py::*",
+    ],
+    "not offered yet: VecFrameStack and StackedObservations (frame stacking)": [
+        "test_vec_stacked_obs.py::*",
+        "test_vec_normalize.py::test_sync_vec_normalize",
+        "test_vec_envs.py::test_framestack_vecenv",
+    ],
+    "not offered yet: VecExtractDictObs": ["test_vec_extract_dict_obs.py::*"],
+    "declined: replay-buffer storage dtypes (_maybe_cast_dtype); sbx_fast's buffers live on the device in the compute "
+    "dtype, so that the compiled training step samples them without a host round trip": [
+        "test_buffers.py::test_buffer_dtypes"
+    ],
+    "declined: rollout_buffer_class / DictRolloutBuffer checks of SB3's A2C constructor (sbx_fast's rollout lives in the "
+    "compiled rollout; its message differs)": ["test_buffers.py::test_custom_rollout_buffer"],
+    "not offered: HerReplayBuffer (another issue)": [
+        "test_her.py::*",
+        "test_vec_normalize.py::test_her_normalization",
+        "test_callbacks.py::test_eval_success_logging",
+    ],
+    "not offered: Atari (make_atari_env and the Atari wrappers need ale-py and OpenCV, not in the test extra)": [
+        "test_utils.py::test_make_atari_env",
+        "test_vec_envs.py::test_video_recorder",
+    ],
+    "torch internals: custom torch policies, feature extractors and optimizers (policy_kwargs with torch classes)": [
+        "test_custom_policy.py::*",
+        "test_train_eval_mode.py::*",
+    ],
+}
 
-# Need torch itself (they build torch tensors or modules): marked ``bench``, run with ``-m bench`` where torch is installed.
-NEEDS_TORCH: dict[str, list[str]] = {}
+# Need torch itself (they build torch tensors or modules, or read torch attributes of the policy): marked ``bench``,
+# run with ``-m bench`` where torch is installed.
+NEEDS_TORCH: dict[str, list[str]] = {
+    "needs torch (preprocess_obs on torch tensors)": ["test_preprocessing.py::test_preprocess_obs_*"],
+    "needs torch (get_device, torch devices of the buffers)": ["test_buffers.py::test_device_buffer"],
+    "needs torch (torch tensors logged, th.rand/th.ones as values)": [
+        "test_logger.py::test_main",
+        "test_logger.py::test_make_output",
+        "test_logger.py::test_exclude_keys",
+        "test_logger.py::test_report_video_to_tensorboard",
+        "test_logger.py::test_unsupported_video_format",
+        "test_logger.py::test_log_histogram",
+        "test_logger.py::test_unsupported_type_histogram",
+        "test_logger.py::test_report_image_to_tensorboard",
+        "test_logger.py::test_unsupported_image_format",
+    ],
+    "needs torch (torch state dicts, th.Tensor parameters, torch policies)": [
+        "test_utils.py::test_get_parameters_by_name",
+        "test_utils.py::test_polyak",
+        "test_sde.py::test_state_dependent_exploration_grad",
+        "test_sde.py::test_sde_check",
+        "test_gae.py::*",
+    ],
+}
 
-# Slow: marked ``expensive`` (not in the default run; ``pytest -m expensive tests/sb3``).
-SLOW: dict[str, list[str]] = {}
+# Slow (they train models; about 5 s of compilation each on 2 cores): marked ``expensive``, not in the default run
+# (``pytest -m expensive tests/sb3``). The default run keeps the checks of envs, wrappers, loggers and helpers.
+SLOW: dict[str, list[str]] = {
+    "slow, runs with -m expensive": [
+        "test_callbacks.py::*",
+        "test_deterministic.py::*",
+        "test_n_step_replay.py::*",
+        "test_predict.py::*",
+        "test_run.py::*",
+        "test_save_load.py::*",
+        "test_sde.py::*",
+        "test_spaces.py::*",
+        "test_tensorboard.py::*",
+        "test_vec_monitor.py::test_vec_monitor_ppo",
+        "test_vec_normalize.py::test_offpolicy_normalization",
+        "test_vec_normalize.py::test_obs_rms_vec_normalize",
+        "test_logger.py::test_fps_logger",
+        "test_logger.py::test_fps_no_div_zero",
+        "test_logger.py::test_ep_buffers_stats_window_size",
+        "test_logger.py::test_rollout_success_rate_onpolicy_algo",
+        "test_logger.py::test_env",
+        "test_buffers.py::test_env",
+        "test_buffers.py::test_replay_buffer_normalization",
+        "test_utils.py::test_evaluate_policy*",
+        "test_utils.py::test_evaluate_vector_env",
+        "test_utils.py::test_policy_is_vectorized_obs",
+        "test_vec_envs.py::test_vecenv_wrapper_getattr",
+    ],
+}
