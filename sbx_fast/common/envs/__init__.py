@@ -1,18 +1,18 @@
-"""SB3's ``common.envs``: the small test environments of SB3's own test suite, which sbx_fast does not offer.
+"""SB3's ``common.envs``: the small test environments of SB3's own test suite.
 
-Importing this package works; each of SB3's names raises an error that says what to use instead.
+The identity envs and ``FakeImageEnv`` are here; ``BitFlippingEnv`` and ``SimpleMultiObsEnv`` are not yet (their
+names raise an error that says so).
 """
 
 from sbx_fast.common._compat import SB3_TEST_ENVS, missing_names
-
-_NAMES = (
-    "BitFlippingEnv",
-    "FakeImageEnv",
-    "IdentityEnv",
-    "IdentityEnvBox",
-    "IdentityEnvMultiBinary",
-    "IdentityEnvMultiDiscrete",
-    "SimpleMultiObsEnv",
+from sbx_fast.common.envs.identity_env import (
+    FakeImageEnv,
+    IdentityEnv,
+    IdentityEnvBox,
+    IdentityEnvMultiBinary,
+    IdentityEnvMultiDiscrete,
 )
 
-__getattr__ = missing_names(__name__, dict.fromkeys(_NAMES, SB3_TEST_ENVS))
+__all__ = ["FakeImageEnv", "IdentityEnv", "IdentityEnvBox", "IdentityEnvMultiBinary", "IdentityEnvMultiDiscrete"]
+
+__getattr__ = missing_names(__name__, dict.fromkeys(("BitFlippingEnv", "SimpleMultiObsEnv"), SB3_TEST_ENVS))
