@@ -25,7 +25,7 @@ from gymnasium import spaces
 
 from sbx_fast import A2C, DDPG, DQN, PPO, SAC, TD3, TQC, CrossQ, DroQ
 from sbx_fast.common import save_codec
-from sbx_fast.common.errors import SaveFileError
+from sbx_fast.common.errors import SaveFileError, SbxFastInputError
 from sbx_fast.common.vec_env import DummyVecEnv, VecNormalize
 
 # -- the payload ----------------------------------------------------------------------------------
@@ -169,10 +169,11 @@ def test_set_parameters_from_file_never_decodes_data(trained, make_env, tiny_kwa
     assert not marker.exists()
 
 
-def test_cli_enjoy_refuses_pickles_unless_asked(trained, tmp_path, capsys):
+def test_cli_enjoy_refuses_pickles_unless_asked(tiny_kwargs, tmp_path, capsys):
     from sbx_fast.cli import main
 
     marker = tmp_path / "ran"
+    trained = SAC("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
     legacy = write_legacy_model(trained, tmp_path / "legacy.zip", extra={"not_an_attribute": Payload(marker)})
     argv = ["enjoy", "--algo", "sac", "--env", "Pendulum-v1", "--model", str(legacy), "--eval-episodes", "1"]
     assert main(argv) == 2
@@ -305,7 +306,7 @@ def test_wrong_shapes_dtypes_algorithm_and_version_are_clear_errors(trained, mak
     entries = members(tmp_path / "model.zip")
 
     # parameters of another architecture under this file's settings: the first mismatching parameter and both shapes
-    tiny_kwargs["policy_kwargs"] = dict(net_arch=[16])
+    tiny_kwargs["policy_kwargs"] = dict(net_arch=[16, 16])
     small = SAC("MlpPolicy", make_env("box"), seed=0, **tiny_kwargs)
     wrong = rewrite(tmp_path / "wrong.zip", {**entries, "state.msgpack": serialization.to_bytes(small.state)})
     with pytest.raises(SaveFileError, match=r"Parameter /.*shape \(\d+(, \d+)?\), expected \(\d+(, \d+)?\)"):
@@ -322,7 +323,7 @@ def test_wrong_shapes_dtypes_algorithm_and_version_are_clear_errors(trained, mak
     float64 = rewrite(tmp_path / "float64.zip", {**entries, "state.msgpack": serialization.msgpack_serialize(tree)})
     with pytest.raises(SaveFileError, match="dtype float64, expected float32"):
         SAC.load(float64)
-    with pytest.raises(SaveFileError, match="dtype"):
+    with pytest.raises(SbxFastInputError, match="dtype float64, expected float32"):
         trained.set_parameters(float64)
 
     # the algorithm: missing, or another one
