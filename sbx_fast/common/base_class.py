@@ -27,6 +27,7 @@ from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.continuity import ContinuityTracker, make_tracker
 from sbx_fast.common.env_inspect import find_vec_normalize, is_monitored
 from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError, check
+from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.model_file import load_model, read_parameters
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
 from sbx_fast.common.save_util import check_same_structure, merge_parameters, save_to_zip_file
@@ -34,6 +35,7 @@ from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import check_for_correct_spaces, check_learning_rate, get_schedule_fn, safe_mean, set_random_seed
 from sbx_fast.common.vec_env.base_vec_env import is_vec_env_like
 from sbx_fast.drivers import driver_matches
+from sbx_fast.drivers.contract import LearnCall
 from sbx_fast.drivers.schedule import progress_remaining
 from sbx_fast.envs.batched import BatchedJaxEnv, batch_jax_env, is_jax_env
 
@@ -65,6 +67,7 @@ class BaseAlgorithm(ABC):
 
     policy_aliases: ClassVar[dict[str, str]] = {}
     algo_name: ClassVar[str] = "Algorithm"
+    default_log_interval: ClassVar[int] = 100  # of learn(), as in SB3
     state: Any
 
     def __init__(
@@ -180,7 +183,9 @@ class BaseAlgorithm(ABC):
         check_observation_space(observation_space, self.policy_alias)
         if self.supported_action_spaces is not None and not isinstance(action_space, self.supported_action_spaces):
             names = " or ".join(s.__name__ for s in self.supported_action_spaces)
-            raise UnsupportedSpaceError(f"{self.algo_name} only supports {names} action spaces, got {action_space}")
+            raise UnsupportedSpaceError(  # SB3's words, with the algorithm named
+                f"The algorithm only supports {names} as action spaces but {action_space} was provided ({self.algo_name})"
+            )
         if isinstance(action_space, spaces.Box) and not np.all(
             np.isfinite(np.concatenate([action_space.low.ravel(), action_space.high.ravel()]))
         ):
@@ -201,17 +206,36 @@ class BaseAlgorithm(ABC):
     def _setup_model(self) -> None:
         """Build networks, compiled functions and the state."""
 
-    @abstractmethod
     def learn(
-        self,
+        self: SelfBaseAlgorithm,
         total_timesteps: int,
         callback: MaybeCallback = None,
-        log_interval: int = 100,
-        tb_log_name: str = "run",
+        log_interval: int | None = None,
+        tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
-    ) -> BaseAlgorithm:
-        """Train the model."""
+    ) -> SelfBaseAlgorithm:
+        """Train for ``total_timesteps`` env steps (on-policy algorithms: rounded up to whole rollouts).
+
+        :param total_timesteps: number of env steps (over all envs).
+        :param callback: a callback, a list of them, or a function(locals, globals) -> bool.
+        :param log_interval: dump the logs every this many episodes (off-policy algorithms, default 4) or iterations
+            (on-policy ones, default 1; A2C 100), as in SB3.
+        :param tb_log_name: name of the tensorboard run (default: the algorithm's name, e.g. "SAC", as in SB3).
+        :param reset_num_timesteps: restart the timestep count (False continues the previous run).
+        :param progress_bar: show a progress bar (tqdm and rich).
+        :return: self.
+        """
+        call = LearnCall(
+            total_timesteps,
+            callback,
+            self.default_log_interval if log_interval is None else log_interval,
+            self.algo_name if tb_log_name is None else tb_log_name,
+            reset_num_timesteps,
+            progress_bar,
+        )
+        with interrupt_guard():  # one SIGINT handler for the run: donating calls defer a Ctrl-C to their end
+            return self._driver.learn(self, call)
 
     # -- seeding, env ------------------------------------------------------------------------------
     def set_random_seed(self, seed: int | None = None) -> None:

@@ -31,7 +31,6 @@ from sbx_fast.common.buffers import (
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.finite import check_host_values
 from sbx_fast.common.flat_state import StateHolder
-from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
 from sbx_fast.common.signature import extends
@@ -47,6 +46,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
     Arguments are those of :class:`sbx_fast.SAC` (see there), with SB3's meaning and defaults.
     """
 
+    default_log_interval: ClassVar[int] = 4  # of learn(), as in SB3
     driver_family: ClassVar[str] = "off_policy"
     # Arguments the algorithms set themselves and do not offer (hidden from their signatures, see common/signature.py).
     internal_arguments: ClassVar[tuple[str, ...]] = ("support_multi_env", "monitor_wrapper", "supported_action_spaces")
@@ -423,31 +423,6 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         if self.use_sde and (self._sde_noise is None or self._sde_noise.shape[0] != self.n_envs):
             self._reset_sde_noise()  # set_env changed the number of envs
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
-
-    def learn(
-        self: SelfOffPolicyAlgorithm,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str | None = None,
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfOffPolicyAlgorithm:
-        """Train for ``total_timesteps`` env steps.
-
-        :param total_timesteps: number of env steps (over all envs).
-        :param callback: a callback, a list of them, or a function(locals, globals) -> bool.
-        :param log_interval: dump logs every this many episodes.
-        :param tb_log_name: name of the tensorboard run (default: the algorithm's name, e.g. "SAC", as in SB3).
-        :param reset_num_timesteps: restart the timestep count (False continues the previous run).
-        :param progress_bar: show a progress bar.
-        :return: self.
-        """
-        tb_log_name = self.algo_name if tb_log_name is None else tb_log_name
-        with interrupt_guard():  # one SIGINT handler for the run: donating calls defer a Ctrl-C to their end
-            return self._driver.learn(
-                self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
-            )
 
     # -- replay buffer files -------------------------------------------------------------------
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:

@@ -17,11 +17,10 @@ from sbx_fast.common.base_class import BaseAlgorithm
 from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.finite import check_host_values
-from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.drivers import select_driver
 
 
@@ -45,6 +44,7 @@ class OnPolicyAlgorithm(BaseAlgorithm):
     Arguments are those of :class:`sbx_fast.PPO` (see there), with SB3's meaning and PPO's defaults.
     """
 
+    default_log_interval: ClassVar[int] = 1  # of learn(), as in SB3
     driver_family: ClassVar[str] = "on_policy"
     # Arguments the algorithms set themselves and do not offer (hidden from their signatures, see common/signature.py).
     internal_arguments: ClassVar[tuple[str, ...]] = ("monitor_wrapper", "supported_action_spaces")
@@ -239,31 +239,6 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         if iteration > 0:
             self.logger.record("time/iterations", iteration, exclude="tensorboard")
         self._record_rollout_and_time()
-
-    def learn(
-        self: SelfOnPolicyAlgorithm,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 1,
-        tb_log_name: str | None = None,
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfOnPolicyAlgorithm:
-        """Train for at least ``total_timesteps`` env steps (whole rollouts of n_steps * n_envs).
-
-        :param total_timesteps: number of env steps (over all envs).
-        :param callback: a callback, a list of them, or a function(locals, globals) -> bool.
-        :param log_interval: dump logs every this many iterations (rollout + update).
-        :param tb_log_name: name of the tensorboard run (default: the algorithm's name, e.g. "SAC", as in SB3).
-        :param reset_num_timesteps: restart the timestep count (False continues the previous run).
-        :param progress_bar: show a progress bar.
-        :return: self.
-        """
-        tb_log_name = self.algo_name if tb_log_name is None else tb_log_name
-        with interrupt_guard():  # one SIGINT handler for the run: donating calls defer a Ctrl-C to their end
-            return self._driver.learn(
-                self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
-            )
 
 
 SelfOnPolicyAlgorithm = TypeVar("SelfOnPolicyAlgorithm", bound="OnPolicyAlgorithm")

@@ -11,13 +11,24 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import jax
 
 from sbx_fast.common.buffers import Transitions
 
-__all__ = ["MetricSpec", "OffPolicyCore", "OnPolicyCore"]
+__all__ = ["LearnCall", "MetricSpec", "OffPolicyCore", "OnPolicyCore"]
+
+
+class LearnCall(NamedTuple):
+    """The arguments of ``model.learn()`` as a driver receives them (their meaning: :meth:`BaseAlgorithm.learn`)."""
+
+    total_timesteps: int
+    callback: Any
+    log_interval: int | None
+    tb_log_name: str
+    reset_num_timesteps: bool
+    progress_bar: bool
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,8 @@ from sbx_fast.common.buffers import ReplayData, insert_chunk
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.finite import check_device_code, get_nonfinite_policy
 from sbx_fast.common.interrupts import critical_section
-from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
+from sbx_fast.common.type_aliases import TrainFrequencyUnit
+from sbx_fast.drivers.contract import LearnCall
 from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
 from sbx_fast.drivers.host_off_policy import HostOffPolicyDriver
 from sbx_fast.drivers.schedule import learning_rates_after
@@ -360,19 +361,12 @@ def chunk_steps_for(model: Any, remaining_vec_steps: int) -> int:
     return int(min(1000, max(1, -(-remaining_vec_steps // 4))))
 
 
-def learn_off_policy(
-    model: Any,
-    total_timesteps: int,
-    callback: MaybeCallback = None,
-    log_interval: int = 4,
-    tb_log_name: str = "run",
-    reset_num_timesteps: bool = True,
-    progress_bar: bool = False,
-) -> Any:
+def learn_off_policy(model: Any, call: LearnCall) -> Any:
     """``learn()`` of a replay-buffer algorithm on a JAX env (arguments as ``OffPolicyAlgorithm.learn``).
 
     :return: the model.
     """
+    total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
     run = run_for(model)
     fresh_env = reset_num_timesteps or model._last_obs is None
     total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
@@ -446,6 +440,6 @@ class DeviceOffPolicyDriver(HostOffPolicyDriver):
 
     on_device = True
 
-    def learn(self, model: Any, *args: Any) -> Any:
+    def learn(self, model: Any, call: LearnCall) -> Any:
         """As :func:`learn_off_policy` (arguments as ``model.learn``)."""
-        return learn_off_policy(model, *args)
+        return learn_off_policy(model, call)

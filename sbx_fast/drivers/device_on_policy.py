@@ -39,7 +39,7 @@ from flax import struct
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.finite import check_device_code, get_nonfinite_policy, nonfinite_code
 from sbx_fast.common.rollout_buffer import RolloutData
-from sbx_fast.common.type_aliases import MaybeCallback
+from sbx_fast.drivers.contract import LearnCall
 from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
 from sbx_fast.drivers.host_on_policy import HostOnPolicyDriver
 from sbx_fast.envs.batched import BatchedJaxEnv
@@ -204,19 +204,12 @@ def _compiled_run(model: Any) -> dict[str, Any]:
     return run
 
 
-def learn_on_policy(
-    model: Any,
-    total_timesteps: int,
-    callback: MaybeCallback = None,
-    log_interval: int = 1,
-    tb_log_name: str = "PPO",
-    reset_num_timesteps: bool = True,
-    progress_bar: bool = False,
-) -> Any:
+def learn_on_policy(model: Any, call: LearnCall) -> Any:
     """PPO's ``learn()`` on a JAX env (arguments as ``OnPolicyAlgorithm.learn``).
 
     :return: the model.
     """
+    total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
     run = _compiled_run(model)
     fresh_env = reset_num_timesteps or model._last_obs is None
     total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
@@ -292,6 +285,6 @@ class DeviceOnPolicyDriver(HostOnPolicyDriver):
 
     on_device = True
 
-    def learn(self, model: Any, *args: Any) -> Any:
+    def learn(self, model: Any, call: LearnCall) -> Any:
         """As :func:`learn_on_policy` (arguments as ``model.learn``)."""
-        return learn_on_policy(model, *args)
+        return learn_on_policy(model, call)

@@ -20,7 +20,8 @@ from sbx_fast.common.flat_state import FlatSpec, flatten, unflatten
 from sbx_fast.common.host_transfer import compute_platform, host_result_sharding, pack, start_host_copy, to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
-from sbx_fast.common.type_aliases import MaybeCallback, TrainFrequencyUnit
+from sbx_fast.common.type_aliases import TrainFrequencyUnit
+from sbx_fast.drivers.contract import LearnCall
 from sbx_fast.drivers.schedule import current_learning_rate
 from sbx_fast.drivers.train_call import NONFINITE, act_after_updates, matrices_for_batch, policy_steps_in, train_phase_packed
 from sbx_fast.drivers.train_log import record_train_metrics
@@ -162,17 +163,9 @@ class HostOffPolicyDriver:
         record_train_metrics(model.logger, metric_spec, metrics, policy_steps > 0)
         self.nonfinite.push(model, metrics[NONFINITE], metrics, model._n_updates)
 
-    def learn(
-        self,
-        model: OffPolicyAlgorithm,
-        total_timesteps: int,
-        callback: MaybeCallback,
-        log_interval: int,
-        tb_log_name: str,
-        reset_num_timesteps: bool,
-        progress_bar: bool,
-    ) -> OffPolicyAlgorithm:
+    def learn(self, model: OffPolicyAlgorithm, call: LearnCall) -> OffPolicyAlgorithm:
         """SB3's off-policy loop: collect a rollout of ``train_freq``, then train (arguments as ``model.learn``)."""
+        total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
         total_timesteps, callback = model._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )

@@ -16,7 +16,7 @@ from sbx_fast.common.finite import NonFiniteMonitor, nonfinite_code
 from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
-from sbx_fast.common.type_aliases import MaybeCallback
+from sbx_fast.drivers.contract import LearnCall
 
 # The model: a sbx_fast.common.on_policy_algorithm.OnPolicyAlgorithm (drivers sit below the SB3 classes: never imported).
 OnPolicyAlgorithm = Any
@@ -103,17 +103,9 @@ class HostOnPolicyDriver:
             model._record_update(hp, metrics)
         model._driver.nonfinite.push(model, metrics["nonfinite"], metrics, model._n_updates)
 
-    def learn(
-        self,
-        model: OnPolicyAlgorithm,
-        total_timesteps: int,
-        callback: MaybeCallback,
-        log_interval: int,
-        tb_log_name: str,
-        reset_num_timesteps: bool,
-        progress_bar: bool,
-    ) -> OnPolicyAlgorithm:
+    def learn(self, model: OnPolicyAlgorithm, call: LearnCall) -> OnPolicyAlgorithm:
         """SB3's on-policy loop: a rollout of ``n_steps``, then an update (arguments as ``model.learn``)."""
+        total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
         iteration = 0
         total_timesteps, callback = model._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar

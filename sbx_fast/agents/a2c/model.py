@@ -23,7 +23,7 @@ from sbx_fast.agents.ppo.losses import make_ppo_optimizer
 from sbx_fast.common.errors import check
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
 
@@ -76,6 +76,7 @@ class A2C(OnPolicyAlgorithm):
 
     policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
     algo_name: ClassVar[str] = "A2C"
+    default_log_interval: ClassVar[int] = 100  # SB3's A2C.learn
     state: A2CState
 
     @extends(OnPolicyAlgorithm.__init__, hide=OnPolicyAlgorithm.internal_arguments)
@@ -148,24 +149,3 @@ class A2C(OnPolicyAlgorithm):
         self._n_updates += 1
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         record_train_metrics(self.logger, self._fns.metrics, metrics)
-
-    def learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 100,
-        tb_log_name: str = "A2C",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> A2C:
-        """Train the model (see :meth:`OnPolicyAlgorithm.learn`).
-
-        :param total_timesteps: number of env steps to train for (rounded up to whole rollouts).
-        :param callback: a callback, a list of callbacks, or a function(locals, globals) -> bool.
-        :param log_interval: dump the logs every this many iterations (SB3's A2C: 100).
-        :param tb_log_name: name of the tensorboard run.
-        :param reset_num_timesteps: restart the timestep count (False continues it).
-        :param progress_bar: show a progress bar (tqdm and rich).
-        :return: the trained model.
-        """
-        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
