@@ -447,7 +447,8 @@ def test_codec_round_trips_what_models_store():
     ou()
     for noise in (NormalActionNoise(np.zeros(2), np.ones(2)), ou, VectorizedActionNoise(ou, 3)):
         decoded = save_codec.decode(json.loads(json.dumps(save_codec.encode(noise))))
-        assert type(decoded) is type(noise) and repr(decoded) == repr(noise)
+        assert type(decoded) is type(noise)
+        assert repr(getattr(decoded, "noises", decoded)) == repr(getattr(noise, "noises", noise))
     np.testing.assert_array_equal(save_codec.decode(save_codec.encode(ou)).noise_prev, ou.noise_prev)
     # PyTorch classes by name, without importing torch (a stand-in sbx_fast translates the same way)
     stand_in = save_codec.decode({":codec:": "ref", "name": "torch.nn.ReLU"})
