@@ -72,6 +72,11 @@ def _check_image_input(observation_space: spaces.Box, key: str = "") -> None:
         )
 
 
+def _nonzero_start(space: spaces.Space) -> bool:
+    """A Discrete or MultiDiscrete space whose values do not start at 0 (SB3 warns about both)."""
+    return isinstance(space, (spaces.Discrete, spaces.MultiDiscrete)) and bool(np.any(np.asarray(space.start) != 0))
+
+
 def _check_unsupported_spaces(env: gym.Env, observation_space: spaces.Space, action_space: spaces.Space) -> bool:
     """
     Warn about observation and action spaces the algorithms do not support.
@@ -90,9 +95,10 @@ def _check_unsupported_spaces(env: gym.Env, observation_space: spaces.Space, act
         for key, space in observation_space.spaces.items():
             if isinstance(space, spaces.Dict):
                 nested_dict = True
-            elif isinstance(space, spaces.Discrete) and space.start != 0:
+            elif _nonzero_start(space):
                 _warn(
-                    f"Discrete observation space (key '{key}') with a non-zero start ({space.start}) is not supported. "
+                    f"{type(space).__name__} observation space (key '{key}') with a non-zero start ({space.start}) "
+                    "is not supported. "
                     "You can use a wrapper or update your observation space."
                 )
         if nested_dict:
@@ -118,9 +124,10 @@ def _check_unsupported_spaces(env: gym.Env, observation_space: spaces.Space, act
         )
         should_skip = True
 
-    if isinstance(observation_space, spaces.Discrete) and observation_space.start != 0:
+    if _nonzero_start(observation_space):
         _warn(
-            f"Discrete observation space with a non-zero start ({observation_space.start}) is not supported. "
+            f"{type(observation_space).__name__} observation space with a non-zero start ({observation_space.start}) "
+            "is not supported. "
             "You can use a wrapper or update your observation space."
         )
         should_skip = True
@@ -137,9 +144,15 @@ def _check_unsupported_spaces(env: gym.Env, observation_space: spaces.Space, act
         _warn("OneOf observation space is not supported. Note: the checks for returned values are skipped.")
         should_skip = True
 
-    if isinstance(action_space, spaces.Discrete) and action_space.start != 0:
+    if isinstance(action_space, spaces.MultiDiscrete) and len(action_space.nvec.shape) > 1:
         _warn(
-            f"Discrete action space with a non-zero start ({action_space.start}) is not supported. "
+            f"The MultiDiscrete action space uses a multidimensional array {action_space.nvec} "
+            "which is not supported. Please convert it to a 1D array using a wrapper."
+        )
+
+    if _nonzero_start(action_space):
+        _warn(
+            f"{type(action_space).__name__} action space with a non-zero start ({action_space.start}) is not supported. "
             "You can use a wrapper or update your action space."
         )
 

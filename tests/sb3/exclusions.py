@@ -11,23 +11,18 @@ from __future__ import annotations
 # Whole files that cannot even be imported against sbx_fast (module-level use of a name sbx_fast lacks): file -> reason.
 EXCLUDED_FILES: dict[str, str] = {
     "test_distributions.py": "torch internals: SB3's common.distributions are torch distributions (sbx_fast's are flax/JAX)",
-    "test_identity.py": "not offered yet: SB3's test envs (IdentityEnv, IdentityEnvBox, ...) instantiated at import",
 }
 
-_TEST_ENVS = "not offered yet: SB3's test envs (common.envs: IdentityEnv, FakeImageEnv, BitFlippingEnv, SimpleMultiObsEnv)"
+_TEST_ENVS = "not offered yet: SB3's test envs BitFlippingEnv and SimpleMultiObsEnv (common.envs)"
 
 # Skipped, with the reason.
 EXCLUDED: dict[str, list[str]] = {
     _TEST_ENVS: [
         "test_envs.py::test_custom_envs",
         "test_envs.py::test_bit_flipping",
-        "test_envs.py::test_high_dimension_action_space",
-        "test_envs.py::test_non_default_spaces",
-        "test_envs.py::test_non_default_action_spaces",
         "test_envs.py::test_common_failures_reset",
         "test_envs.py::test_common_failures_step",
         "test_vec_monitor.py::test_vec_monitor_info_keywords",
-        "test_vec_normalize.py::test_vec_env",
         "test_cnn.py::*",
         "test_callbacks.py::test_callbacks",
         "test_save_load.py::test_save_load_env_cnn",
@@ -91,6 +86,7 @@ SLOW: dict[str, list[str]] = {
     "slow, runs with -m expensive": [
         "test_callbacks.py::*",
         "test_deterministic.py::*",
+        "test_identity.py::*",
         "test_n_step_replay.py::*",
         "test_predict.py::*",
         "test_run.py::*",

@@ -12,8 +12,8 @@ HerReplayBuffer = absent('stable_baselines3', 'HerReplayBuffer')
 from sbx_fast.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback, EveryNTimesteps, StopTrainingOnMaxEpisodes, StopTrainingOnNoModelImprovement, StopTrainingOnRewardThreshold
 LogEveryNTimesteps = absent('stable_baselines3.common.callbacks', 'LogEveryNTimesteps')
 from sbx_fast.common.env_util import make_vec_env
+from sbx_fast.common.envs import IdentityEnv
 BitFlippingEnv = absent('stable_baselines3.common.envs', 'BitFlippingEnv')
-IdentityEnv = absent('stable_baselines3.common.envs', 'IdentityEnv')
 from sbx_fast.common.vec_env import DummyVecEnv, VecNormalize
 
 

@@ -8,7 +8,7 @@ th = optional_module('torch')
 from gymnasium import spaces
 
 from sbx_fast import A2C, DQN, PPO, SAC, TD3
-FakeImageEnv = absent('stable_baselines3.common.envs', 'FakeImageEnv')
+from sbx_fast.common.envs import FakeImageEnv
 from sbx_fast.common.preprocessing import is_image_space, is_image_space_channels_first
 from sbx_fast.common.vec_env import DummyVecEnv, VecNormalize, is_vecenv_wrapped
 VecFrameStack = absent('stable_baselines3.common.vec_env', 'VecFrameStack')

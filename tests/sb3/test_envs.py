@@ -8,12 +8,8 @@ import pytest
 from gymnasium import spaces
 
 from sbx_fast.common.env_checker import check_env
+from sbx_fast.common.envs import FakeImageEnv, IdentityEnv, IdentityEnvBox, IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
 BitFlippingEnv = absent('stable_baselines3.common.envs', 'BitFlippingEnv')
-FakeImageEnv = absent('stable_baselines3.common.envs', 'FakeImageEnv')
-IdentityEnv = absent('stable_baselines3.common.envs', 'IdentityEnv')
-IdentityEnvBox = absent('stable_baselines3.common.envs', 'IdentityEnvBox')
-IdentityEnvMultiBinary = absent('stable_baselines3.common.envs', 'IdentityEnvMultiBinary')
-IdentityEnvMultiDiscrete = absent('stable_baselines3.common.envs', 'IdentityEnvMultiDiscrete')
 SimpleMultiObsEnv = absent('stable_baselines3.common.envs', 'SimpleMultiObsEnv')
 
 ENV_CLASSES = [

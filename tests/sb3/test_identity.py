@@ -3,10 +3,7 @@ import numpy as np
 import pytest
 
 from sbx_fast import A2C, DDPG, DQN, PPO, SAC, TD3
-IdentityEnv = absent('stable_baselines3.common.envs', 'IdentityEnv')
-IdentityEnvBox = absent('stable_baselines3.common.envs', 'IdentityEnvBox')
-IdentityEnvMultiBinary = absent('stable_baselines3.common.envs', 'IdentityEnvMultiBinary')
-IdentityEnvMultiDiscrete = absent('stable_baselines3.common.envs', 'IdentityEnvMultiDiscrete')
+from sbx_fast.common.envs import IdentityEnv, IdentityEnvBox, IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
 from sbx_fast.common.evaluation import evaluate_policy
 from sbx_fast.common.noise import NormalActionNoise
 from sbx_fast.common.vec_env import DummyVecEnv

@@ -7,7 +7,7 @@ from gymnasium import spaces
 
 from sbx_fast import A2C, DQN, PPO, SAC, TD3
 from sbx_fast.common.env_checker import check_env
-IdentityEnv = absent('stable_baselines3.common.envs', 'IdentityEnv')
+from sbx_fast.common.envs import IdentityEnv
 get_device = absent('stable_baselines3.common.utils', 'get_device')
 from sbx_fast.common.vec_env import DummyVecEnv
 

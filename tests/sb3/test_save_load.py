@@ -18,9 +18,7 @@ th = optional_module('torch')
 from sbx_fast import A2C, DDPG, DQN, PPO, SAC, TD3
 from sbx_fast.common.base_class import BaseAlgorithm
 from sbx_fast.common.env_util import make_vec_env
-FakeImageEnv = absent('stable_baselines3.common.envs', 'FakeImageEnv')
-IdentityEnv = absent('stable_baselines3.common.envs', 'IdentityEnv')
-IdentityEnvBox = absent('stable_baselines3.common.envs', 'IdentityEnvBox')
+from sbx_fast.common.envs import FakeImageEnv, IdentityEnv, IdentityEnvBox
 from sbx_fast.common.save_util import load_from_pkl, save_to_pkl
 open_path = absent('stable_baselines3.common.save_util', 'open_path')
 from sbx_fast.common.utils import ConstantSchedule, FloatSchedule

@@ -9,7 +9,7 @@ from gymnasium import spaces
 
 from sbx_fast import SAC, TD3
 HerReplayBuffer = absent('stable_baselines3', 'HerReplayBuffer')
-FakeImageEnv = absent('stable_baselines3.common.envs', 'FakeImageEnv')
+from sbx_fast.common.envs import FakeImageEnv
 from sbx_fast.common.monitor import Monitor
 from sbx_fast.common.running_mean_std import RunningMeanStd
 from sbx_fast.common.vec_env import DummyVecEnv, VecNormalize, sync_envs_normalization, unwrap_vec_normalize
