@@ -23,7 +23,14 @@ from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.type_aliases import TrainFrequencyUnit
 from sbx_fast.drivers.contract import LearnCall
 from sbx_fast.drivers.schedule import current_learning_rate
-from sbx_fast.drivers.train_call import NONFINITE, act_after_updates, matrices_for_batch, policy_steps_in, train_phase_packed
+from sbx_fast.drivers.train_call import (
+    NONFINITE,
+    act_after_updates,
+    compile_acting,
+    matrices_for_batch,
+    policy_steps_in,
+    train_phase_packed,
+)
 from sbx_fast.drivers.train_log import record_train_metrics
 
 # The model: a sbx_fast.common.off_policy_algorithm.OffPolicyAlgorithm (drivers sit below the SB3 classes: never imported).
@@ -44,13 +51,6 @@ class HostOffPolicyDriver:
     def __init__(self, model: OffPolicyAlgorithm) -> None:
         fns = model._fns
         host = host_result_sharding()  # actions leave each call in host memory on a GPU (see host_transfer)
-
-        def act_deterministic(actor_params: Any, obs: Any) -> jax.Array:
-            return to_host_result(fns.act(actor_params, obs, None, True), host)
-
-        def act_stochastic(actor_params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-            key, sub = jax.random.split(key)
-            return to_host_result(fns.act(actor_params, obs, sub, False), host), key
 
         def act_sde(
             actor_params: Any, obs: Any, key: jax.Array, sde_noise: jax.Array, resample: jax.Array
@@ -89,8 +89,7 @@ class HostOffPolicyDriver:
             return to_host_result(actions, host)
 
         self.jit_act_ahead = jax.jit(act_ahead, static_argnums=0)
-        self.jit_act_deterministic = jax.jit(act_deterministic)
-        self.jit_act_stochastic = jax.jit(act_stochastic)
+        self.jit_act_deterministic, self.jit_act_stochastic = compile_acting(fns, host)
         self.jit_act_sde = jax.jit(act_sde)
         self.jit_train = jax.jit(train, static_argnums=(0, 1, 2), donate_argnums=(3, 4))
         self.static_steps = static_loop_length(model)

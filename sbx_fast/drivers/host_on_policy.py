@@ -17,6 +17,7 @@ from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.drivers.contract import LearnCall
+from sbx_fast.drivers.train_call import compile_acting
 
 # The model: a sbx_fast.common.on_policy_algorithm.OnPolicyAlgorithm (drivers sit below the SB3 classes: never imported).
 OnPolicyAlgorithm = Any
@@ -37,13 +38,6 @@ class HostOnPolicyDriver:
         fns = model._fns
         host = host_result_sharding()  # predict()'s actions leave the call in host memory on a GPU
 
-        def act_deterministic(params: Any, obs: Any) -> jax.Array:
-            return to_host_result(fns.act(params, obs, None, True), host)
-
-        def act_stochastic(params: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-            key, sub = jax.random.split(key)
-            return to_host_result(fns.act(params, obs, sub, False), host), key
-
         def collect(params: Any, obs: Any, rollout_key: jax.Array, step: jax.Array, noise_index: jax.Array) -> jax.Array:
             step_key, sde_key = jax.random.split(rollout_key)
             mats = None
@@ -53,8 +47,7 @@ class HostOnPolicyDriver:
                 mats = fns.exploration_matrices(params, jax.random.fold_in(sde_key, noise_index), n_envs)
             return to_host_result(fns.act(params, obs, jax.random.fold_in(step_key, step), False, mats), host)
 
-        self.jit_act_deterministic = jax.jit(act_deterministic)
-        self.jit_act_stochastic = jax.jit(act_stochastic)
+        self.jit_act_deterministic, self.jit_act_stochastic = compile_acting(fns, host)
         self.jit_collect = jax.jit(collect)
 
         def train(state: Any, rollout: Any, last_obs: Any, last_dones: jax.Array, hp: Any) -> tuple[Any, dict]:

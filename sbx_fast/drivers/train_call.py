@@ -24,6 +24,7 @@ from sbx_fast.common.buffers import (
 from sbx_fast.common.finite import nonfinite_code
 from sbx_fast.common.host_transfer import (
     PackedLayout,
+    to_host_result,
     unpack,
 )
 from sbx_fast.drivers.contract import OffPolicyCore
@@ -203,3 +204,23 @@ def matrices_for_batch(sde_noise: jax.Array, obs: Any) -> jax.Array:
     """
     batch = jax.tree_util.tree_leaves(obs)[0].shape[0]
     return sde_noise if batch == sde_noise.shape[0] else sde_noise[0]
+
+
+def compile_acting(fns: Any, host: Any) -> tuple[Any, Any]:
+    """``predict()``'s two compiled calls, shared by every host driver: the mode, and a sample that also returns the
+    advanced key. Their actions leave the call in host memory on a GPU (``host``: see
+    :func:`sbx_fast.common.host_transfer.host_result_sharding`).
+
+    :param fns: the algorithm's core (its ``act(variables, obs, key, deterministic)``).
+    :param host: the host sharding, or None.
+    :return: (jitted act_deterministic(variables, obs), jitted act_stochastic(variables, obs, key) -> (actions, key)).
+    """
+
+    def act_deterministic(variables: Any, obs: Any) -> jax.Array:
+        return to_host_result(fns.act(variables, obs, None, True), host)
+
+    def act_stochastic(variables: Any, obs: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        key, sub = jax.random.split(key)
+        return to_host_result(fns.act(variables, obs, sub, False), host), key
+
+    return jax.jit(act_deterministic), jax.jit(act_stochastic)
