@@ -27,7 +27,18 @@ def test_estimate_is_the_storage_allocated():
     assert tree_nbytes(small.data) == 1000 * (17 + 6 + 3) * 4
 
 
-def test_storage_is_allocated_on_the_device_as_zeros():
+def test_storage_is_allocated_on_the_device_as_zeros(monkeypatch):
+    host_arrays = []
+    zeros = np.zeros
+
+    def recording_zeros(shape, *args, **kwargs):
+        host_arrays.append(tuple(np.atleast_1d(shape)))
+        return zeros(shape, *args, **kwargs)
+
+    monkeypatch.setattr(np, "zeros", recording_zeros)
+    ReplayBuffer(4099, OBS, ACT)
+    monkeypatch.undo()
+    assert not [shape for shape in host_arrays if shape[0] == 4099], "the storage went through host numpy arrays"
     buffer = ReplayBuffer(64, OBS, ACT)
     for leaf in jax.tree_util.tree_leaves(buffer.data):
         assert isinstance(leaf, jax.Array) and leaf.dtype == np.float32
