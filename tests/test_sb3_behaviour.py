@@ -223,3 +223,34 @@ def test_is_image_space_options():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert not is_image_space(spaces.Box(-1, 1, (3,), np.float32))
+
+
+def test_log_every_n_timesteps(make_env, tmp_path):
+    """Feature (test_callbacks::test_callbacks): LogEveryNTimesteps dumps the logs every n_steps timesteps."""
+    from sbx_fast.common.callbacks import LogEveryNTimesteps
+
+    model = _sac(make_env("box"))
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(30, callback=LogEveryNTimesteps(n_steps=10))
+    with open(tmp_path / "progress.csv") as file:
+        assert len(file.read().splitlines()) >= 1 + 3  # a header and one row per 10 steps
+
+
+def test_sb3_test_envs():
+    """Feature (test_envs, test_identity): SB3's identity envs and FakeImageEnv pass check_env, reward a match."""
+    from sbx_fast.common.envs import (
+        FakeImageEnv,
+        IdentityEnv,
+        IdentityEnvBox,
+        IdentityEnvMultiBinary,
+        IdentityEnvMultiDiscrete,
+    )
+
+    for env in (IdentityEnv(5), IdentityEnvBox(), IdentityEnvMultiBinary(3), IdentityEnvMultiDiscrete(4), FakeImageEnv()):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_env(env)
+    env = IdentityEnv(5, ep_length=3)
+    obs, _ = env.reset(seed=0)
+    assert env.step(obs)[1] == 1.0
+    assert FakeImageEnv(n_channels=3, channel_first=True).observation_space.shape == (3, 84, 84)

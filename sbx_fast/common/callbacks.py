@@ -28,21 +28,14 @@ __all__ = [
     "EvalCallback",
     "EventCallback",
     "EveryNTimesteps",
+    "LogEveryNTimesteps",
     "ProgressBarCallback",
     "StopTrainingOnMaxEpisodes",
     "StopTrainingOnNoModelImprovement",
     "StopTrainingOnRewardThreshold",
 ]
 
-__getattr__ = missing_names(
-    __name__,
-    {
-        "LogEveryNTimesteps": (
-            "not implemented yet: sbx_fast's algorithms have no public dump_logs(); learn(log_interval=...) sets how "
-            "often the logs are written"
-        ),
-    },
-)
+__getattr__ = missing_names(__name__, {})
 
 
 class CheckpointCallback(BaseCallback):
@@ -472,3 +465,20 @@ class ProgressBarCallback(BaseCallback):
     def _on_training_end(self) -> None:
         self.pbar.refresh()
         self.pbar.close()
+
+
+class LogEveryNTimesteps(EveryNTimesteps):
+    """
+    Write the logs (rollout/*, time/* and what was recorded) every ``n_steps`` timesteps, as SB3's.
+
+    :param n_steps: number of timesteps between two dumps
+    """
+
+    def __init__(self, n_steps: int):
+        super().__init__(n_steps, callback=ConvertCallback(self._log_data))
+
+    def _log_data(self, _locals: dict[str, Any], _globals: dict[str, Any]) -> bool:
+        # On-policy models have SB3's public dump_logs(); off-policy ones the same under its older name.
+        dump = getattr(self.model, "dump_logs", None) or self.model._dump_logs
+        dump()
+        return True
