@@ -26,6 +26,7 @@ from gymnasium import spaces
 
 from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.interrupts import critical_section
 from sbx_fast.common.memory import check_buffer_memory, tree_nbytes
 from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
 
@@ -367,8 +368,9 @@ class ReplayBuffer:
             ready, self._insert_ready = getattr(self, "_insert_ready", None), None
             if ready is not None:
                 ready.exception()  # waits for the background compile; had it failed, the call below compiles here
-            chunk, count, pos = self.take_chunk()
-            self.data = _insert_jit(self.data, chunk, np.int32(count), np.int32(pos))
+            with critical_section():  # the storage is donated: keep the new one even on Ctrl-C
+                chunk, count, pos = self.take_chunk()
+                self.data = _insert_jit(self.data, chunk, np.int32(count), np.int32(pos))
 
     # -- SB3 interface ------------------------------------------------------------------------
     def size(self) -> int:
@@ -393,7 +395,8 @@ class ReplayBuffer:
 
         :param obs: observations, shape (n_envs, ...) (a dict of such arrays for Dict spaces).
         :param next_obs: next observations (the terminal observation where an episode ended).
-        :param action: actions in the policy's [-1, 1] space, shape (n_envs, action_dim).
+        :param action: actions, shape (n_envs, action_dim): Box actions in the policy's [-1, 1] space, Discrete ones
+            as the env takes them (shape (n_envs,) or (n_envs, 1); stored as float32, exact for indices below 2**24).
         :param reward: rewards, shape (n_envs,).
         :param done: episode ends (terminated or truncated), shape (n_envs,).
         :param infos: the VecEnv's infos; ``TimeLimit.truncated`` marks time-outs.
