@@ -22,6 +22,7 @@ _ALGORITHMS = {
     "DroQ": "sbx_fast.agents.droq",
     "CrossQ": "sbx_fast.agents.crossq",
     "PPO": "sbx_fast.agents.ppo",
+    "TD3": "sbx_fast.agents.td3",
     "A2C": "sbx_fast.agents.a2c",
 }
 
@@ -36,6 +37,7 @@ if TYPE_CHECKING:
     from sbx_fast.agents.droq.model import DroQ  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.ppo.model import PPO  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.sac.model import SAC  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.td3.model import TD3  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.tqc.model import TQC  # noqa: F401 (re-exported lazily by __getattr__)
 
 

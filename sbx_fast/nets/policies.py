@@ -202,6 +202,27 @@ class SquashedGaussianActor(nn.Module):
         return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
 
 
+class DeterministicActor(nn.Module):
+    """TD3's and DDPG's actor (SB3's ``td3.policies.Actor``): an MLP, one linear output per action dimension, tanh.
+
+    :param net_arch: hidden layer sizes.
+    :param action_dim: number of action dimensions.
+    :param activation_fn: activation after each hidden layer.
+    :param dtype: computation dtype of the matmuls (the output is float32).
+    """
+
+    net_arch: Sequence[int]
+    action_dim: int
+    activation_fn: Callable = nn.relu
+    dtype: Any = None
+
+    @nn.compact
+    def __call__(self, features: jax.Array) -> jax.Array:
+        """Actions in [-1, 1], shape (batch, action_dim)."""
+        latent = MLP(self.net_arch, self.activation_fn, dtype=self.dtype)(features)
+        return jnp.tanh(Linear(self.action_dim, dtype=self.dtype)(latent).astype(jnp.float32))
+
+
 _DTYPES = {None: None, "float32": None, "bfloat16": jnp.bfloat16, "bf16": jnp.bfloat16}
 
 
