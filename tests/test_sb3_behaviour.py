@@ -210,6 +210,15 @@ def test_vectorized_action_noise_wrong_n_envs():
     for n_envs in (None, 0, -1, "a"):
         with pytest.raises(ValueError):
             VectorizedActionNoise(base, n_envs)
+    with pytest.raises(ValueError):
+        VectorizedActionNoise(None, 2)
+    with pytest.raises(TypeError):
+        VectorizedActionNoise(12, 2)
+    vec = VectorizedActionNoise(base, 2)
+    with pytest.raises(ValueError):
+        vec.noises = [None, None]
+    with pytest.raises(AssertionError):
+        vec.noises = [base]
 
 
 def test_is_image_space_options():

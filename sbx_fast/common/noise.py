@@ -92,8 +92,26 @@ class VectorizedActionNoise(ActionNoise):
             raise ValueError(f"Expected n_envs=int > 0, got {n_envs!r}") from e
         if self.n_envs <= 0:
             raise ValueError(f"Expected n_envs=int > 0, got {n_envs!r}")
+        if base_noise is None:  # SB3's errors: ValueError for None, TypeError for anything else that is no noise
+            raise ValueError("Expected base_noise to be an ActionNoise, got None")
+        if not isinstance(base_noise, ActionNoise):
+            raise TypeError(f"Expected base_noise to be an ActionNoise, got {type(base_noise).__name__}")
         self.base_noise = base_noise
         self.noises = [copy.deepcopy(base_noise) for _ in range(self.n_envs)]
+
+    @property
+    def noises(self) -> list[ActionNoise]:
+        """The per-env noises (settable with a list of ``n_envs`` noises of the base noise's type)."""
+        return self._noises
+
+    @noises.setter
+    def noises(self, noises: list[ActionNoise]) -> None:
+        noises = list(noises)  # TypeError for None, as SB3
+        assert len(noises) == self.n_envs, f"Expected a list of {self.n_envs} ActionNoises, found {len(noises)}."
+        wrong = [i for i, noise in enumerate(noises) if not isinstance(noise, type(self.base_noise))]
+        if wrong:
+            raise ValueError(f"Noises must all be of type {type(self.base_noise).__name__}; not so at indices {wrong}")
+        self._noises = noises
 
     def reset(self, indices: Iterable[int] | None = None) -> None:
         """Reset the noise of the given envs (all by default).

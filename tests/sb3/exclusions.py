@@ -47,7 +47,21 @@ EXCLUDED: dict[str, list[str]] = {
     ],
     "not offered: Atari (make_atari_env and the Atari wrappers need ale-py and OpenCV, not in the test extra)": [
         "test_utils.py::test_make_atari_env",
+        "test_utils.py::test_vec_env_wrapper_kwargs",
+        "test_utils.py::test_vec_env_monitor_kwargs",
         "test_vec_envs.py::test_video_recorder",
+    ],
+    "declined: pandas and matplotlib stay optional in sbx_fast (load_results returns a dict of arrays without pandas); "
+    "SB3 raises ImportError at import without them": [
+        "test_logger.py::test_pandas_import_error",
+        "test_logger.py::test_matplotlib_import_error",
+        "test_logger.py::test_sb3_import_without_optional_deps",
+    ],
+    "declined: sbx_fast's get_system_info reports sbx_fast and JAX, not Stable-Baselines3 and PyTorch": [
+        "test_utils.py::test_get_system_info",
+    ],
+    "not done yet (issue 30 item 16, schedules: the deprecated helpers' warnings; shared with the validation work)": [
+        "test_utils.py::test_deprecated_schedules",
     ],
     "torch internals: custom torch policies, feature extractors and optimizers (policy_kwargs with torch classes)": [
         "test_custom_policy.py::*",
