@@ -25,6 +25,7 @@ _ALGORITHMS = {
     "TD3": "sbx_fast.agents.td3",
     "DDPG": "sbx_fast.agents.ddpg",
     "A2C": "sbx_fast.agents.a2c",
+    "DQN": "sbx_fast.agents.dqn",
 }
 
 # Public functions -> their module (imported on first access too).
@@ -36,6 +37,7 @@ if TYPE_CHECKING:
     from sbx_fast.agents.a2c.model import A2C  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.crossq.model import CrossQ  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.ddpg.model import DDPG  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.agents.dqn.model import DQN  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.droq.model import DroQ  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.ppo.model import PPO  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.sac.model import SAC  # noqa: F401 (re-exported lazily by __getattr__)

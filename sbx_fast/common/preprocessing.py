@@ -204,10 +204,10 @@ def batch_observation(obs: Any, space: gym.Space) -> tuple[Any, bool]:
 
 
 def action_dim(space: gym.Space) -> int:
-    """Number of action dimensions of a Box action space.
+    """Number of action dimensions, as SB3's ``get_action_dim``: a Box's flat size; 1 for Discrete (one index).
 
     :param space: the action space.
-    :return: its flat size.
+    :return: the width of one stored action.
     """
     return int(np.prod(space.shape))
 

@@ -226,3 +226,24 @@ class QEnsemble(nn.Module):
             self.dropout_rng,
         )
         return critic(features, action, deterministic)
+
+
+class DiscreteQNetwork(nn.Module):
+    """Q(s, .) for a Discrete action space (SB3's DQN ``QNetwork``): an MLP on the features, then one linear
+    output per action. Output shape: (batch, n_actions).
+
+    :param net_arch: hidden layer sizes (SB3's DQN default: [64, 64]; [] is a linear Q-function).
+    :param n_actions: number of actions.
+    :param activation_fn: activation after each hidden layer.
+    :param dtype: computation dtype of the matmuls (the Q-values are float32).
+    """
+
+    net_arch: Sequence[int]
+    n_actions: int
+    activation_fn: Activation = nn.relu
+    dtype: jnp.dtype | None = None
+
+    @nn.compact
+    def __call__(self, features: jax.Array) -> jax.Array:
+        x = MLP(self.net_arch, self.activation_fn, dtype=self.dtype)(features)
+        return Linear(self.n_actions, dtype=self.dtype)(x)
