@@ -34,6 +34,8 @@ def test_signature_is_complete_and_has_no_catch_all(name):
     assert list(params)[:3] == ["policy", "env", "learning_rate"]
     assert list(params)[-1] == "_init_setup_model"
     for common in ("seed", "verbose", "policy_kwargs", "tensorboard_log", "device", "stats_window_size"):
+        if name == "DDPG" and common == "stats_window_size":
+            continue  # SB3's DDPG has none (it keeps TD3's default, 100)
         assert common in params
 
 
