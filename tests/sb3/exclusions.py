@@ -32,6 +32,8 @@ EXCLUDED: dict[str, list[str]] = {
         "test_vec_stacked_obs.py::*",
         "test_vec_normalize.py::test_sync_vec_normalize",
         "test_vec_envs.py::test_framestack_vecenv",
+        "test_vec_envs.py::test_vecenv_custom_calls[[]VecFrameStack-*",
+        "test_vec_envs.py::test_vecenv_terminal_obs[[]VecFrameStack-*",
     ],
     "not offered yet: VecExtractDictObs": ["test_vec_extract_dict_obs.py::*"],
     "declined: replay-buffer storage dtypes (_maybe_cast_dtype); sbx_fast's buffers live on the device in the compute "
@@ -116,6 +118,8 @@ SLOW: dict[str, list[str]] = {
         "test_logger.py::test_ep_buffers_stats_window_size",
         "test_logger.py::test_rollout_success_rate_onpolicy_algo",
         "test_logger.py::test_env",
+        "test_logger.py::test_set_logger",
+        "test_utils.py::test_env_auto_monitor_wrap",
         "test_buffers.py::test_env",
         "test_buffers.py::test_replay_buffer_normalization",
         "test_utils.py::test_evaluate_policy*",
