@@ -29,8 +29,9 @@ from sbx_fast.common.env_inspect import find_vec_normalize, is_monitored
 from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError, check
 from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.model_file import load_model, read_parameters
+from sbx_fast.common.parameter_tree import check_same_structure, merge_parameters
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
-from sbx_fast.common.save_util import check_same_structure, merge_parameters, save_to_zip_file
+from sbx_fast.common.save_util import save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import check_for_correct_spaces, check_learning_rate, get_schedule_fn, safe_mean, set_random_seed
 from sbx_fast.common.vec_env.base_vec_env import is_vec_env_like

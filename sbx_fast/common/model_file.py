@@ -21,7 +21,8 @@ from flax import serialization
 
 from sbx_fast.common.env_inspect import find_vec_normalize
 from sbx_fast.common.errors import SaveFileError
-from sbx_fast.common.save_util import ModelFile, check_same_structure, read_model_file, restore_state_dict
+from sbx_fast.common.parameter_tree import check_same_structure
+from sbx_fast.common.save_util import ModelFile, read_model_file, restore_state_dict
 from sbx_fast.common.utils import check_for_correct_spaces
 from sbx_fast.envs.batched import is_jax_env
 

@@ -32,11 +32,10 @@ from dataclasses import dataclass
 from typing import IO, Any
 
 import cloudpickle
-import numpy as np
 
 from sbx_fast.common import save_codec
 from sbx_fast.common._compat import missing_names
-from sbx_fast.common.errors import SaveFileError, SbxFastInputError
+from sbx_fast.common.errors import SaveFileError
 from sbx_fast.version import __version__
 
 DATA_FILE = "data"
@@ -465,44 +464,6 @@ def load_pickle(path: str | pathlib.Path | io.BufferedIOBase) -> Any:
         with open(path, "rb") as f:
             return cloudpickle.load(f)
     return cloudpickle.load(path)
-
-
-def merge_parameters(current: Any, new: Any) -> Any:
-    """``current`` with the entries that ``new`` has replaced (``set_parameters(exact_match=False)``)."""
-    if isinstance(current, dict) and isinstance(new, dict):
-        unknown = sorted(set(new) - set(current))
-        if unknown:  # SB3 raises ValueError for names the model does not have, even with exact_match=False
-            raise ValueError(f"Key(s) {unknown} are invalid parameter names (known: {sorted(current)})")
-        return {key: merge_parameters(value, new[key]) if key in new else value for key, value in current.items()}
-    return new
-
-
-def check_same_structure(
-    current: Any, new: Any, path: str = "", check_dtypes: bool = False, error: type[Exception] = SbxFastInputError
-) -> None:
-    """Raise a clear error unless ``new`` has the nested keys and the shapes (and dtypes) of ``current``.
-
-    :param current: the model's parameter tree.
-    :param new: the tree to check.
-    :param path: where in the tree (for the message).
-    :param check_dtypes: also require equal dtypes.
-    :param error: the exception class raised.
-    """
-    if isinstance(current, dict):
-        if not isinstance(new, dict):
-            raise error(f"Parameter entry {path or '/'} should be a dict, got {type(new).__name__}")
-        missing, extra = set(current) - set(new), set(new) - set(current)
-        if missing or extra:
-            raise error(f"Parameter entries differ at {path or '/'}: missing {sorted(missing)}, unexpected {sorted(extra)}")
-        for key in current:
-            check_same_structure(current[key], new[key], f"{path}/{key}", check_dtypes, error)
-        return
-    if isinstance(new, dict):
-        raise error(f"Parameter {path} should be an array, got a dict")
-    if np.shape(current) != np.shape(new):
-        raise error(f"Parameter {path} has shape {np.shape(new)}, expected {np.shape(current)}")
-    if check_dtypes and np.result_type(current) != np.result_type(new):
-        raise error(f"Parameter {path} has dtype {np.result_type(new)}, expected {np.result_type(current)}")
 
 
 def is_json_serializable(item: Any) -> bool:
