@@ -34,6 +34,7 @@ EXCLUDED: dict[str, list[str]] = {
         "test_vec_envs.py::test_framestack_vecenv",
         "test_vec_envs.py::test_vecenv_custom_calls[[]VecFrameStack-*",
         "test_vec_envs.py::test_vecenv_terminal_obs[[]VecFrameStack-*",
+        "test_vec_envs.py::test_vec_env_is_wrapped",
     ],
     "not offered yet: VecExtractDictObs": ["test_vec_extract_dict_obs.py::*"],
     "declined: replay-buffer storage dtypes (_maybe_cast_dtype); sbx_fast's buffers live on the device in the compute "
@@ -126,5 +127,8 @@ SLOW: dict[str, list[str]] = {
         "test_utils.py::test_evaluate_vector_env",
         "test_utils.py::test_policy_is_vectorized_obs",
         "test_vec_envs.py::test_vecenv_wrapper_getattr",
+        "test_vec_envs.py::test_subproc_start_method",
+        "test_vec_envs.py::test_vec_seeding[[]SubprocVecEnv*",
+        "test_vec_envs.py::test_vec_deterministic[[]SubprocVecEnv*",
     ],
 }
