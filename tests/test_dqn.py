@@ -247,6 +247,7 @@ def test_epsilon_greedy_predict():
     np.testing.assert_array_equal(model.predict(obs)[0], greedy)
     model.exploration_rate = 1.0
     np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], greedy)
+    np.testing.assert_array_equal(model.policy.predict(obs)[0], greedy)  # SB3's policy.predict never explores
     # SB3's DQN.predict: one np.random.rand() per call for the whole batch, then n_batch samples of the action
     # space (a vectorized observation) or one (a single observation).
     model.exploration_rate = 0.5

@@ -79,6 +79,10 @@ class DQNPolicy(Policy):
         self.q_net = BoundNetwork(model._fns.q_net, lambda: model.state.q_net.params)
         self.q_net_target = BoundNetwork(model._fns.q_net, lambda: model.state.q_net_target)
 
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
+        """The greedy action, deterministic or not (SB3's ``DQNPolicy``: epsilon-greedy is ``model.predict``'s)."""
+        return self._model.predict(observation, state, episode_start, deterministic=True)
+
     def __repr__(self) -> str:
         return f"DQNPolicy(q_net={self.q_net!r}, q_net_target={self.q_net_target!r})"
 
