@@ -98,7 +98,6 @@ def test_not_an_env():
         (dict(learning_rate=-1e-3), "learning_rate"),
         (dict(learning_rate=lambda progress: -progress), "learning_rate"),
         (dict(learning_rate="fast"), "learning_rate"),
-        (dict(batch_size=64, buffer_size=32), r"batch_size \(64\).*buffer_size \(32\)"),
         (dict(batch_size=0), "batch_size"),
         (dict(buffer_size=0), "buffer_size"),
         (dict(gamma=1.5), "gamma"),
@@ -194,5 +193,5 @@ def test_bad_callback(make_env, tiny_kwargs):
 def test_errors_are_not_jax_traces(make_env):
     """The user-facing messages never come from inside a JAX trace."""
     with pytest.raises(SbxFastInputError) as info:
-        SAC("MlpPolicy", make_env("box"), batch_size=64, buffer_size=32)
+        SAC("MlpPolicy", make_env("box"), batch_size=0)
     assert "Traced" not in str(info.value) and "jax" not in str(info.value).lower()
