@@ -115,6 +115,8 @@ def check_host_values(model: Any, quantity: str, value: Any, where: str = "", en
     :param where: where it came from, e.g. "returned by env.step" (for the message).
     :param env_index: the env of a batch of one row (default: the row index is the env index).
     """
+    if type(value) is np.ndarray and (value.dtype.kind not in "fc" or np.isfinite(value).all()):
+        return  # the common case, first: one vectorized test (a few microseconds a step)
     if get_nonfinite_policy(model) == "off":
         return
     items = value.items() if isinstance(value, dict) else ((None, value),)
