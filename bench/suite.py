@@ -112,11 +112,7 @@ class Algo(NamedTuple):
 
 _DROQ_NAMES = {"dropout_rate": "policy_kwargs.dropout_rate", "layer_norm": "policy_kwargs.layer_norm"}
 
-# One line per algorithm. A new one is one more line, added once `from sbx_fast import <Class>` works (SBX has TD3,
-# DDPG and DQN, SB3 all of them):
-#     "td3": Algo("TD3"),
-#     "ddpg": Algo("DDPG"),
-#     "dqn": Algo("DQN", action="discrete"),
+# One line per algorithm: a new one is one more line.
 ALGORITHMS: dict[str, Algo] = {
     "sac": Algo("SAC"),
     "tqc": Algo("TQC", sb3="sb3_contrib", hp=dict(top_quantiles_to_drop_per_net=2)),
@@ -130,6 +126,9 @@ ALGORITHMS: dict[str, Algo] = {
         names={"sbx_fast": _DROQ_NAMES, "sbx": dict(_DROQ_NAMES, actor_q_reduction=("fixed", "min"))},
         why_not={"sb3": "SB3 / sb3-contrib have no DroQ (no dropout or layer norm in their critics)"},
     ),
+    "td3": Algo("TD3"),
+    "ddpg": Algo("DDPG"),
+    "dqn": Algo("DQN", action="discrete"),
     "ppo": Algo("PPO", kind="on", action="any", hp=dict(batch_size=64, n_epochs=10, net_arch=[64, 64])),
     "a2c": Algo("A2C", sbx=None, kind="on", action="any", hp=dict(n_steps=5), why_not={"sbx": "SBX has no A2C"}),
 }
