@@ -128,6 +128,7 @@ SLOW: dict[str, list[str]] = {
         "test_utils.py::test_policy_is_vectorized_obs",
         "test_vec_envs.py::test_vecenv_wrapper_getattr",
         "test_vec_envs.py::test_subproc_start_method",
+        "test_vec_envs.py::test_*[[]*SubprocVecEnv*",  # each starts worker processes (the DummyVecEnv twins stay)
         "test_vec_envs.py::test_vec_seeding[[]SubprocVecEnv*",
         "test_vec_envs.py::test_vec_deterministic[[]SubprocVecEnv*",
     ],
