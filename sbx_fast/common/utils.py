@@ -16,7 +16,6 @@ from gymnasium import spaces
 
 from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SbxFastInputError, check
-from sbx_fast.common.finite import get_nonfinite_policy, set_nonfinite_policy  # noqa: F401 (what NaN/inf do)
 from sbx_fast.common.type_aliases import Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.version import __version__
 
@@ -381,3 +380,26 @@ __getattr__ = missing_names(
         ),
     },
 )
+
+
+def set_nonfinite_policy(policy: str) -> str:
+    """What a NaN or an infinity does (see :func:`sbx_fast.common.finite.set_nonfinite_policy`; imported on first use,
+    so that this module stays free of JAX for ``sbx-fast --help`` and subprocess env workers).
+
+    :param policy: "raise" (default), "warn" or "off".
+    :return: the previous policy.
+    """
+    from sbx_fast.common.finite import set_nonfinite_policy as set_policy
+
+    return set_policy(policy)
+
+
+def get_nonfinite_policy(model: Any = None) -> str:
+    """The NaN/inf policy that applies to ``model`` (see :func:`sbx_fast.common.finite.get_nonfinite_policy`).
+
+    :param model: a model, or None for the global policy.
+    :return: "raise", "warn" or "off".
+    """
+    from sbx_fast.common.finite import get_nonfinite_policy as get_policy
+
+    return get_policy(model)
