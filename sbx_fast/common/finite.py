@@ -23,8 +23,6 @@ import weakref
 from collections import deque
 from typing import Any
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from sbx_fast.common.errors import SbxFastInputError, SbxFastNonFiniteError
@@ -140,13 +138,30 @@ def check_host_values(model: Any, quantity: str, value: Any, where: str = "", en
         )
 
 
-def nonfinite_code(metrics: Any, state: Any) -> jax.Array:
+def checked_parameters(state: Any) -> Any:
+    """What the parameter check reads: the state with each ``Trainable`` replaced by its parameters (the optimizer's
+    moments are left out: they come from the gradients, whose NaN shows in the losses, and reading them would
+    double the check's memory traffic); targets, running statistics and the rest stay."""
+    import jax
+
+    from sbx_fast.agents.state import Trainable
+
+    return jax.tree_util.tree_map(
+        lambda node: node.params if isinstance(node, Trainable) else node,
+        state,
+        is_leaf=lambda node: isinstance(node, Trainable),
+    )
+
+
+def nonfinite_code(metrics: Any, state: Any) -> Any:
     """One int32 scalar (traced): bit 1 if a metric (a loss) is not finite, bit 2 if a parameter of ``state`` is
-    not (every floating leaf of the pytree). One fused reduction, computed in the training call itself.
+    not (every floating leaf of :func:`checked_parameters`). One fused reduction, in the training call itself.
 
     :param metrics: the metrics of the phase (a pytree of arrays).
     :param state: the new state.
     """
+    import jax
+    import jax.numpy as jnp
 
     def any_bad(tree: Any) -> jax.Array:
         leaves = [x for x in jax.tree_util.tree_leaves(tree) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.inexact)]
@@ -154,7 +169,7 @@ def nonfinite_code(metrics: Any, state: Any) -> jax.Array:
             return jnp.bool_(False)
         return jnp.logical_not(jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in leaves])))
 
-    return any_bad(metrics).astype(jnp.int32) * LOSSES + any_bad(state).astype(jnp.int32) * PARAMETERS
+    return any_bad(metrics).astype(jnp.int32) * LOSSES + any_bad(checked_parameters(state)).astype(jnp.int32) * PARAMETERS
 
 
 def describe_code(code: int, metrics: dict[str, Any] | None = None, keys: Any = None) -> tuple[str, str]:
@@ -168,7 +183,7 @@ def describe_code(code: int, metrics: dict[str, Any] | None = None, keys: Any = 
                 names.append((keys or {}).get(name, name))
         parts.append("the training loss" + (f" ({', '.join(names)})" if names else "es"))
     if code & PARAMETERS:
-        parts.append("the parameters (or optimizer state) after the update")
+        parts.append("the parameters after the update")
     return quantity, " and ".join(parts)
 
 
