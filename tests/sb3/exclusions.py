@@ -23,10 +23,12 @@ EXCLUDED: dict[str, list[str]] = {
         "test_envs.py::test_common_failures_reset",
         "test_envs.py::test_common_failures_step",
         "test_vec_monitor.py::test_vec_monitor_info_keywords",
-        "test_cnn.py::*",
         "test_callbacks.py::test_callbacks",
-        "test_save_load.py::test_save_load_env_cnn",
         "test_dict_env.py::*",
+    ],
+    "not offered yet: CnnPolicy (NatureCNN, image preprocessing, VecTransposeImage use by the algorithms)": [
+        "test_cnn.py::*",
+        "test_save_load.py::test_save_load_env_cnn",
     ],
     "not offered yet: VecFrameStack and StackedObservations (frame stacking)": [
         "test_vec_stacked_obs.py::*",
