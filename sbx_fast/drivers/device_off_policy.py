@@ -369,6 +369,7 @@ def learn_off_policy(model: Any, call: LearnCall) -> Any:
     total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
     run = run_for(model)
     fresh_env = reset_num_timesteps or model._last_obs is None
+    get_nonfinite_policy(model)  # a bad model.nonfinite_policy fails now, not at the first NaN
     total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
     env: BatchedJaxEnv = model.env
     n_envs = env.num_envs

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from sbx_fast.common.buffers import norm_stats_from_env
-from sbx_fast.common.finite import NonFiniteMonitor
+from sbx_fast.common.finite import NonFiniteMonitor, get_nonfinite_policy
 from sbx_fast.common.flat_state import FlatSpec, flatten, unflatten
 from sbx_fast.common.host_transfer import compute_platform, host_result_sharding, pack, start_host_copy, to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
@@ -165,6 +165,7 @@ class HostOffPolicyDriver:
     def learn(self, model: OffPolicyAlgorithm, call: LearnCall) -> OffPolicyAlgorithm:
         """SB3's off-policy loop: collect a rollout of ``train_freq``, then train (arguments as ``model.learn``)."""
         total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
+        get_nonfinite_policy(model)  # a bad model.nonfinite_policy fails now, not at the first NaN
         total_timesteps, callback = model._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )

@@ -12,7 +12,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from sbx_fast.common.finite import NonFiniteMonitor, nonfinite_code
+from sbx_fast.common.finite import NonFiniteMonitor, get_nonfinite_policy, nonfinite_code
 from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
@@ -100,6 +100,7 @@ class HostOnPolicyDriver:
         """SB3's on-policy loop: a rollout of ``n_steps``, then an update (arguments as ``model.learn``)."""
         total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
         iteration = 0
+        get_nonfinite_policy(model)  # a bad model.nonfinite_policy fails now, not at the first NaN
         total_timesteps, callback = model._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
