@@ -144,13 +144,10 @@ def checked_parameters(state: Any) -> Any:
     double the check's memory traffic); targets, running statistics and the rest stay."""
     import jax
 
-    from sbx_fast.agents.state import Trainable
+    def is_trainable(node: Any) -> bool:  # sbx_fast.agents.state.Trainable, recognized by its fields: common sits below
+        return hasattr(node, "params") and hasattr(node, "opt_state")
 
-    return jax.tree_util.tree_map(
-        lambda node: node.params if isinstance(node, Trainable) else node,
-        state,
-        is_leaf=lambda node: isinstance(node, Trainable),
-    )
+    return jax.tree_util.tree_map(lambda node: node.params if is_trainable(node) else node, state, is_leaf=is_trainable)
 
 
 def nonfinite_code(metrics: Any, state: Any) -> Any:
