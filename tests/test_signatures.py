@@ -70,12 +70,10 @@ def test_same_arguments_and_defaults_as_the_reference(name):
     import stable_baselines3
 
     reference = getattr(stable_baselines3, name, None) or getattr(sb3_contrib, name, None)
-    if reference is None:  # DroQ: SBX's configuration of SAC
-        import sbx
-
-        reference = sbx.SAC
+    if reference is None:  # DroQ: SAC's arguments (SB3's SAC) with the paper's UTD-20 defaults
+        reference = stable_baselines3.SAC
     ours, theirs = _defaults(_available(name)), _defaults(reference)
-    assert set(theirs) - set(ours) - {"dropout_rate", "layer_norm"} == set()
+    assert set(theirs) - set(ours) == set()
     assert set(ours) - set(theirs) <= EXTRAS
     changed = {k: (ours[k], theirs[k]) for k in set(ours) & set(theirs) if ours[k] != theirs[k]}
     if name == "DroQ":
