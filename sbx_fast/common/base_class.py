@@ -428,6 +428,18 @@ class BaseAlgorithm(ABC):
         """The policy's actions in the env's bounds: squashed Box actions in [-1, 1] are rescaled to them."""
         return self.policy.unscale_action(actions) if isinstance(self.action_space, spaces.Box) else actions
 
+    def export(self, path: str | pathlib.Path, format: str = "onnx", deterministic: bool = True, **kwargs: Any) -> Any:
+        """Write the policy (raw observation -> env action) to a file that runs without JAX (sbx_fast.common.export).
+
+        :param path: the file (".onnx" / ".npz" appended when it has no suffix); :return: the path written.
+        :param format: "onnx" (any ONNX runtime) or "numpy" (run by ``sbx_fast.deploy.NumpyPolicy``).
+        :param deterministic: the mode, as ``predict(deterministic=True)``; False: a sampling policy.
+        :param kwargs: ``vec_normalize`` ("auto": the env's; None; or a VecNormalize), ``check`` (read it back).
+        """
+        from sbx_fast.common.export import export_policy
+
+        return export_policy(self, path, format, deterministic, **kwargs)
+
     # -- parameters --------------------------------------------------------------------------------
     def get_parameters(self) -> dict[str, Any]:
         """:return: the whole state (parameters, optimizer states, targets, counters) as nested dicts of numpy arrays."""
