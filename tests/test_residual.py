@@ -1,5 +1,6 @@
-"""ResidualAction: the composed action, its clipping, the base action in the observation, the reset hook, and
-the env checkers."""
+"""ResidualAction (the composed action, its clipping, the base action in the observation, the reset hook) and
+LowPassAction (the Butterworth filter against its analytic response, and scipy under -m bench), with the env
+checkers."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 from gymnasium import spaces
 
 from sbx_fast.common.env_checker import check_env
+from sbx_fast.envs.lowpass import LowPassAction, butterworth2, filter_init, filter_step, frequency_response
 from sbx_fast.envs.residual import BASE_ACTION_KEY, ResidualAction, clipped_sum
 
 
@@ -116,3 +118,78 @@ def test_bad_arguments_are_clear_errors():
     env = ResidualAction(RecordingEnv(), lambda obs, env: np.zeros(3))
     with pytest.raises(ValueError, match="shape"):
         env.reset(seed=0)
+
+
+# --- the low-pass action filter ----------------------------------------------------------------------
+
+
+def test_butterworth_gain_is_one_at_dc_half_power_at_the_cutoff_and_zero_at_nyquist():
+    coefficients = butterworth2(2.0, 30.0)
+    gain = np.abs(frequency_response(coefficients, np.array([0.0, 2.0, 15.0]), 30.0))
+    np.testing.assert_allclose(gain, [1.0, 1.0 / np.sqrt(2.0), 0.0], atol=1e-12)
+    # maximally flat: monotone decreasing between DC and Nyquist
+    assert np.all(np.diff(np.abs(frequency_response(coefficients, np.linspace(0, 15, 200), 30.0))) <= 1e-12)
+
+
+def test_the_filter_passes_a_slow_sine_and_attenuates_a_fast_one_as_its_response_says():
+    coefficients, fs = butterworth2(2.0, 30.0), 30.0
+    t = np.arange(3000) / fs
+    for f in (0.5, 2.0, 6.0):
+        state, out = filter_init(coefficients, np.zeros(1)), []
+        for x in np.sin(2 * np.pi * f * t):
+            y, state = filter_step(coefficients, state, np.array([x]))
+            out.append(y[0])
+        steady, phase = np.array(out[1500:]), np.exp(-2j * np.pi * f * t[1500:])  # a whole number of periods
+        amplitude = 2.0 * np.abs(np.mean(steady * phase))
+        np.testing.assert_allclose(amplitude, np.abs(frequency_response(coefficients, f, fs)), rtol=1e-6)
+
+
+def test_the_step_response_settles_with_the_butterworth_overshoot_and_starts_at_rest():
+    coefficients = butterworth2(2.0, 30.0)
+    state = filter_init(coefficients, np.array([0.3]))
+    y, state = filter_step(coefficients, state, np.array([0.3]))
+    np.testing.assert_allclose(y, 0.3)  # at rest on a constant input, the output stays there
+    state, out = filter_init(coefficients, np.zeros(1)), []
+    for _ in range(200):
+        y, state = filter_step(coefficients, state, np.ones(1))
+        out.append(y[0])
+    out = np.array(out)
+    # a second-order Butterworth overshoots a step by exp(-pi) = 4.3% (analog); the digital one is close
+    assert 0.03 < out.max() - 1.0 < 0.06 and abs(out[-1] - 1.0) < 1e-9
+
+
+@pytest.mark.bench
+def test_the_coefficients_and_output_match_scipy():
+    signal = pytest.importorskip("scipy.signal")
+    for cutoff, fs in [(2.0, 30.0), (5.0, 60.0), (0.3, 10.0)]:
+        coefficients = butterworth2(cutoff, fs)
+        b, a = signal.butter(2, cutoff, fs=fs)
+        np.testing.assert_allclose(coefficients.b, b, rtol=1e-12)
+        np.testing.assert_allclose((1.0, *coefficients.a), a, rtol=1e-12, atol=1e-15)
+        x = np.random.default_rng(0).standard_normal(500)
+        state, out = filter_init(coefficients, np.zeros(())), []
+        for value in x:
+            y, state = filter_step(coefficients, state, value)
+            out.append(y)
+        np.testing.assert_allclose(out, signal.lfilter(b, a, x), atol=1e-12)
+
+
+def test_the_low_pass_wrapper_filters_what_the_env_receives():
+    env = LowPassAction(RecordingEnv(), cutoff_hz=2.0, sample_hz=30.0)
+    env.reset(seed=0)
+    coefficients, state = butterworth2(2.0, 30.0), np.zeros((2, 2))
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        action = rng.uniform(-0.5, 0.5, size=2).astype(np.float32)
+        _, _, _, _, info = env.step(action)
+        expected, state = filter_step(coefficients, state, action.astype(np.float64))
+        np.testing.assert_allclose(env.unwrapped.received[-1], expected, rtol=1e-6)
+        np.testing.assert_allclose(info["filtered_action"], expected, rtol=1e-6)
+    env.reset(seed=0)  # the filter restarts at rest
+    env.step(np.zeros(2, np.float32))
+    np.testing.assert_allclose(env.unwrapped.received[-1], 0.0)
+    check_env(env)
+    with pytest.raises(ValueError, match="Nyquist"):
+        LowPassAction(RecordingEnv(), cutoff_hz=20.0, sample_hz=30.0)
+    with pytest.raises(ValueError, match="sample_hz"):
+        LowPassAction(RecordingEnv())
