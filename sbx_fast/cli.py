@@ -459,6 +459,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=enjoy)
 
+    from sbx_fast.optimize.cli import add_optimize_command
+
+    add_optimize_command(commands)
+
     commands.add_parser(
         "bench",
         add_help=False,
