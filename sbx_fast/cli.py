@@ -1,52 +1,43 @@
-"""The command line: ``sbx-fast train`` trains an agent and saves it, ``sbx-fast enjoy`` evaluates a saved one,
-``sbx-fast bench`` runs the benchmark suite against SB3 and SBX (bench/suite.py of a source checkout).
+"""The command line, the RL Zoo's jobs under one name (the work is in sbx_fast/zoo/):
 
-``sbx-fast train`` with no options is the main job: SAC on Pendulum-v1 for 20 000 steps with the
-RL Zoo's hyperparameters, a progress bar, an evaluation every 2 000 steps (best model kept), the
-final model and its logs in ``logs/sac_Pendulum-v1_0/``, and a summary (return, env steps/s).
+- ``sbx-fast train``: rl-zoo3's ``train.py`` (hyperparameter files, run folders ``logs/ALGO/ENV_N/``);
+  with no options SAC on Pendulum-v1 with the RL Zoo's hyperparameters and a summary (return, env steps/s)
+- ``sbx-fast enjoy`` / ``sbx-fast record-video``: run a saved model / record a video of it
+- ``sbx-fast tune``: Optuna (rl-zoo3's search spaces, pruning, SQLite or PostgreSQL storage)
+- ``sbx-fast plot``: learning curves and aggregate metrics (IQM, optimality gap, ...) of run folders
+- ``sbx-fast bench``: the benchmark suite against SB3 and SBX (bench/suite.py of a source checkout)
 
-This module imports only the standard library (and the dependency-free errors module) at the top,
-so that ``--help`` stays quick; JAX and the agents are imported by the command that needs them.
-User mistakes (an unknown algorithm or env, bad ``--hyperparams``, a missing model file) end with
-one line on stderr and exit status 2.
+This module imports only the standard library (and the dependency-free zoo modules) at the top, so that
+``--help`` stays quick; JAX and the agents are imported by the command that needs them. User mistakes (an
+unknown algorithm or env, bad ``--hyperparams``, a missing model file) end with one line on stderr and exit 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-import time
 from collections.abc import Sequence
 from typing import Any
 
 from sbx_fast.common.errors import CliError, SbxFastInputError
-from sbx_fast.zoo.hyperparams import check_hyperparams, parse_hyperparams
-from sbx_fast.zoo.run_folders import BEST_MODEL_NAME, CONFIG_NAME, MODEL_NAME, latest_run, run_folder, safe_name
+from sbx_fast.zoo.args import DEFAULT_ALGO, add_enjoy_arguments, add_train_arguments, given_options
+from sbx_fast.zoo.literals import parse_hyperparams  # noqa: F401 (sbx_fast.cli.parse_hyperparams, as before)
 
 # CLI name -> the class name sbx_fast exports. An algorithm is available here as soon as
 # ``getattr(sbx_fast, NAME)`` finds it (until then ``--algo NAME`` says it is not available yet);
 # an algorithm class sbx_fast lists in ``__all__`` but not here works too, under its lower-cased name.
-ALGOS: dict[str, str] = {"sac": "SAC", "droq": "DroQ", "crossq": "CrossQ", "tqc": "TQC", "ppo": "PPO"}
-
-# Tuned hyperparameters per (algo, env); anything not listed uses the algorithm's own (SB3) defaults.
-# SAC and TQC on Pendulum-v1 are the RL Zoo's (20 000 steps, learning_rate 1e-3).
-PRESETS: dict[tuple[str, str], dict[str, Any]] = {
-    ("sac", "Pendulum-v1"): {"learning_rate": 1e-3},
-    ("tqc", "Pendulum-v1"): {"learning_rate": 1e-3},
+ALGOS: dict[str, str] = {
+    "sac": "SAC",
+    "droq": "DroQ",
+    "crossq": "CrossQ",
+    "tqc": "TQC",
+    "td3": "TD3",
+    "ddpg": "DDPG",
+    "dqn": "DQN",
+    "ppo": "PPO",
+    "a2c": "A2C",
 }
-
-DEFAULT_ALGO = "sac"
-DEFAULT_ENV = "Pendulum-v1"
-DEFAULT_TIMESTEPS = 20_000
-# The eval env gets seeds the training envs (seed .. seed + n_envs - 1) never use.
-EVAL_SEED_OFFSET = 10_000
-
-
-# ---------------------------------------------------------------------------------------------
-# Algorithms and run folders
-# ---------------------------------------------------------------------------------------------
 
 
 def resolve_algo(name: str) -> type:
@@ -55,7 +46,7 @@ def resolve_algo(name: str) -> type:
     :param name: a key of ALGOS, or the lower-cased name of any algorithm class sbx_fast exports.
     :return: the class.
     """
-    exported = _exported_algos()
+    exported = exported_algos()
     cls = exported.get(name.lower())
     if cls is None:
         known = "is not in this version of sbx_fast yet" if name.lower() in ALGOS else "unknown"
@@ -63,7 +54,7 @@ def resolve_algo(name: str) -> type:
     return cls
 
 
-def _exported_algos() -> dict[str, type]:
+def exported_algos() -> dict[str, type]:
     """CLI name -> class, for the algorithms sbx_fast exports now (ALGOS first, then any other it lists in __all__)."""
     import sbx_fast
 
@@ -83,263 +74,81 @@ def _is_algorithm(obj: Any) -> bool:
     return isinstance(obj, type) and all(callable(getattr(obj, m, None)) for m in ("learn", "predict", "load"))
 
 
-# ---------------------------------------------------------------------------------------------
-# train
-# ---------------------------------------------------------------------------------------------
+def _setup(args: argparse.Namespace) -> None:
+    """What every command does first: --gym-packages, --device (JAX's platform, before JAX loads), --seed -1."""
+    import importlib
+
+    for module in getattr(args, "gym_packages", None) or []:
+        try:
+            importlib.import_module(module)
+        except ImportError as e:
+            raise CliError(f"--gym-packages {module}: {e}") from None
+    device = getattr(args, "device", "auto")
+    platforms = {"cpu": "cpu", "cuda": "cuda", "gpu": "cuda", "tpu": "tpu"}
+    if device not in ("auto", *platforms) and not device.startswith("cuda:"):
+        raise CliError(f"--device must be auto, cpu, cuda (or gpu), got {device!r}")
+    if device != "auto" and "jax" not in sys.modules:
+        os.environ["JAX_PLATFORMS"] = platforms.get(device.split(":")[0], "cuda")
+    if getattr(args, "seed", None) == -1 and args.command in ("train", "tune"):
+        import secrets
+
+        args.seed = secrets.randbelow(2**31 - 1)
 
 
-def _make_env(env_id: str, n_envs: int, seed: int) -> Any:
-    import gymnasium as gym
+def _train(args: argparse.Namespace) -> int:
+    from sbx_fast.zoo.train import resolve_conf, train
 
-    from sbx_fast.common.env_util import make_vec_env
-
-    try:
-        return make_vec_env(env_id, n_envs=n_envs, seed=seed)
-    except gym.error.Error as e:
-        raise CliError(f"unknown environment {env_id!r}: {e}") from None
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    return value if isinstance(value, str | int | float | bool | type(None)) else repr(value)
-
-
-def train(args: argparse.Namespace) -> int:
-    """``sbx-fast train``: train, evaluate periodically, save the model and logs, print a summary."""
-    for option, value, low in (
-        ("--timesteps", args.timesteps, 1),
-        ("--n-envs", args.n_envs, 1),
-        ("--eval-episodes", args.eval_episodes, 1),
-    ):
+    resolve_conf(args, args.given)
+    args.algo = args.algo.lower()
+    algo_cls = resolve_algo(args.algo)
+    _setup(args)
+    for option, value, low in (("--eval-episodes", args.eval_episodes, 1), ("--n-eval-envs", args.n_eval_envs, 1)):
         if value < low:
             raise CliError(f"{option} must be >= {low}, got {value}")
-    user_hyperparams = parse_hyperparams(args.hyperparams)
-    wall_start = time.perf_counter()
+    if args.n_timesteps == 0 or args.n_timesteps < -1:
+        raise CliError(f"-n/--n-timesteps must be >= 1, got {args.n_timesteps}")
+    if args.n_envs is not None and args.n_envs < 1:
+        raise CliError(f"--n-envs must be >= 1, got {args.n_envs}")
+    args.uuid_suffix = f"_{__import__('uuid').uuid4()}" if args.uuid else ""
+    if args.optimize_hyperparameters:
+        from sbx_fast.zoo.tune import tune
 
-    import jax
-    import numpy as np
-    from gymnasium import spaces
-
-    from sbx_fast.common.evaluation import evaluate_policy
-    from sbx_fast.common.logger import configure
-
-    algo = args.algo.lower()
-    algo_cls = resolve_algo(algo)
-    hyperparams = {**PRESETS.get((algo, args.env), {}), **user_hyperparams}
-    check_hyperparams(algo_cls, hyperparams)
-    env = _make_env(args.env, args.n_envs, args.seed)
-    eval_env = _make_env(args.env, 1, args.seed + EVAL_SEED_OFFSET)
-    policy = hyperparams.pop("policy", "MultiInputPolicy" if isinstance(env.observation_space, spaces.Dict) else "MlpPolicy")
-    try:
-        model = algo_cls(policy, env, seed=args.seed, verbose=args.verbose, **hyperparams)
-    except (SbxFastInputError, NotImplementedError, TypeError, ValueError) as e:
-        if args.verbose >= 2:
-            raise
-        raise CliError(f"invalid hyperparameters for {algo_cls.__name__}: {e}") from None
-
-    folder = _prepare_run_folder(args, algo, policy, hyperparams)
-    formats = (["stdout"] if args.verbose >= 1 else []) + ["log", "csv"]
-    if _has_tensorboardx():
-        formats.append("tensorboard")
-    logger = configure(folder, formats)
-    model.set_logger(logger)
-    eval_freq = args.eval_freq if args.eval_freq is not None else max(args.timesteps // 10, 1)
-    eval_callback = _timed_eval_callback(
-        eval_env,
-        n_eval_episodes=args.eval_episodes,
-        # EvalCallback counts calls, and each call is n_envs steps
-        eval_freq=max(eval_freq // args.n_envs, 1) if eval_freq > 0 else 0,
-        log_path=folder,
-        best_model_save_path=folder,
-        deterministic=True,
-        verbose=args.verbose,
-    )
-
-    model_path = os.path.join(folder, MODEL_NAME)
-    learn_start = time.perf_counter()
-    try:
-        model.learn(total_timesteps=args.timesteps, callback=eval_callback, progress_bar=args.progress_bar)
-    except KeyboardInterrupt:
-        model.save(model_path)
-        print(f"\nInterrupted after {model.num_timesteps} steps; the model so far is in {model_path}", file=sys.stderr)
-        return 130
-    finally:
-        logger.close()
-    learn_time = time.perf_counter() - learn_start
-    model.save(model_path)
-
-    eval_start = time.perf_counter()
-    final_env = _make_env(args.env, 1, args.seed + EVAL_SEED_OFFSET)
-    mean_return, std_return = evaluate_policy(model, final_env, n_eval_episodes=args.eval_episodes, deterministic=True)
-    for e in (final_env, eval_env, env):
-        e.close()
-    final_eval_time = time.perf_counter() - eval_start
-
-    steps = model.num_timesteps
-    speed = f"learn()     {steps / learn_time:.0f} env steps/s ({steps} steps in {learn_time:.1f} s"
-    if eval_callback.eval_time > 0:
-        train_time = max(learn_time - eval_callback.eval_time, 1e-9)
-        speed += f"; {steps / train_time:.0f} steps/s without its {eval_callback.eval_time:.1f} s of periodic evaluation"
-    lines = [
-        f"== sbx-fast train: {algo} on {args.env}, seed {args.seed}, {steps} steps, JAX on {jax.default_backend()} ==",
-        f"return      {mean_return:.1f} ± {std_return:.1f} over {args.eval_episodes} episodes (final model, deterministic)",
-    ]
-    if eval_callback.evaluations_timesteps:
-        best = int(np.argmax([np.mean(r) for r in eval_callback.evaluations_results]))
-        best_step = eval_callback.evaluations_timesteps[best]
-        lines.append(
-            f"best eval   {eval_callback.best_mean_reward:.1f} at step {best_step} ({os.path.join(folder, BEST_MODEL_NAME)})"
-        )
-    logs = ", ".join(sorted(f for f in os.listdir(folder) if f != MODEL_NAME and f != BEST_MODEL_NAME))
-    lines += [
-        speed + ")",
-        f"wall time   {time.perf_counter() - wall_start:.1f} s (setup {learn_start - wall_start:.1f} s: imports, envs, "
-        f"building and compiling the model; learn() {learn_time:.1f} s; final evaluation {final_eval_time:.1f} s)",
-        f"model       {model_path}",
-        f"logs        {folder}{os.sep}: {logs}",
-    ]
-    print("\n".join(lines))
-    return 0
+        return tune(args, algo_cls)
+    return train(args, algo_cls)
 
 
-def _prepare_run_folder(args: argparse.Namespace, algo: str, policy: Any, hyperparams: dict[str, Any]) -> str:
-    folder = run_folder(args.log_folder, algo, args.env, args.seed)
-    try:
-        os.makedirs(folder, exist_ok=True)
-    except (NotADirectoryError, FileExistsError, PermissionError) as e:
-        raise CliError(f"cannot create the run folder {folder!r} (--log-folder {args.log_folder!r}): {e.strerror}") from None
-    # a rerun of the same (algo, env, seed) replaces the earlier one, and stale event files would mix two runs
-    for entry in os.listdir(folder):
-        if entry.startswith("events.out.tfevents."):
-            os.remove(os.path.join(folder, entry))
-    config = {
-        "algo": algo,
-        "env": args.env,
-        "seed": args.seed,
-        "timesteps": args.timesteps,
-        "n_envs": args.n_envs,
-        "policy": _jsonable(policy),
-        "hyperparams": _jsonable(hyperparams),
-    }
-    with open(os.path.join(folder, CONFIG_NAME), "w") as f:
-        json.dump(config, f, indent=2)
-    return folder
+def _tune(args: argparse.Namespace) -> int:
+    from sbx_fast.zoo.tune import tune
+
+    args.algo = args.algo.lower()
+    algo_cls = resolve_algo(args.algo)
+    _setup(args)
+    return tune(args, algo_cls)
 
 
-def _has_tensorboardx() -> bool:
-    import importlib.util
+def _enjoy(args: argparse.Namespace) -> int:
+    from sbx_fast.zoo.enjoy import enjoy
 
-    return importlib.util.find_spec("tensorboardX") is not None
-
-
-def _timed_eval_callback(eval_env: Any, **kwargs: Any) -> Any:
-    """An EvalCallback that also adds up the time spent evaluating, so the summary can give training speed alone."""
-    from sbx_fast.common.callbacks import EvalCallback
-
-    class TimedEvalCallback(EvalCallback):
-        eval_time = 0.0
-
-        def _on_step(self) -> bool:
-            start = time.perf_counter()
-            try:
-                return super()._on_step()
-            finally:
-                self.eval_time += time.perf_counter() - start
-
-    return TimedEvalCallback(eval_env, **kwargs)
+    _setup(args)
+    if args.algo is not None:
+        resolve_algo(args.algo)
+    return enjoy(args, exported_algos())
 
 
-# ---------------------------------------------------------------------------------------------
-# enjoy
-# ---------------------------------------------------------------------------------------------
+def _record_video(args: argparse.Namespace) -> int:
+    from sbx_fast.zoo.enjoy import record_video
+
+    _setup(args)
+    if args.algo is not None:
+        resolve_algo(args.algo)
+    return record_video(args, exported_algos())
 
 
-def _has_display() -> bool:
-    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+def _plot(args: argparse.Namespace) -> int:
+    from sbx_fast.zoo.plot import plot
 
+    return plot(args)
 
-def enjoy(args: argparse.Namespace) -> int:
-    """``sbx-fast enjoy``: load a saved model and evaluate it."""
-    if args.eval_episodes < 1:
-        raise CliError(f"--eval-episodes must be >= 1, got {args.eval_episodes}")
-    if args.render and not _has_display():
-        raise CliError("--render needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set)")
-
-    saved: dict[str, Any] = {}
-    if args.model is not None:
-        model_path = args.model
-        if not os.path.isfile(model_path) and os.path.isfile(model_path + ".zip"):
-            model_path += ".zip"
-        if not os.path.isfile(model_path):
-            raise CliError(f"no model file {args.model!r}")
-        saved = _read_config(os.path.dirname(model_path))
-    algo = args.algo or saved.get("algo", DEFAULT_ALGO)
-    env_id = args.env or saved.get("env", DEFAULT_ENV)
-    algo_cls = resolve_algo(algo)
-    if args.model is None:
-        name = BEST_MODEL_NAME if args.load_best else MODEL_NAME
-        model_path = latest_run(args.log_folder, algo, env_id, name)
-        if model_path is None:
-            pattern = os.path.join(args.log_folder, f"{algo.lower()}_{safe_name(env_id)}_<seed>", name)
-            raise CliError(
-                f"no saved {algo} model for {env_id} (looked for {pattern}): train one with "
-                f"`sbx-fast train --algo {algo} --env {env_id}`, or pass --model PATH"
-            )
-        saved = _read_config(os.path.dirname(model_path))
-    seed = args.seed if args.seed is not None else int(saved.get("seed", 0))
-
-    import gymnasium as gym
-    import numpy as np
-
-    from sbx_fast.common.evaluation import evaluate_policy
-    from sbx_fast.common.monitor import Monitor
-    from sbx_fast.common.vec_env import DummyVecEnv
-
-    try:
-        model = algo_cls.load(model_path, allow_pickle=args.allow_pickle)
-    except SbxFastInputError as e:
-        raise CliError(f"cannot load {model_path}: {e}") from None
-    try:
-        env = gym.make(env_id, render_mode="human") if args.render else gym.make(env_id)
-    except gym.error.Error as e:
-        raise CliError(f"unknown environment {env_id!r}: {e}") from None
-    if env.observation_space != model.observation_space or env.action_space != model.action_space:
-        raise CliError(
-            f"{model_path} was trained on other spaces than {env_id} has: observations {model.observation_space} vs "
-            f"{env.observation_space}, actions {model.action_space} vs {env.action_space}"
-        )
-    venv = DummyVecEnv([lambda: Monitor(env)])
-    # the episodes train's summary was computed on
-    venv.seed(seed + EVAL_SEED_OFFSET)
-    start = time.perf_counter()
-    rewards, lengths = evaluate_policy(
-        model, venv, n_eval_episodes=args.eval_episodes, deterministic=not args.stochastic, return_episode_rewards=True
-    )
-    elapsed = time.perf_counter() - start
-    venv.close()
-
-    mode = "stochastic" if args.stochastic else "deterministic"
-    print(f"== sbx-fast enjoy: {algo} on {env_id}, {model_path} ==")
-    print(f"return      {np.mean(rewards):.1f} ± {np.std(rewards):.1f} over {len(rewards)} episodes ({mode})")
-    print(f"episodes    {np.mean(lengths):.0f} steps on average, {sum(lengths) / elapsed:.0f} steps/s")
-    return 0
-
-
-def _read_config(folder: str) -> dict[str, Any]:
-    try:
-        with open(os.path.join(folder, CONFIG_NAME)) as f:
-            config = json.load(f)
-    except (OSError, ValueError):
-        return {}
-    return config if isinstance(config, dict) else {}
-
-
-# ---------------------------------------------------------------------------------------------
-# bench
-# ---------------------------------------------------------------------------------------------
 
 # What the suite's SB3 / SBX columns import (the bench extra); sbx_fast itself never imports them.
 BENCH_EXTRA = ("torch", "stable_baselines3", "sb3_contrib", "sbx")
@@ -359,8 +168,10 @@ def bench(suite_args: list[str]) -> int:
     """``sbx-fast bench ARGS``: ``python bench/suite.py ARGS`` (the benchmark suite against SB3 and SBX)."""
     import importlib.util
 
-    only_ours = any(a == "--libs=sbx_fast" or (a == "--libs" and suite_args[i + 1 : i + 2] == ["sbx_fast"])
-                    for i, a in enumerate(suite_args))  # fmt: skip
+    only_ours = any(
+        a == "--libs=sbx_fast" or (a == "--libs" and suite_args[i + 1 : i + 2] == ["sbx_fast"])
+        for i, a in enumerate(suite_args)
+    )
     missing = [m for m in BENCH_EXTRA if importlib.util.find_spec(m) is None]
     if missing and not only_ours and not {"-h", "--help"} & set(suite_args):
         raise CliError(
@@ -376,88 +187,65 @@ def bench(suite_args: list[str]) -> int:
     return module.main(suite_args)
 
 
-# ---------------------------------------------------------------------------------------------
-# argument parsing
-# ---------------------------------------------------------------------------------------------
-
-
 def build_parser() -> argparse.ArgumentParser:
     """:return: the parser of ``sbx-fast`` and its subcommands."""
     from sbx_fast.version import __version__
 
     parser = argparse.ArgumentParser(
         prog="sbx-fast",
-        description="Train and evaluate JAX-compiled RL agents with Stable-Baselines3's API.",
-        epilog="Run `sbx-fast train` for the main job: SAC on Pendulum-v1 with tuned defaults.",
+        description="Train, tune, evaluate and plot JAX-compiled RL agents with Stable-Baselines3's API and the RL "
+        "Zoo's command line.",
+        epilog="Run `sbx-fast train` for the main job: SAC on Pendulum-v1 with the RL Zoo's hyperparameters.",
     )
     parser.add_argument("--version", action="version", version=f"sbx_fast {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
-    algo_help = f"algorithm: {', '.join(ALGOS)} (those sbx_fast exports; default {DEFAULT_ALGO})"
+    algo_help = f"algorithm: {', '.join(ALGOS)} (default {DEFAULT_ALGO})"
 
     p = commands.add_parser(
         "train",
-        help="train an agent, evaluate it periodically, save the model and logs",
-        description="Train an agent, evaluate it periodically (best model kept), save the final model and its logs "
-        "(progress.csv, log.txt, evaluations.npz, tensorboard events if tensorboardX is installed) in "
-        "LOG_FOLDER/<algo>_<env>_<seed>/, and print a summary. A rerun with the same algo, env and seed replaces it.",
+        help="train an agent with RL Zoo hyperparameters, evaluate it, save the run",
+        description="Train with the hyperparameters of sbx_fast/zoo/hyperparams/ALGO.yml (or --conf-file), evaluate "
+        "periodically (best model kept), and save the run in LOG_FOLDER/ALGO/ENV_N/ (the model ENV.zip, "
+        "best_model.zip, evaluations.npz, monitor files, progress.csv; ENV/ holds config.yml, args.yml, "
+        "env_kwargs.yml, versions.yml and the VecNormalize statistics). `train --conf-file RUN/ENV/config.yml` "
+        "trains that run again.",
     )
-    p.add_argument("--algo", default=DEFAULT_ALGO, help=algo_help)
-    p.add_argument("--env", default=DEFAULT_ENV, help="gymnasium environment id (default: %(default)s)")
-    p.add_argument("--timesteps", type=int, default=DEFAULT_TIMESTEPS, help="env steps to train for (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of networks, exploration and envs (default: %(default)s)")
-    p.add_argument("--n-envs", type=int, default=1, help="number of parallel training envs (default: %(default)s)")
-    p.add_argument(
-        "--hyperparams",
-        nargs="+",
-        default=[],
-        metavar="KEY=VALUE",
-        help="constructor arguments overriding the defaults, values as Python literals, e.g. learning_rate=1e-3 "
-        'batch_size=128 train_freq="(1, \'step\')" policy_kwargs="dict(net_arch=[64, 64])"',
+    add_train_arguments(p, algo_help)
+    p.set_defaults(func=_train)
+
+    p = commands.add_parser(
+        "tune",
+        help="tune hyperparameters with Optuna",
+        description="Tune with Optuna: rl-zoo3's "
+        "search spaces, pruning on intermediate evaluations, SQLite (default) or PostgreSQL storage "
+        "shared by several processes; the best hyperparameters written as a hyperparameter file.",
     )
-    p.add_argument(
-        "--eval-freq", type=int, default=None, help="evaluate every this many env steps (default: timesteps // 10; 0 disables)"
-    )
-    p.add_argument(
-        "--eval-episodes", type=int, default=10, help="episodes per evaluation and in the summary (default: %(default)s)"
-    )
-    p.add_argument("--log-folder", default="logs", help="where run folders are written (default: %(default)s)")
-    p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false", help="hide the progress bar")
-    p.add_argument(
-        "--verbose",
-        type=int,
-        default=1,
-        choices=(0, 1, 2),
-        help="0: summary only; 1: training logs and evaluations (default); 2: tracebacks for bad hyperparameters too",
-    )
-    p.set_defaults(func=train)
+    add_train_arguments(p, algo_help)
+    p.set_defaults(func=_tune)
 
     p = commands.add_parser(
         "enjoy",
-        help="load a saved model and evaluate it",
-        description="Load a saved model (by default the most recently saved run of ALGO on ENV under LOG_FOLDER) "
-        "and print its mean ± std return.",
+        help="run a saved model and print its returns",
+        description="Load a run's model (the latest run of ALGO on ENV under LOG_FOLDER, or "
+        "--model PATH) and run it: -n steps, or --eval-episodes episodes.",
     )
-    p.add_argument("--algo", default=None, help=f"{algo_help}; with --model, read from its config.json if there is one")
-    p.add_argument("--env", default=None, help=f"gymnasium environment id (default {DEFAULT_ENV}, or the model's)")
-    p.add_argument("--model", default=None, help="path of a model zip (default: the latest run's model.zip)")
-    p.add_argument("--log-folder", default="logs", help="where runs are looked for without --model (default: %(default)s)")
-    p.add_argument("--load-best", action="store_true", help="load the run's best_model.zip instead of model.zip")
-    p.add_argument("--eval-episodes", type=int, default=10, help="episodes to evaluate (default: %(default)s)")
-    p.add_argument(
-        "--seed",
-        type=int,
-        default=None,
-        help="evaluate on the episodes `train --seed SEED` reports in its summary (default: the run's seed, or 0)",
+    add_enjoy_arguments(p, algo_help)
+    p.set_defaults(func=_enjoy)
+
+    p = commands.add_parser(
+        "record-video",
+        help="record a video of a saved model (MP4)",
+        description="Record -n steps of a run's model as an MP4 (imageio; MuJoCo renders "
+        "offscreen with MUJOCO_GL=egl or osmesa).",
     )
-    p.add_argument("--stochastic", action="store_true", help="sample actions instead of taking the mode")
-    p.add_argument("--render", action="store_true", help="show the episodes (needs a display)")
-    p.add_argument(
-        "--allow-pickle",
-        action="store_true",
-        help="also load model files of sbx_fast 0.1, whose entries are pickled: unpickling runs code stored in the file, "
-        "so only for files you trust (see SECURITY.md)",
-    )
-    p.set_defaults(func=enjoy)
+    add_enjoy_arguments(p, algo_help, video=True)
+    p.set_defaults(func=_record_video)
+
+    from sbx_fast.zoo.plot_args import add_plot_arguments
+
+    p = commands.add_parser("plot", help="learning curves and aggregate metrics of run folders (PNG + CSV)")
+    add_plot_arguments(p)
+    p.set_defaults(func=_plot)
 
     from sbx_fast.optimize.cli import add_optimize_command
 
@@ -485,14 +273,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"sbx-fast bench: error: {e}", file=sys.stderr)
             return 2
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 2
     try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        args.given = given_options(parser, argv)
         return args.func(args)
     except (CliError, SbxFastInputError) as e:
-        print(f"sbx-fast {args.command}: error: {e}", file=sys.stderr)
+        print(f"sbx-fast {argv[0] if argv else ''}: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         # `sbx-fast enjoy | head`: the reader left; say nothing more

@@ -1,4 +1,5 @@
-"""The command line: ``sbx-fast train`` / ``enjoy`` in-process on tiny budgets, user mistakes (exit 2), ``--help``."""
+"""The command line: ``sbx-fast train`` / ``enjoy`` in-process on tiny budgets (rl-zoo3's run folder
+``LOG/sac/Pendulum-v1_1/``), user mistakes (exit 2), ``--help``."""
 
 import contextlib
 import io
@@ -16,7 +17,7 @@ TINY = [
     "--timesteps", "300", "--eval-freq", "150", "--eval-episodes", "1",
     "--hyperparams", "learning_starts=100", "batch_size=32", "policy_kwargs=dict(net_arch=[32, 32])",
 ]  # fmt: skip
-RUN = "sac_Pendulum-v1_0"
+RUN = os.path.join("sac", "Pendulum-v1_1")
 
 
 def _run(argv: list[str]) -> tuple[int, str, str]:
@@ -44,8 +45,10 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, str]:
 def test_train_writes_model_logs_and_evaluations(trained: tuple[str, str]) -> None:
     log_folder, _ = trained
     folder = os.path.join(log_folder, RUN)
-    for name in ("model.zip", "best_model.zip", "progress.csv", "log.txt", "evaluations.npz", "config.json"):
+    for name in ("Pendulum-v1.zip", "best_model.zip", "progress.csv", "log.txt", "evaluations.npz", "0.monitor.csv"):
         assert os.path.isfile(os.path.join(folder, name)), name
+    for name in ("config.yml", "args.yml", "env_kwargs.yml", "versions.yml", "command.txt"):
+        assert os.path.isfile(os.path.join(folder, "Pendulum-v1", name)), name
     evaluations = np.load(os.path.join(folder, "evaluations.npz"))
     assert list(evaluations["timesteps"]) == [150, 300]
     assert evaluations["results"].shape == (2, 1)
@@ -60,7 +63,7 @@ def test_train_prints_summary(trained: tuple[str, str]) -> None:
     assert np.isfinite(_return_of(out))
     assert re.search(r"^learn\(\)\s+\d+ env steps/s", out, re.MULTILINE)
     assert re.search(r"^wall time\s+[\d.]+ s", out, re.MULTILINE)
-    assert os.path.join(log_folder, RUN, "model.zip") in out
+    assert os.path.join(log_folder, RUN, "Pendulum-v1.zip") in out
     assert "| train/" in out  # the stdout logger at verbose 1
 
 
@@ -69,13 +72,13 @@ def test_enjoy_loads_and_evaluates_the_latest_run(trained: tuple[str, str]) -> N
     # by default enjoy replays the episodes of train's summary, so the two returns agree exactly
     status, out, err = _run(["enjoy", "--log-folder", log_folder, "--eval-episodes", "1"])
     assert status == 0, err
-    assert os.path.join(log_folder, RUN, "model.zip") in out
+    assert os.path.join(log_folder, RUN, "Pendulum-v1.zip") in out
     assert _return_of(out) == _return_of(train_out)
 
 
 def test_enjoy_with_model_path_and_best_model(trained: tuple[str, str]) -> None:
     log_folder, _ = trained
-    model = os.path.join(log_folder, RUN, "model")  # ".zip" may be left out, as in SAC.load
+    model = os.path.join(log_folder, RUN, "Pendulum-v1")  # ".zip" may be left out, as in SAC.load
     status, out, err = _run(["enjoy", "--model", model, "--eval-episodes", "1", "--stochastic"])
     assert status == 0, err
     assert "over 1 episodes (stochastic)" in out
@@ -93,11 +96,11 @@ def test_enjoy_with_model_path_and_best_model(trained: tuple[str, str]) -> None:
         (["train", "--algo", "nope"], "algorithm 'nope' unknown: available are sac"),
         (["train", "--env", "NoSuchEnv-v0"], "unknown environment 'NoSuchEnv-v0'"),
         (["train", "--hyperparams", "policy_kwargs=dict(net_arch=[64, 64)"], "bad hyperparameter value"),
-        (["train", "--hyperparams", "learning_rate"], "bad hyperparameter 'learning_rate': expected key=value"),
+        (["train", "--hyperparams", "learning_rate"], "bad hyperparameter 'learning_rate': expected key:value"),
         (["train", "--hyperparams", "x=__import__('os').getcwd()"], "bad hyperparameter value"),
         (["train", "--hyperparams", "learning_rat=1e-3"], "unknown hyperparameter 'learning_rat' for SAC"),
         (["train", "--hyperparams", "gamma=1.5"], "invalid hyperparameters for SAC: gamma must be in [0, 1]"),
-        (["train", "--timesteps", "0"], "--timesteps must be >= 1"),
+        (["train", "--timesteps", "0"], "-n/--n-timesteps must be >= 1"),
         (["enjoy", "--model", "no/such/model.zip"], "no model file 'no/such/model.zip'"),
         (["enjoy", "--algo", "nope"], "algorithm 'nope' unknown"),
     ],
