@@ -196,3 +196,90 @@ def test_bad_input_is_a_clear_error():
     est = fit_fault_tolerant(lengths, poses, max_failures=1)
     with pytest.raises(ValueError, match="pose_from"):
         estimate(est, lengths[0], pose_from="best")
+
+
+# --- the env option: the pose from the estimator, faulty sensors, the thesis' 4-D goal ------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(pose_source="estimator"),
+        dict(pose_source="estimator", goal_conditioned=True),
+        dict(thesis_observation=True),
+        dict(thesis_observation=True, goal_conditioned=True, pose_source="estimator", sensor_faults=2),
+    ],
+    ids=["estimator", "estimator-goal", "thesis", "thesis-goal-estimator-faults"],
+)
+def test_sensed_neck_passes_the_env_checkers(kwargs):
+    pytest.importorskip("mujoco", reason="the neck needs the mujoco extra")
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env as gymnasium_check_env
+
+    import sbx_fast.envs  # noqa: F401
+    from sbx_fast.common.env_checker import check_env
+    from sbx_fast.envs.neck.sensed_env import SensedNeckEnv, SensedNeckGoalEnv
+
+    env = gym.make("sbx_fast/TendonNeck-v0", **kwargs)
+    goal = kwargs.get("goal_conditioned", False)
+    assert isinstance(env.unwrapped, SensedNeckGoalEnv if goal else SensedNeckEnv)
+    check_env(env.unwrapped)
+    gymnasium_check_env(env.unwrapped, skip_render_check=True)
+    size = 4 if kwargs.get("thesis_observation") else 7
+    if goal:
+        assert env.observation_space["desired_goal"].shape == (size,)
+        assert env.observation_space["observation"].shape == ((12,) if size == 4 else (19,))
+    else:
+        assert env.observation_space.shape == ((16,) if size == 4 else (26,))
+
+
+def test_the_estimated_pose_is_observed_and_the_true_pose_stays_in_info():
+    pytest.importorskip("mujoco", reason="the neck needs the mujoco extra")
+    from sbx_fast.envs.neck.sensed_env import SensedNeckGoalEnv
+
+    env = SensedNeckGoalEnv(pose_source="estimator")
+    obs, _ = env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+    true_goal = env.task.goal(np, env._pose())
+    assert not np.allclose(obs["achieved_goal"], true_goal, atol=1e-6)  # not the simulator's pose ...
+    np.testing.assert_allclose(obs["achieved_goal"][:3], true_goal[:3], atol=0.5)  # ... but close to it (cm)
+    assert abs(info["true_position_error"] - info["position_error"]) < 0.005
+    assert abs(info["true_orientation_error"] - info["orientation_error"]) < np.deg2rad(8)
+    np.testing.assert_allclose(reward, env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info), rtol=1e-5)
+
+
+def test_a_slack_sensor_in_the_env_is_found_and_masked():
+    pytest.importorskip("mujoco", reason="the neck needs the mujoco extra")
+    from sbx_fast.envs.neck.sensed_env import SensedNeckEnv
+
+    faulty = SensedNeckEnv(pose_source="estimator", sensor_faults=[SensorFault(6, "slack", start=5)])
+    blind = SensedNeckEnv(
+        pose_source="estimator", sensor_faults=[SensorFault(6, "slack", start=5)], estimator={"fault_tolerant": False}
+    )
+    for env in (faulty, blind):
+        env.reset(seed=2)
+        for _ in range(15):
+            obs, _, _, _, info = env.step(np.zeros(4, np.float32))
+        env.info = info
+    assert faulty.info["failed_sensors"].tolist() == [6]
+    assert abs(faulty.info["position_error"] - faulty.info["true_position_error"]) < 0.005
+    assert abs(blind.info["position_error"] - blind.info["true_position_error"]) > 0.02  # lost without the handling
+
+
+def test_the_thesis_goal_is_the_euler_angles_and_the_height():
+    pytest.importorskip("mujoco", reason="the neck needs the mujoco extra")
+    from sbx_fast.envs.neck.sensed_env import SensedNeckEnv
+    from sbx_fast.envs.neck.task import platform_pose_euler
+
+    env = SensedNeckEnv(thesis_observation=True)
+    obs, info = env.reset(seed=3)
+    euler = platform_pose_euler(env._pose())
+    np.testing.assert_allclose(obs[8:11], euler[3:6], atol=1e-6)
+    np.testing.assert_allclose(obs[11], 100 * (euler[2] - env.poses.neutral_pose[2]), atol=1e-5)
+    target = platform_pose_euler(env._target)
+    np.testing.assert_allclose(obs[12:15], target[3:6], atol=1e-6)
+    np.testing.assert_allclose(info["position_error"], abs(euler[2] - target[2]), atol=1e-6)
+    with pytest.raises(ValueError, match="pose_source"):
+        SensedNeckEnv(pose_source="camera")

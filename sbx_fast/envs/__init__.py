@@ -12,7 +12,9 @@ on first use)::
 
 Keyword arguments of ``gym.make`` reach the env: task options (``obs_noise_std``, ``action_latency``,
 ``randomization``, ...) and physical parameters (``spring_stiffness=3.1``, ``extra_mass=1.4``, ...).
-``gym.make("sbx_fast/TendonNeck-v0", goal_conditioned=True)`` gives the goal-conditioned neck.
+``gym.make("sbx_fast/TendonNeck-v0", goal_conditioned=True)`` gives the goal-conditioned neck;
+``pose_source="estimator"`` (the pose from the fault-tolerant estimator over the sensors), ``sensor_faults``
+and ``thesis_observation`` (the 4-D goal) give the neck as the robot senses it (``neck.sensed_env``).
 
 The batched forms: ``ElasticQuadrupedMJX`` and ``TendonNeckMJX`` (``reset(key)``, ``step(state, action)``,
 vmappable over worlds). They need the ``mujoco`` extra: ``pip install "sbx_fast[mujoco]"``.
@@ -29,7 +31,7 @@ _QUADRUPED = "sbx_fast.envs.quadruped.gym_env:ElasticQuadrupedEnv"
 _IDS = {
     "sbx_fast/ElasticQuadruped-v0": dict(entry_point=_QUADRUPED, kwargs={"task": "trot"}),
     "sbx_fast/ElasticQuadrupedPronk-v0": dict(entry_point=_QUADRUPED, kwargs={"task": "pronk"}),
-    "sbx_fast/TendonNeck-v0": dict(entry_point="sbx_fast.envs.neck.gym_env:make_tendon_neck", kwargs={}),
+    "sbx_fast/TendonNeck-v0": dict(entry_point="sbx_fast.envs.neck.sensed_env:make_tendon_neck", kwargs={}),
 }
 for _env_id, _spec in _IDS.items():
     if _env_id not in registry:
@@ -44,10 +46,15 @@ _LAZY = {
     "TendonNeckGoalEnv": "sbx_fast.envs.neck.gym_env",
     "TendonNeckMJX": "sbx_fast.envs.neck.mjx_env",
     "NeckConfig": "sbx_fast.envs.neck.model",
+    "SensedNeckEnv": "sbx_fast.envs.neck.sensed_env",
+    "SensedNeckGoalEnv": "sbx_fast.envs.neck.sensed_env",
+    "ResidualAction": "sbx_fast.envs.residual",
+    "LowPassAction": "sbx_fast.envs.lowpass",
     "JaxEnv": "sbx_fast.envs.jax_env",
     "State": "sbx_fast.envs.jax_env",
     "AutoResetWrapper": "sbx_fast.envs.jax_env",
     "Randomization": "sbx_fast.envs.randomization",
+    "BitFlippingEnv": "sbx_fast.envs.bit_flipping",
 }
 
 __all__ = [*_LAZY, "ENV_IDS"]
