@@ -191,7 +191,7 @@ def load_oscillator_policy(path: str | os.PathLike) -> OscillatorPolicy:
     try:
         with open(path) as f:
             values = json.load(f)
-    except json.JSONDecodeError as e:
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{path} is not an oscillator policy file (JSON expected): {e}") from None
     if not isinstance(values, dict) or values.get("format") != FORMAT:
         raise ValueError(f"{path} is not an oscillator policy file (no format {FORMAT!r} entry)")
