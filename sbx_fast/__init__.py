@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 # Registers the gymnasium ids of the elastic robots (sbx_fast/ElasticQuadruped-v0, ...); loads neither MuJoCo nor JAX.
 import sbx_fast.envs  # noqa: E402,F401,I001
-from sbx_fast.common._compat import HER_NOT_OFFERED, missing_names
+from sbx_fast.common._compat import missing_names
 from sbx_fast.version import __version__
 
 # Public name -> module that defines it. New algorithms register here.
@@ -30,8 +30,10 @@ _ALGORITHMS = {
 
 # Public functions -> their module (imported on first access too).
 _FUNCTIONS = {"train_seeds": "sbx_fast.drivers.seeds", "get_system_info": "sbx_fast.common.utils"}
+# SB3's top-level classes that are not algorithms (imported on first access too).
+_CLASSES = {"HerReplayBuffer": "sbx_fast.her.her_replay_buffer"}
 
-__all__ = [*_ALGORITHMS, *_FUNCTIONS, "__version__"]
+__all__ = [*_ALGORITHMS, *_FUNCTIONS, *_CLASSES, "__version__"]
 
 if TYPE_CHECKING:
     from sbx_fast.agents.a2c.model import A2C  # noqa: F401 (re-exported lazily by __getattr__)
@@ -43,6 +45,7 @@ if TYPE_CHECKING:
     from sbx_fast.agents.sac.model import SAC  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.td3.model import TD3  # noqa: F401 (re-exported lazily by __getattr__)
     from sbx_fast.agents.tqc.model import TQC  # noqa: F401 (re-exported lazily by __getattr__)
+    from sbx_fast.her.her_replay_buffer import HerReplayBuffer  # noqa: F401 (re-exported lazily by __getattr__)
 
 
 # Imports the algorithms and functions on first access; SB3's top-level names that sbx_fast does not offer
@@ -50,11 +53,13 @@ if TYPE_CHECKING:
 __getattr__ = missing_names(
     __name__,
     {
-        "HerReplayBuffer": HER_NOT_OFFERED,
-        "HER": "SB3 replaced the HER class by the replay buffer class HerReplayBuffer in 2.1; " + HER_NOT_OFFERED,
+        "HER": (
+            "SB3 replaced the HER class by the replay buffer class HerReplayBuffer in 2.1: pass "
+            "replay_buffer_class=HerReplayBuffer (from sbx_fast import HerReplayBuffer) to an off-policy algorithm"
+        ),
         "version_file": "it is the path of SB3's version.txt; sbx_fast.__version__ is sbx_fast's version",
     },
-    lazy={**_ALGORITHMS, **_FUNCTIONS},
+    lazy={**_ALGORITHMS, **_FUNCTIONS, **_CLASSES},
 )
 
 

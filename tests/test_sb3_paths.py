@@ -123,8 +123,10 @@ def test_top_level_names():
     assert isinstance(__version__, str) and __version__ == sbx_fast.__version__
     assert get_system_info is utils_get_system_info
     assert "get_system_info" in sbx_fast.__all__ and "get_system_info" in dir(sbx_fast)
-    with pytest.raises(ImportError, match=r"^sbx_fast does not offer stable_baselines3\.HerReplayBuffer: "):
-        _from_import("sbx_fast", "HerReplayBuffer")
+    from sbx_fast import HerReplayBuffer
+    from sbx_fast.her import HerReplayBuffer as her_buffer
+
+    assert HerReplayBuffer is her_buffer and "HerReplayBuffer" in sbx_fast.__all__
     with pytest.raises(AttributeError, match=r"^sbx_fast does not offer stable_baselines3\.HER: .*HerReplayBuffer"):
         sbx_fast.HER  # noqa: B018
 
@@ -156,8 +158,8 @@ def test_from_import_in_a_function_and_from_a_package():
 
     with pytest.raises(NotOfferedImportError, match=r"stable_baselines3\.common\.vec_env\.VecFrameStack"):
         import_inside()
-    with pytest.raises(NotOfferedImportError, match=r"stable_baselines3\.her\.HerReplayBuffer: "):
-        _from_import("sbx_fast.her", "HerReplayBuffer")
+    with pytest.raises(NotOfferedImportError, match=r"stable_baselines3\.common\.envs\.SimpleMultiObsEnv: "):
+        _from_import("sbx_fast.common.envs", "SimpleMultiObsEnv")
 
 
 def test_unknown_names_keep_python_errors():

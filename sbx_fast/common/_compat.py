@@ -128,10 +128,6 @@ VEC_WRAPPERS = {
     ),
     "VecVideoRecorder": "not implemented yet; gymnasium.wrappers.RecordVideo records the episodes of one env",
 }
-HER_NOT_OFFERED = (
-    "not implemented yet (Hindsight Experience Replay is planned); SB3's HerReplayBuffer keeps torch tensors and "
-    "cannot be passed as replay_buffer_class to sbx_fast's algorithms, whose buffers live on the accelerator"
-)
 SB3_TEST_ENVS = (
     "not implemented yet; SB3's test environments are plain gymnasium envs, so where SB3 is installed "
     "stable_baselines3.common.envs works with sbx_fast's algorithms as it is"

@@ -68,7 +68,8 @@ def save_buffer(buffer: Any, path: str | pathlib.Path | io.BufferedIOBase) -> No
     """
     buffer.flush()
     attributes: dict[str, Any] = {}
-    for key, value in buffer.__dict__.items():
+    storable = getattr(buffer, "storable_attributes", None)  # a buffer may leave out or convert attributes (HER's env)
+    for key, value in (storable() if storable is not None else buffer.__dict__).items():
         if key in _NOT_STORED:
             continue
         try:
@@ -203,4 +204,6 @@ def _build(metadata: dict[str, Any], arrays: list[tuple[str, Any, np.ndarray]], 
     buffer.data = jax.device_put(ReplayData(**fields))
     buffer._insert_ready = None
     buffer._new_chunk()
+    if hasattr(buffer, "_after_restore"):
+        buffer._after_restore()  # what the file does not hold (HER's episode index of the goals)
     return buffer

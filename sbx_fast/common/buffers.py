@@ -29,12 +29,14 @@ from sbx_fast.common.interrupts import critical_section
 from sbx_fast.common.memory import check_buffer_memory, tree_nbytes
 from sbx_fast.common.preprocessing import action_dim, batch_observation, obs_storage_spec
 from sbx_fast.common.replay_data import (  # the device-side data and functions, importable from here as in SB3
+    DrawnBatches,
     NormStats,
     ReplayData,
     Transitions,
     _device_zeros,
     _shape_struct,
     _zeros,
+    drawn_transitions,
     insert_chunk,
     normalize_obs,
     normalize_reward,
@@ -47,6 +49,7 @@ from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
 __all__ = [
     "DictReplayBuffer",
     "DictRolloutBuffer",
+    "DrawnBatches",
     "NStepReplayBuffer",
     "NormStats",
     "ReplayBuffer",
@@ -95,6 +98,8 @@ class ReplayBuffer:
     """
 
     n_steps: int = 1
+    #: Whether the model passes its env to the constructor (``env=``), as SB3 does for its HerReplayBuffer.
+    needs_env: bool = False
 
     def __init__(
         self,
@@ -251,9 +256,12 @@ class ReplayBuffer:
         """
         self.flush()
         check(self.size() > 0, "Cannot sample from an empty replay buffer")
+        stats = norm_stats_from_env(env)
+        drawn = self.draw_batches(1, int(batch_size))
+        if drawn is not None:
+            return drawn_transitions(self.data, drawn, 0, getattr(self, "gamma", 0.99), stats=stats)
         if key is None:
             key = jax.random.PRNGKey(np.random.randint(2**31 - 1))
-        stats = norm_stats_from_env(env)
         return sample_transitions(
             self.data,
             key,
@@ -264,6 +272,36 @@ class ReplayBuffer:
             self.n_steps,
             stats,
         )
+
+    def draw_batches(self, n_batches: int, batch_size: int) -> DrawnBatches | None:
+        """Minibatches drawn on the host for the next training call, or None: this buffer's are drawn on the device,
+        inside the compiled call (:func:`sample_transitions`). A buffer that relabels with the env's own Python
+        ``compute_reward`` (Hindsight Experience Replay) draws them here.
+
+        :param n_batches: number of gradient steps of the call.
+        :param batch_size: minibatch size.
+        :return: None.
+        """
+        return None
+
+    # -- files and copies ----------------------------------------------------------------------
+    def storable_attributes(self) -> dict[str, Any]:
+        """The attributes a replay-buffer file stores as data (the storage arrays go apart; see
+        :mod:`sbx_fast.common.buffer_file`).
+
+        :return: name -> value.
+        """
+        return dict(self.__dict__)
+
+    def _after_restore(self) -> None:
+        """Rebuild what a file or a copy does not hold (called once the attributes and the storage are back)."""
+
+    def on_load(self, env: Any, truncate_last_traj: bool = True) -> None:
+        """Called by ``model.load_replay_buffer`` once this buffer is loaded into a model.
+
+        :param env: the model's env.
+        :param truncate_last_traj: SB3's argument (only buffers that track episodes use it).
+        """
 
     # -- numpy views (pull from the device; for inspection and saving) ------------------------
     @property
@@ -308,6 +346,7 @@ class ReplayBuffer:
         self.__dict__.update(state)
         self.data = jax.device_put(self.data)
         self._new_chunk()
+        self._after_restore()
 
 
 class DictReplayBuffer(ReplayBuffer):

@@ -34,7 +34,7 @@ from sbx_fast.common.flat_state import StateHolder
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
+from sbx_fast.common.type_aliases import GymEnv, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
 from sbx_fast.drivers import select_driver
 
@@ -180,6 +180,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             kwargs.setdefault("n_steps", self.n_steps)
             kwargs.setdefault("gamma", self.gamma)
         kwargs.setdefault("chunk_size", self._chunk_rows())
+        if buffer_class.needs_env:  # HerReplayBuffer rewards relabelled goals with env.compute_reward (not saved)
+            kwargs["env"] = self.env
         return buffer_class(
             self.buffer_size,
             self.observation_space,
@@ -409,20 +411,12 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.logger.record("time/episodes", self._episode_num, exclude="tensorboard")
         self._record_rollout_and_time()
 
-    def _setup_learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        reset_num_timesteps: bool = True,
-        tb_log_name: str = "run",
-        progress_bar: bool = False,
-    ) -> tuple[int, Any]:
+    def _prepare_learn(self) -> None:
         if self.action_noise is not None and self.n_envs > 1 and not isinstance(self.action_noise, VectorizedActionNoise):
             self.action_noise = VectorizedActionNoise(self.action_noise, self.n_envs)
         self._prefetched_action = None
         if self.use_sde and (self._sde_noise is None or self._sde_noise.shape[0] != self.n_envs):
             self._reset_sde_noise()  # set_env changed the number of envs
-        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     # -- replay buffer files -------------------------------------------------------------------
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
@@ -440,7 +434,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         """Load a replay buffer saved by :meth:`save_replay_buffer`.
 
         :param path: the file (path or binary file object).
-        :param truncate_last_traj: accepted for SB3 compatibility (only HER buffers use it).
+        :param truncate_last_traj: HerReplayBuffer only: treat the episodes still running in the file as finished
+            (False: the next steps continue them).
         :param allow_pickle: also load the pickled buffers of sbx_fast 0.1. Unpickling runs code stored in the file:
             only for files you trust (without it, such a file is an error that says so).
         """
@@ -452,6 +447,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             raise SbxFastInputError(f"The replay buffer was filled with {buffer.n_envs} envs, this model has {self.n_envs}")
         if buffer.observation_space != self.observation_space or buffer.action_space != self.action_space:
             raise SbxFastInputError("The replay buffer's spaces do not match the model's")
+        buffer.on_load(self.env, truncate_last_traj=truncate_last_traj)  # HER: the env, the last episodes cut
         self.replay_buffer = buffer
 
 

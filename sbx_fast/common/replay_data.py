@@ -220,3 +220,66 @@ def sample_transitions(
         dones=dones.astype(jnp.float32),
         discounts=discounts,
     )
+
+
+class DrawnBatches(NamedTuple):
+    """Minibatches whose rows (and, for Hindsight Experience Replay, new goals and rewards) were drawn on the host.
+
+    Leading axis: one entry per gradient step (padded; the steps past the phase's count are never read). In each
+    minibatch the last ``n_relabelled`` rows are relabelled: their ``goal_key`` entry of the observation and of the
+    next observation is replaced by ``goals`` and their reward by ``rewards`` (SB3's HerReplayBuffer order: real
+    transitions first, then virtual ones).
+    """
+
+    indices: Any  # (steps, batch) int32 rows of the ring
+    envs: Any  # (steps, batch) int32 env columns
+    goals: Any  # (steps, n_relabelled, *goal_shape) in the storage dtype of the goal entry
+    rewards: Any  # (steps, n_relabelled) float32, as the env's compute_reward returned them
+
+
+def drawn_transitions(
+    data: ReplayData,
+    drawn: DrawnBatches,
+    step: jax.Array,
+    gamma: float,
+    goal_key: str = "desired_goal",
+    stats: NormStats | None = None,
+) -> Transitions:
+    """Minibatch ``step`` of ``drawn`` gathered from the storage, relabelled rows substituted (pure; runs inside
+    compiled code).
+
+    The goal replaces the ``goal_key`` entry of both the observation and the next observation (the goal does not
+    change within a transition); the reward replaces the stored one; dones are the stored terminations
+    (time-outs bootstrap, as for any sample). VecNormalize's statistics apply after the substitution, as in SB3.
+
+    :param data: the stored transitions (Dict observations; ``next_observations`` stored).
+    :param drawn: the drawn minibatches.
+    :param step: which of them (traced).
+    :param gamma: discount of the bootstrapped value.
+    :param goal_key: the observation entry that holds the goal.
+    :param stats: VecNormalize statistics, or None.
+    :return: the minibatch.
+    """
+    idx, env = drawn.indices[step], drawn.envs[step]
+    goals, new_rewards = drawn.goals[step], drawn.rewards[step]
+    n_relabelled = new_rewards.shape[0]
+    batch_size = idx.shape[0]
+    first = batch_size - n_relabelled
+
+    def take(store: Any) -> Any:
+        out = {key: value[idx, env] for key, value in store.items()}
+        if n_relabelled:
+            out[goal_key] = out[goal_key].at[first:].set(goals.astype(out[goal_key].dtype))
+        return out
+
+    rewards = data.rewards[idx, env]
+    if n_relabelled:
+        rewards = rewards.at[first:].set(new_rewards.astype(rewards.dtype))
+    return Transitions(
+        observations=normalize_obs(take(data.observations), stats),
+        actions=data.actions[idx, env],
+        next_observations=normalize_obs(take(data.next_observations), stats),
+        rewards=normalize_reward(rewards, stats).astype(jnp.float32),
+        dones=(data.dones[idx, env] * (1.0 - data.timeouts[idx, env])).astype(jnp.float32),
+        discounts=jnp.full((batch_size,), gamma, jnp.float32),
+    )

@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from sbx_fast.common.buffers import ReplayData, insert_chunk
+from sbx_fast.common.buffers import ReplayBuffer, ReplayData, insert_chunk
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.finite import check_device_code, get_nonfinite_policy
 from sbx_fast.common.interrupts import critical_section
@@ -296,6 +296,11 @@ def make_spec(model: Any) -> OffPolicySpec:
         raise SbxFastInputError(
             f"The device driver needs train_freq in steps, got {model.train_freq}: episodes end at different "
             "steps in different worlds; use train_freq=(n, 'step')"
+        )
+    if type(model.replay_buffer).draw_batches is not ReplayBuffer.draw_batches:
+        raise SbxFastInputError(
+            f"{type(model.replay_buffer).__name__} draws its minibatches on the host (HerReplayBuffer calls the env's "
+            "Python compute_reward): not supported with a JAX env (device driver) yet; use a gymnasium env or VecEnv"
         )
     if getattr(model, "use_sde", False):
         raise SbxFastInputError("gSDE (use_sde=True) is not supported with a JAX env (device driver) yet: use use_sde=False")

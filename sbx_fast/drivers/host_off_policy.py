@@ -132,9 +132,9 @@ class HostOffPolicyDriver:
             chunk, count, chunk_pos = buffer.take_chunk()
             next_obs, _ = batch_observation(model._last_obs, model.observation_space)
             counters = np.array([count, chunk_pos, buffer.pos, buffer.full, gradient_steps], np.int32)
-            host_inputs, layout = pack(
-                (chunk, counters, np.float32(learning_rate), norm_stats_from_env(model._vec_normalize_env), next_obs)
-            )
+            drawn = buffer.draw_batches(gradient_steps, model.batch_size)  # None: sampled inside the call
+            stats = norm_stats_from_env(model._vec_normalize_env)
+            host_inputs, layout = pack((chunk, counters, np.float32(learning_rate), stats, next_obs, drawn))
             static_steps = gradient_steps if gradient_steps == self.static_steps else None
             # Policy steps are those whose 1-based update index is a multiple of policy_delay (known on the host:
             # no device sync); a phase without one logs no policy-step metric, as SB3's delayed algorithms.

@@ -16,8 +16,10 @@ import jax
 import jax.numpy as jnp
 
 from sbx_fast.common.buffers import (
+    DrawnBatches,
     NormStats,
     ReplayData,
+    drawn_transitions,
     insert_chunk,
     sample_transitions,
 )
@@ -50,6 +52,7 @@ def train_phase(
     next_obs: Any,
     sde_noise: jax.Array | None = None,
     static_steps: int | None = None,
+    drawn: DrawnBatches | None = None,
 ) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
     """Insert the staged transitions, run ``gradient_steps`` updates, then draw the exploration action for
     the envs' current observations with the new actor (pure; compiled by the driver).
@@ -78,24 +81,25 @@ def train_phase(
         is used); None without gSDE.
     :param static_steps: None, or ``gradient_steps`` known at compile time (the caller guarantees they are equal):
         the loop then has a fixed trip count (see :func:`sbx_fast.drivers.host_off_policy.static_loop_length`).
+    :param drawn: minibatches the buffer drew on the host (Hindsight Experience Replay: rows, new goals and
+        rewards; see ``ReplayBuffer.draw_batches``), one per gradient step; None to sample on the device.
     :return: (state, storage, metrics averaged over the updates (plus ``NONFINITE``), actions in [-1, 1] for
         ``next_obs``, the fresh gSDE matrices or None).
     """
     data = insert_chunk(data, chunk, chunk_count, chunk_pos)
 
+    def minibatch(step: jax.Array, sample_key: jax.Array) -> Any:
+        if drawn is not None:
+            return drawn_transitions(data, drawn, step, gamma, stats=stats)
+        return sample_transitions(data, sample_key, batch_size, pos, full, gamma, n_steps, stats)
+
     def one_step(step: jax.Array, carry: tuple[Any, dict[str, jax.Array]]):
         state, sums = carry
         key, sample_key, update_key = update_keys(state.key)
-        batch = sample_transitions(data, sample_key, batch_size, pos, full, gamma, n_steps, stats)
-        state, metrics = fns.update(state.replace(key=key), batch, update_key, learning_rate, step)
+        state, metrics = fns.update(state.replace(key=key), minibatch(step, sample_key), update_key, learning_rate, step)
         return state, jax.tree_util.tree_map(jnp.add, sums, metrics)
 
-    metric_shapes = jax.eval_shape(
-        lambda s: fns.update(
-            s, sample_transitions(data, s.key, batch_size, pos, full, gamma, n_steps, stats), s.key, learning_rate, 0
-        )[1],
-        state,
-    )
+    metric_shapes = jax.eval_shape(lambda s: fns.update(s, minibatch(0, s.key), s.key, learning_rate, 0)[1], state)
     zeros = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
     trip_count = gradient_steps if static_steps is None else static_steps
     state, sums = jax.lax.fori_loop(0, trip_count, one_step, (state, zeros))
@@ -165,13 +169,14 @@ def train_phase_packed(
     """:func:`train_phase` with every host input in one buffer (one host->device copy per call, see
     :mod:`sbx_fast.common.host_transfer`).
 
-    :param layout: the buffer's layout (static): it packs (chunk, counters, learning_rate, stats, next_obs),
-        counters being int32 [chunk_count, chunk_pos, pos, full, gradient_steps].
+    :param layout: the buffer's layout (static): it packs (chunk, counters, learning_rate, stats, next_obs, drawn),
+        counters being int32 [chunk_count, chunk_pos, pos, full, gradient_steps], drawn the host-drawn minibatches
+        or None (see :func:`train_phase`).
     :param host_inputs: the packed buffer.
     :param static_steps: as in :func:`train_phase`.
     :return: as :func:`train_phase`.
     """
-    chunk, counters, learning_rate, stats, next_obs = unpack(host_inputs, layout)
+    chunk, counters, learning_rate, stats, next_obs, drawn = unpack(host_inputs, layout)
     chunk_count, chunk_pos, pos, full, gradient_steps = (counters[i] for i in range(5))
     return train_phase(
         fns,
@@ -191,6 +196,7 @@ def train_phase_packed(
         next_obs,
         sde_noise,
         static_steps,
+        drawn,
     )
 
 

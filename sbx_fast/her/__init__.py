@@ -1,11 +1,19 @@
-"""Hindsight Experience Replay, at SB3's path ``stable_baselines3.her``.
+"""Hindsight Experience Replay, at SB3's path ``stable_baselines3.her``: ``HerReplayBuffer`` and
+``GoalSelectionStrategy``.
 
-``GoalSelectionStrategy`` is here; ``HerReplayBuffer`` is not offered yet (importing it raises an error that says so).
+``HerReplayBuffer`` is imported on first access (it loads JAX; ``GoalSelectionStrategy`` does not).
 """
 
-from sbx_fast.common._compat import HER_NOT_OFFERED, missing_names
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from sbx_fast.common._compat import missing_names
 from sbx_fast.her.goal_selection_strategy import GoalSelectionStrategy
 
-__all__ = ["GoalSelectionStrategy"]
+if TYPE_CHECKING:
+    from sbx_fast.her.her_replay_buffer import HerReplayBuffer  # noqa: F401 (re-exported lazily by __getattr__)
 
-__getattr__ = missing_names(__name__, {"HerReplayBuffer": HER_NOT_OFFERED})
+__all__ = ["GoalSelectionStrategy", "HerReplayBuffer"]
+
+__getattr__ = missing_names(__name__, {}, lazy={"HerReplayBuffer": "sbx_fast.her.her_replay_buffer"})

@@ -1,5 +1,5 @@
-"""SB3's ``common.envs.bit_flipping_env``, a test environment of SB3's own test suite, which sbx_fast does not offer."""
+"""SB3's ``common.envs.bit_flipping_env``: the bit-flipping goal env (defined in :mod:`sbx_fast.envs.bit_flipping`)."""
 
-from sbx_fast.common._compat import SB3_TEST_ENVS, missing_names
+from sbx_fast.envs.bit_flipping import BitFlippingEnv
 
-__getattr__ = missing_names(__name__, dict.fromkeys(("BitFlippingEnv",), SB3_TEST_ENVS))
+__all__ = ["BitFlippingEnv"]
