@@ -283,3 +283,50 @@ def test_the_thesis_goal_is_the_euler_angles_and_the_height():
     np.testing.assert_allclose(info["position_error"], abs(euler[2] - target[2]), atol=1e-6)
     with pytest.raises(ValueError, match="pose_source"):
         SensedNeckEnv(pose_source="camera")
+
+
+# --- the feedforward controller and the residual neck ----------------------------------------------------
+
+
+def test_the_inverse_models_are_exact_on_linear_data():
+    from sbx_fast.envs.neck.feedforward import fit_inverse, invert_linear_estimator
+
+    rng = np.random.default_rng(0)
+    forces = rng.uniform(10, 40, size=(20, 4))
+    g = rng.standard_normal((4, 6)) * 0.01
+    poses = 0.1 + (forces - 25) @ g
+    lengths = 0.12 + (forces - 25) @ rng.standard_normal((4, 8)) * 1e-3
+    for inverse in (fit_inverse(poses, forces, ridge=0.0), invert_linear_estimator(lengths, poses, forces, ridge=0.0)):
+        np.testing.assert_allclose(inverse.forces(poses), forces, atol=1e-6)
+
+
+def test_feedforward_alone_reaches_some_targets_and_is_the_zero_residual():
+    pytest.importorskip("mujoco", reason="the neck needs the mujoco extra")
+    import gymnasium as gym
+
+    import sbx_fast.envs  # noqa: F401
+    from sbx_fast.common.env_checker import check_env
+    from sbx_fast.envs.neck.estimator_data import static_poses
+    from sbx_fast.envs.neck.feedforward import FeedforwardController, fit_inverse
+    from sbx_fast.envs.residual import ResidualAction
+
+    data = static_poses(n=20, seed=1)
+    controller = FeedforwardController(fit_inverse(data.pose, data.forces))
+    plain = gym.make("sbx_fast/TendonNeck-v0")
+    residual = ResidualAction(gym.make("sbx_fast/TendonNeck-v0"), controller)
+    check_env(residual)
+    assert residual.observation_space.shape == (30,)
+    successes = 0
+    for episode in range(6):
+        obs, _ = plain.reset(seed=100 + episode)
+        r_obs, _ = residual.reset(seed=100 + episode)
+        done = False
+        while not done:
+            action = controller(obs, plain)
+            np.testing.assert_allclose(r_obs[26:], action, atol=1e-6)  # the base action is observed
+            obs, _, terminated, truncated, info = plain.step(action.astype(np.float32))
+            r_obs, _, r_terminated, _, r_info = residual.step(np.zeros(4, np.float32))
+            np.testing.assert_allclose(r_info["forces"], info["forces"])
+            done = terminated or truncated
+        successes += int(info["is_success"])
+    assert successes >= 2  # about 60% of the targets on 200 episodes (bench/neck_estimator.py)
