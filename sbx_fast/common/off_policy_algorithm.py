@@ -34,7 +34,7 @@ from sbx_fast.common.flat_state import StateHolder
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
 from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
+from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
 from sbx_fast.drivers import select_driver
 
@@ -411,12 +411,20 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.logger.record("time/episodes", self._episode_num, exclude="tensorboard")
         self._record_rollout_and_time()
 
-    def _prepare_learn(self) -> None:
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, Any]:
         if self.action_noise is not None and self.n_envs > 1 and not isinstance(self.action_noise, VectorizedActionNoise):
             self.action_noise = VectorizedActionNoise(self.action_noise, self.n_envs)
         self._prefetched_action = None
         if self.use_sde and (self._sde_noise is None or self._sde_noise.shape[0] != self.n_envs):
             self._reset_sde_noise()  # set_env changed the number of envs
+        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     # -- replay buffer files -------------------------------------------------------------------
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
