@@ -209,9 +209,9 @@ def test_save_load_exclude_include_custom_objects(trained, tmp_path):
 
 def test_save_load_schedule(make_env, tiny_kwargs, tmp_path):
     # A schedule sbx_fast stores as data (a lambda cannot be: see tests/test_loading_safety.py).
-    from sbx_fast.common.utils import get_linear_fn
+    from sbx_fast.common.utils import LinearSchedule
 
-    tiny_kwargs["learning_rate"] = get_linear_fn(1e-3, 0.0, 1.0)
+    tiny_kwargs["learning_rate"] = LinearSchedule(1e-3, 0.0, 1.0)
     model = SAC("MlpPolicy", make_env("box"), seed=0, **tiny_kwargs).learn(total_timesteps=20)
     model.save(tmp_path / "model.zip")
     loaded = SAC.load(tmp_path / "model.zip", env=make_env("box"))

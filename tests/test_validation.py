@@ -16,7 +16,7 @@ from gymnasium import spaces
 from sbx_fast import PPO, SAC
 from sbx_fast.common.callbacks import CheckpointCallback
 from sbx_fast.common.monitor import Monitor
-from sbx_fast.common.utils import check_learning_rate, get_schedule_fn
+from sbx_fast.common.utils import as_schedule, check_learning_rate
 
 PPO_TINY = dict(n_steps=16, batch_size=16, n_epochs=1, policy_kwargs=dict(net_arch=[8]))
 
@@ -63,8 +63,8 @@ def test_learning_rate_schedule_negative_between_its_ends_is_refused(tiny_kwargs
     with pytest.raises(ValueError, match=r"learning_rate .*>= 0.*progress_remaining=0\.5"):
         SAC("MlpPolicy", SpacesEnv(), learning_rate=dips, **tiny_kwargs)
     with pytest.raises(AssertionError, match="learning_rate"):
-        check_learning_rate(get_schedule_fn(lambda p: float("nan")))
-    check_learning_rate(get_schedule_fn(lambda p: 3e-4 * p))  # reaches 0 at the end: allowed
+        check_learning_rate(as_schedule(lambda p: float("nan")))
+    check_learning_rate(as_schedule(lambda p: 3e-4 * p))  # reaches 0 at the end: allowed
 
 
 @pytest.mark.parametrize("kwargs", [dict(clip_range=-0.2), dict(clip_range=0.0), dict(clip_range=lambda p: p - 0.5)])

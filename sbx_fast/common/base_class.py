@@ -33,7 +33,7 @@ from sbx_fast.common.parameter_tree import check_same_structure, merge_parameter
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
 from sbx_fast.common.save_util import save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from sbx_fast.common.utils import check_for_correct_spaces, check_learning_rate, get_schedule_fn, safe_mean, set_random_seed
+from sbx_fast.common.utils import check_for_correct_spaces, as_schedule, check_learning_rate, safe_mean, set_random_seed
 from sbx_fast.common.vec_env.base_vec_env import is_vec_env_like
 from sbx_fast.drivers import driver_matches
 from sbx_fast.drivers.contract import LearnCall
@@ -66,7 +66,7 @@ class BaseAlgorithm(ABC):
     :param n_envs: number of worlds of a JAX env (see :func:`sbx_fast.envs.batched.batch_jax_env`); only valid with one.
     """
 
-    policy_aliases: ClassVar[dict[str, str]] = {}
+    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
     algo_name: ClassVar[str] = "Algorithm"
     default_log_interval: ClassVar[int] = 100  # of learn(), as in SB3
     state: Any
@@ -196,7 +196,7 @@ class BaseAlgorithm(ABC):
             )
 
     def _setup_lr_schedule(self) -> None:
-        self.lr_schedule = get_schedule_fn(self.learning_rate, "learning_rate")
+        self.lr_schedule = as_schedule(self.learning_rate, "learning_rate")
         check_learning_rate(self.lr_schedule)
 
     def _key_from_seed(self) -> jax.Array:

@@ -6,6 +6,7 @@ import glob
 import os
 import platform
 import random
+import warnings
 from collections.abc import Iterable
 from importlib import metadata
 from typing import Any
@@ -21,23 +22,52 @@ from sbx_fast.version import __version__
 
 
 class ConstantSchedule:
-    """A schedule that always returns ``value``. Picklable, unlike a lambda.
+    """A schedule that always returns ``val``. Picklable, unlike a lambda.
 
-    :param value: the constant value.
+    :param val: the constant value.
     """
 
-    def __init__(self, value: float) -> None:
-        self.value = float(value)
+    def __init__(self, val: float) -> None:
+        self.val = val
 
-    def __call__(self, progress_remaining: float) -> float:
-        return self.value
+    @property
+    def value(self) -> float:
+        """The constant (sbx_fast's earlier name for ``val``; files saved with it still load)."""
+        return self.val
+
+    def __call__(self, _: float) -> float:
+        return self.val
 
     def __repr__(self) -> str:
-        return f"ConstantSchedule({self.value})"
+        return f"ConstantSchedule(val={self.val})"
 
 
-# SB3 2.x spells it FloatSchedule for wrapped user schedules and ConstantSchedule for numbers.
-FloatSchedule = ConstantSchedule
+class FloatSchedule:
+    """A schedule whose values are Python floats: wraps a number (as a :class:`ConstantSchedule`) or a schedule.
+
+    The learning rate and PPO's clip ranges are kept wrapped in it, so that a schedule returning numpy or JAX
+    scalars still gives floats (as SB3 does). Wrapping a ``FloatSchedule`` shares its inner schedule.
+
+    :param value_schedule: a number, or a function of ``progress_remaining`` (1 at the start, 0 at the end).
+    """
+
+    def __init__(self, value_schedule: Schedule | float) -> None:
+        if isinstance(value_schedule, FloatSchedule):
+            self.value_schedule: Schedule = value_schedule.value_schedule
+        elif isinstance(value_schedule, (float, int, np.floating, np.integer)) and not isinstance(value_schedule, bool):
+            self.value_schedule = ConstantSchedule(float(value_schedule))
+        elif callable(value_schedule):
+            self.value_schedule = value_schedule
+        else:
+            raise SbxFastInputError(
+                f"a schedule must be a number or a function of progress_remaining, got {value_schedule!r}"
+            )
+
+    def __call__(self, progress_remaining: float) -> float:
+        return float(self.value_schedule(progress_remaining))
+
+    def __repr__(self) -> str:
+        return f"FloatSchedule({self.value_schedule})"
 
 
 class LinearSchedule:
@@ -60,40 +90,58 @@ class LinearSchedule:
         return f"LinearSchedule(start={self.start}, end={self.end}, end_fraction={self.end_fraction})"
 
 
+def as_schedule(value_schedule: Schedule | float, name: str = "learning_rate") -> FloatSchedule:
+    """A number or a callable as a :class:`FloatSchedule`, with an error that names the argument.
+
+    :param value_schedule: a constant (float or int) or a function of ``progress_remaining``.
+    :param name: the argument's name, for the error message.
+    :return: the schedule.
+    """
+    if not (callable(value_schedule) or isinstance(value_schedule, (float, int, np.floating, np.integer))) or (
+        isinstance(value_schedule, bool)
+    ):
+        raise SbxFastInputError(
+            f"{name} must be a number or a function of progress_remaining (a schedule), got {value_schedule!r}"
+        )
+    return FloatSchedule(value_schedule)
+
+
+# SB3 deprecated these three functions in favour of the classes above; they stay (with SB3's warning) for old scripts.
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(f"{old}() is deprecated, please use {new}() instead", stacklevel=3)
+
+
 def get_linear_fn(start: float, end: float, end_fraction: float) -> Schedule:
-    """SB3's name for :class:`LinearSchedule`.
+    """Deprecated (as in SB3): use :class:`LinearSchedule`.
 
     :param start: value at the start of training.
     :param end: value at the end of the interpolation.
     :param end_fraction: fraction of training over which to interpolate.
     :return: the schedule.
     """
+    _deprecated("get_linear_fn", "LinearSchedule")
     return LinearSchedule(start, end, end_fraction)
 
 
 def constant_fn(val: float) -> Schedule:
-    """SB3's name for :class:`ConstantSchedule`.
+    """Deprecated (as in SB3): use :class:`ConstantSchedule`.
 
     :param val: the constant value.
     :return: the schedule.
     """
+    _deprecated("constant_fn", "ConstantSchedule")
     return ConstantSchedule(val)
 
 
 def get_schedule_fn(value_schedule: Schedule | float, name: str = "learning_rate") -> Schedule:
-    """Turn a number or a callable into a schedule of ``progress_remaining`` (1 at the start, 0 at the end).
+    """Deprecated (as in SB3): use :class:`FloatSchedule`.
 
     :param value_schedule: a constant (float or int) or a function of ``progress_remaining``.
     :param name: the argument's name, for the error message.
-    :return: the schedule.
+    :return: the schedule, returning floats.
     """
-    if isinstance(value_schedule, (float, int, np.floating, np.integer)) and not isinstance(value_schedule, bool):
-        return ConstantSchedule(float(value_schedule))
-    if callable(value_schedule):
-        return value_schedule
-    raise SbxFastInputError(
-        f"{name} must be a number or a function of progress_remaining (a schedule), got {value_schedule!r}"
-    )
+    _deprecated("get_schedule_fn", "FloatSchedule")
+    return as_schedule(value_schedule, name)
 
 
 # Where schedules are checked: the ends and 19 points between (a schedule that dips below zero mid-run is caught).

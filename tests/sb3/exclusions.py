@@ -62,11 +62,12 @@ EXCLUDED: dict[str, list[str]] = {
         "test_logger.py::test_matplotlib_import_error",
         "test_logger.py::test_sb3_import_without_optional_deps",
     ],
+    "declined (safer loading, issue 25): sbx_fast never pickles code, so a lambda learning rate is saved as its "
+    "current value with a warning that says to pass custom_objects={'learning_rate': ...} to load()": [
+        "test_save_load.py::test_cast_lr_schedule",
+    ],
     "declined: sbx_fast's get_system_info reports sbx_fast and JAX, not Stable-Baselines3 and PyTorch": [
         "test_utils.py::test_get_system_info",
-    ],
-    "not done yet (issue 30 item 16, schedules: the deprecated helpers' warnings; shared with the validation work)": [
-        "test_utils.py::test_deprecated_schedules",
     ],
     "torch internals: custom torch policies, feature extractors and optimizers (policy_kwargs with torch classes)": [
         "test_custom_policy.py::*",

@@ -37,8 +37,8 @@ from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.host_transfer import compute_platform
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, Schedule
-from sbx_fast.common.utils import check_schedule, get_schedule_fn
+from sbx_fast.common.type_aliases import Schedule
+from sbx_fast.common.utils import as_schedule, check_schedule
 from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
 
@@ -92,17 +92,14 @@ class PPO(OnPolicyAlgorithm):
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
-    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
     algo_name: ClassVar[str] = "PPO"
     state: PPOState
 
     @extends(OnPolicyAlgorithm.__init__, hide=OnPolicyAlgorithm.internal_arguments)
     def __init__(
         self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule = 3e-4,
         *,
+        learning_rate: float | Schedule = 3e-4,
         batch_size: int = 64,
         n_epochs: int = 10,
         clip_range: float | Schedule = 0.2,
@@ -112,14 +109,14 @@ class PPO(OnPolicyAlgorithm):
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
-        super().__init__(policy, env, learning_rate, supported_action_spaces=self.actor_critic_spaces, **kwargs)
+        super().__init__(learning_rate=learning_rate, supported_action_spaces=self.actor_critic_spaces, **kwargs)
         self.batch_size = batch_size
         self.n_epochs = n_epochs
         self.clip_range = clip_range
         self.clip_range_vf = clip_range_vf
         self.normalize_advantage = normalize_advantage
         self.target_kl = target_kl
-        if env is not None:  # loading checks nothing: the saved model passed these checks
+        if self.env is not None:  # loading checks nothing: the saved model passed these checks
             self._check_hyperparameters()
         if _init_setup_model:
             self._setup_model()
@@ -161,10 +158,10 @@ class PPO(OnPolicyAlgorithm):
 
     # -- setup -----------------------------------------------------------------------------------
     def _setup_model(self) -> None:
-        self.clip_range = get_schedule_fn(self.clip_range, "clip_range")
+        self.clip_range = as_schedule(self.clip_range, "clip_range")
         check_schedule(self.clip_range, "clip_range", strictly_positive=True)
         if self.clip_range_vf is not None:
-            self.clip_range_vf = get_schedule_fn(self.clip_range_vf, "clip_range_vf")
+            self.clip_range_vf = as_schedule(self.clip_range_vf, "clip_range_vf")
             check_schedule(self.clip_range_vf, "clip_range_vf", strictly_positive=True)
         super()._setup_model()
 
