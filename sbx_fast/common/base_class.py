@@ -33,7 +33,7 @@ from sbx_fast.common.parameter_tree import check_same_structure, merge_parameter
 from sbx_fast.common.preprocessing import batch_observation, check_observation_space
 from sbx_fast.common.save_util import save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from sbx_fast.common.utils import check_for_correct_spaces, as_schedule, check_learning_rate, safe_mean, set_random_seed
+from sbx_fast.common.utils import as_schedule, check_for_correct_spaces, check_learning_rate, safe_mean, set_random_seed
 from sbx_fast.common.vec_env.base_vec_env import is_vec_env_like
 from sbx_fast.drivers import driver_matches
 from sbx_fast.drivers.contract import LearnCall

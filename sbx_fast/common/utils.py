@@ -59,9 +59,7 @@ class FloatSchedule:
         elif callable(value_schedule):
             self.value_schedule = value_schedule
         else:
-            raise SbxFastInputError(
-                f"a schedule must be a number or a function of progress_remaining, got {value_schedule!r}"
-            )
+            raise SbxFastInputError(f"a schedule must be a number or a function of progress_remaining, got {value_schedule!r}")
 
     def __call__(self, progress_remaining: float) -> float:
         return float(self.value_schedule(progress_remaining))
