@@ -11,6 +11,7 @@ code stored in it (no pickle, no import of a module the file names).
 - ``schedule``: constant and linear schedules (sbx_fast's and SB3's classes)
 - ``train_freq``, ``train_freq_unit``: SB3's ``TrainFreq`` and its unit
 - ``action_noise``: Normal, Ornstein-Uhlenbeck and vectorized action noise, by their parameters
+- ``goal_selection_strategy``: HER's ``GoalSelectionStrategy`` (sbx_fast's or SB3's), by its name
 - ``ref``: a class or function from a whitelist of names (gymnasium spaces, sbx_fast buffers and noises,
   flax/jax activations, optax optimizers, PyTorch activation and optimizer classes by name)
 - ``unstorable``: what the codec cannot hold (a lambda schedule, a custom class): saved with a warning,
@@ -77,6 +78,7 @@ _TORCH_CLASSES = {
 _SBX_CLASSES = {
     "sbx_fast.common.buffers": ("ReplayBuffer", "DictReplayBuffer", "NStepReplayBuffer"),
     "sbx_fast.common.noise": ("NormalActionNoise", "OrnsteinUhlenbeckActionNoise", "VectorizedActionNoise"),
+    "sbx_fast.her.her_replay_buffer": ("HerReplayBuffer",),
 }
 # Attributes that hold a function of progress_remaining: an unstorable one keeps its current value.
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf", "exploration_schedule", "ent_coef", "target_kl")
@@ -289,6 +291,11 @@ def _encode_object(value: Any) -> dict[str, Any] | None:
         return _encode_object(inner) if inner is not None else None
     if module == "sbx_fast.common.noise":
         return _encode_noise(value)
+    if cls == "GoalSelectionStrategy" and module in (
+        "sbx_fast.her.goal_selection_strategy",
+        "stable_baselines3.her.goal_selection_strategy",
+    ):
+        return {CODEC: "goal_selection_strategy", "name": value.name.lower()}
     return None
 
 
@@ -394,6 +401,10 @@ def _decode_tagged(obj: dict[str, Any]) -> Any:
         return TrainFreq(int(obj["frequency"]), TrainFrequencyUnit(obj["unit"]))
     if kind == "action_noise":
         return _decode_noise(obj)
+    if kind == "goal_selection_strategy":
+        from sbx_fast.her.goal_selection_strategy import KEY_TO_GOAL_STRATEGY
+
+        return KEY_TO_GOAL_STRATEGY[str(obj["name"])]
     if kind == "ref":
         return resolve_ref(str(obj["name"]))
     if kind == "unstorable":
