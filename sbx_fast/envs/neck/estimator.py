@@ -31,6 +31,7 @@ matrix product); ``predict`` also runs under ``jax.numpy`` (``xp=jnp``).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from itertools import combinations
 from typing import Any
@@ -64,6 +65,11 @@ def _feature_sensors(n_inputs: int, degree: int) -> list[tuple[int, ...]]:
     return features
 
 
+@functools.lru_cache(maxsize=16)
+def _pairs(d: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(d)
+
+
 def polynomial_features(x: Any, degree: int, xp: Any = np) -> Any:
     """
     ``[1, x_i, x_i x_j (i <= j)]`` of inputs ``x`` (..., d): ``1 + d`` features for degree 1, ``1 + d + d (d +
@@ -77,7 +83,7 @@ def polynomial_features(x: Any, degree: int, xp: Any = np) -> Any:
     _feature_sensors(d, degree)  # checks the degree
     parts = [xp.ones(x.shape[:-1] + (1,), dtype=x.dtype), x]
     if degree == 2:
-        i, j = np.triu_indices(d)
+        i, j = _pairs(d)
         parts.append(x[..., i] * x[..., j])
     return xp.concatenate(parts, axis=-1)
 
