@@ -202,3 +202,39 @@ def test_hand_tuned_oscillators_walk_and_evaluate_policy_runs_them() -> None:
     with pytest.raises(ValueError, match="joint_space"):
         OscillatorPolicy.for_env(gym.make("Pendulum-v1"), kind="task_space")
     assert OscillatorPolicy.for_env(gym.make("Pendulum-v1"), kind="joint_space").oscillator.high == 2.0
+
+
+def test_oscillators_plus_rl_adds_foot_offsets_before_the_inverse_kinematics() -> None:
+    pytest.importorskip("mujoco", reason="the quadruped needs the mujoco extra")
+    from sbx_fast.envs.quadruped.gym_env import ElasticQuadrupedEnv
+    from sbx_fast.oscillators.residual import oscillators_plus_rl
+
+    policy = OscillatorPolicy.for_env(ElasticQuadrupedEnv())
+    env = oscillators_plus_rl(ElasticQuadrupedEnv(), policy, offset_scale=(0.02, 0.01))
+    assert env.action_space.shape == (8,) and env.observation_space.shape == (50,)
+    obs, info = env.reset(seed=0)
+    osc = policy.oscillator
+    policy.reset()
+    np.testing.assert_allclose(info["base_action"], policy(obs[:42]), atol=1e-6)
+    policy.reset()
+    for step in range(5):
+        expected_base = policy(obs[:42])  # the oscillators alone
+        np.testing.assert_allclose(obs[42:], expected_base, atol=1e-6)  # observed: the base action of this step
+        delta = np.zeros(8)
+        delta[2 * (step % 4) + 1] = 1.0  # lift one foot by 1 cm
+        x, z = osc.foot_targets(np, policy.params, _phase_at(policy, step))
+        z[step % 4] += 0.01
+        obs, _, _, _, info = env.step(delta)
+        np.testing.assert_allclose(info["base_action"], expected_base, atol=1e-6)
+        np.testing.assert_allclose(info["env_action"], osc.motor_action(np, osc.joint_targets(np, x, z)), atol=1e-12)
+        changed = np.flatnonzero(np.abs(info["env_action"] - info["base_action"]) > 1e-9)
+        assert set(changed) <= {2 * (step % 4), 2 * (step % 4) + 1}  # only that leg's hip and knee
+    with pytest.raises(TypeError, match="task-space"):
+        oscillators_plus_rl(ElasticQuadrupedEnv(), OscillatorPolicy(JointSpaceOscillator(n_joints=8)))
+
+
+def _phase_at(policy: OscillatorPolicy, step: int) -> np.ndarray:
+    phase = policy.oscillator.initial_phase(np)
+    for _ in range(step):
+        phase = policy.oscillator.advance(np, policy.params, phase, policy.dt)
+    return phase
