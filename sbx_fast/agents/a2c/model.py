@@ -23,7 +23,7 @@ from sbx_fast.agents.ppo.losses import make_ppo_optimizer
 from sbx_fast.common.errors import check
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
 
@@ -74,7 +74,6 @@ class A2C(OnPolicyAlgorithm):
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
-    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
     algo_name: ClassVar[str] = "A2C"
     default_log_interval: ClassVar[int] = 100  # SB3's A2C.learn
     state: A2CState
@@ -82,10 +81,8 @@ class A2C(OnPolicyAlgorithm):
     @extends(OnPolicyAlgorithm.__init__, hide=OnPolicyAlgorithm.internal_arguments)
     def __init__(
         self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule = 7e-4,
         *,
+        learning_rate: float | Schedule = 7e-4,
         n_steps: int = 5,
         gae_lambda: float = 1.0,
         rms_prop_eps: float = 1e-5,
@@ -95,9 +92,7 @@ class A2C(OnPolicyAlgorithm):
         **kwargs: Any,
     ) -> None:
         super().__init__(
-            policy,
-            env,
-            learning_rate,
+            learning_rate=learning_rate,
             n_steps=n_steps,
             gae_lambda=gae_lambda,
             supported_action_spaces=self.actor_critic_spaces,
@@ -109,7 +104,7 @@ class A2C(OnPolicyAlgorithm):
         if use_rms_prop and "optimizer_class" not in self.policy_kwargs:
             self.policy_kwargs["optimizer_class"] = optax.rmsprop
             self.policy_kwargs["optimizer_kwargs"] = torch_rmsprop_kwargs(alpha=0.99, eps=rms_prop_eps)
-        if env is not None:  # loading checks nothing: the saved model passed these checks
+        if self.env is not None:  # loading checks nothing: the saved model passed these checks
             self._check_hyperparameters()
         if _init_setup_model:
             self._setup_model()

@@ -16,7 +16,7 @@ from sbx_fast.agents.sac.model import SAC
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.preprocessing import action_dim
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.nets.batch_renorm import BRNQEnsemble, BRNSquashedGaussianActor
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
 
@@ -54,25 +54,13 @@ class CrossQ(SAC):
         actor_batch_norm (None: as batch_norm; False keeps BatchRenorm in the critics only).
     """
 
-    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
     algo_name: ClassVar[str] = "CrossQ"
     state: CrossQState
 
     @extends(SAC.__init__, hide=("tau", "target_update_interval"))
-    def __init__(
-        self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule = 1e-3,
-        *,
-        policy_delay: int = 3,
-        _init_setup_model: bool = True,
-        **kwargs: Any,
-    ) -> None:
+    def __init__(self, *, learning_rate: float | Schedule = 1e-3, policy_delay: int = 3, **kwargs: Any) -> None:
         # No target networks: tau = 1 (as sb3-contrib passes it), so the "target" is the critic itself.
-        super().__init__(policy, env, learning_rate, tau=1.0, policy_delay=policy_delay, _init_setup_model=False, **kwargs)
-        if _init_setup_model:
-            self._setup_model()
+        super().__init__(learning_rate=learning_rate, policy_delay=policy_delay, tau=1.0, **kwargs)
 
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
         kwargs = dict(self.policy_kwargs)

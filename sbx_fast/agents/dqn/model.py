@@ -21,7 +21,6 @@ from sbx_fast.common.bound_networks import BoundNetwork, Policy
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.flat_state import flatten, unflatten
 from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
-from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.common.utils import LinearSchedule
@@ -130,7 +129,6 @@ class DQN(OffPolicyAlgorithm):
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
-    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
     algo_name: ClassVar[str] = "DQN"
     state: DQNState
     policy: DQNPolicy
@@ -139,10 +137,8 @@ class DQN(OffPolicyAlgorithm):
     @extends(OffPolicyAlgorithm.__init__, hide=(*OffPolicyAlgorithm.internal_arguments, *_NOT_DQN_ARGUMENTS))
     def __init__(
         self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule = 1e-4,
         *,
+        learning_rate: float | Schedule = 1e-4,
         batch_size: int = 32,
         tau: float = 1.0,
         train_freq: int | tuple[int, str] = 4,
@@ -154,13 +150,8 @@ class DQN(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
-        offered = sorted(set(kwargs) & {*OffPolicyAlgorithm.internal_arguments, *_NOT_DQN_ARGUMENTS})
-        if offered:  # SB3's DQN has no such argument (and no device driver: no n_envs)
-            raise TypeError(f"DQN.__init__() got an unexpected keyword argument {offered[0]!r}")
         super().__init__(
-            policy,
-            env,
-            learning_rate,
+            learning_rate=learning_rate,
             batch_size=batch_size,
             tau=tau,
             train_freq=train_freq,
@@ -276,26 +267,17 @@ class DQN(OffPolicyAlgorithm):
             return np.array(self.action_space.sample())
         return np.array([self.action_space.sample() for _ in range(n_batch)])
 
-    def predict(
-        self,
-        observation: Any,
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """The greedy action, or with probability ``exploration_rate`` (unless deterministic) a random one: one draw
-        for the whole batch, as SB3's ``DQN.predict``.
+    def _predict_scaled(self, obs: Any, deterministic: bool) -> np.ndarray:
+        """``predict``'s actions: the greedy ones, or with probability ``exploration_rate`` (unless deterministic)
+        random ones, one draw for the whole batch, as SB3's ``DQN.predict``.
 
-        :param observation: one observation, or a batch with a leading n_env axis (a dict for Dict spaces).
-        :param state: recurrent state (unused, returned as is).
-        :param episode_start: episode starts (unused).
-        :param deterministic: the greedy action, never a random one.
-        :return: (actions, the state).
+        :param obs: a batch of observations (storage dtype).
+        :param deterministic: the greedy actions, never random ones.
+        :return: actions, shape (batch,).
         """
         if not deterministic and np.random.rand() < self.exploration_rate:
-            obs, vectorized = batch_observation(observation, self.observation_space)
-            return self._random_actions(jax.tree_util.tree_leaves(obs)[0].shape[0] if vectorized else None), state
-        return super().predict(observation, state, episode_start, deterministic=True)
+            return self._random_actions(jax.tree_util.tree_leaves(obs)[0].shape[0])
+        return super()._predict_scaled(obs, True)
 
     def _exploration_action(self, prefetched: Any, n_envs: int) -> np.ndarray:
         """``predict(deterministic=False)`` on the envs' observations; its greedy branch takes the action that the last

@@ -11,7 +11,6 @@ from sbx_fast.agents.droq.core import (
 from sbx_fast.agents.sac.model import SAC
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.nets.mlp import DROPOUT_RNGS, QEnsemble
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
 
@@ -40,31 +39,12 @@ class DroQ(SAC):
 
     @extends(SAC.__init__)
     def __init__(
-        self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule = 3e-4,
-        *,
-        gradient_steps: int = 20,
-        policy_delay: int = 20,
-        actor_q_reduction: str = "mean",
-        _init_setup_model: bool = True,
-        **kwargs: Any,
+        self, *, gradient_steps: int = 20, policy_delay: int = 20, actor_q_reduction: str = "mean", **kwargs: Any
     ) -> None:
-        super().__init__(
-            policy,
-            env,
-            learning_rate,
-            gradient_steps=gradient_steps,
-            policy_delay=policy_delay,
-            _init_setup_model=False,
-            **kwargs,
-        )
         if actor_q_reduction not in ACTOR_Q_REDUCTIONS:
             raise SbxFastInputError(f"actor_q_reduction must be one of {ACTOR_Q_REDUCTIONS}, got {actor_q_reduction!r}")
-        self.actor_q_reduction = actor_q_reduction
-        if _init_setup_model:
-            self._setup_model()
+        self.actor_q_reduction = actor_q_reduction  # before SAC's __init__ builds the networks
+        super().__init__(gradient_steps=gradient_steps, policy_delay=policy_delay, **kwargs)
 
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
         return parse_off_policy_kwargs(

@@ -16,7 +16,7 @@ from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
 from sbx_fast.common.preprocessing import action_dim
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.nets.gsde import GSDEConfig
 from sbx_fast.nets.mlp import QEnsemble
 from sbx_fast.nets.policies import (
@@ -121,17 +121,14 @@ class SAC(OffPolicyAlgorithm):
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
-    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
     algo_name: ClassVar[str] = "SAC"
     state: SACState
 
     @extends(OffPolicyAlgorithm.__init__, hide=OffPolicyAlgorithm.internal_arguments)
     def __init__(
         self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule = 3e-4,
         *,
+        learning_rate: float | Schedule = 3e-4,
         train_freq: int | tuple[int, str] = 1,
         ent_coef: str | float = "auto",
         target_update_interval: int = 1,
@@ -140,7 +137,7 @@ class SAC(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
-        super().__init__(policy, env, learning_rate, train_freq=train_freq, **kwargs)
+        super().__init__(learning_rate=learning_rate, train_freq=train_freq, **kwargs)
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
         self.target_update_interval = target_update_interval

@@ -12,7 +12,7 @@ from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
 from sbx_fast.common.preprocessing import action_dim
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.nets.mlp import QEnsemble
 from sbx_fast.nets.policies import DeterministicActor, OffPolicyNetSpec, make_optimizer, parse_off_policy_kwargs
 
@@ -75,17 +75,14 @@ class TD3(OffPolicyAlgorithm):
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
-    policy_aliases: ClassVar[dict[str, str]] = {"MlpPolicy": "MlpPolicy", "MultiInputPolicy": "MultiInputPolicy"}
     algo_name: ClassVar[str] = "TD3"
     state: TD3State
 
     @extends(OffPolicyAlgorithm.__init__, hide=(*OffPolicyAlgorithm.internal_arguments, *_NOT_TD3_ARGUMENTS))
     def __init__(
         self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule = 1e-3,
         *,
+        learning_rate: float | Schedule = 1e-3,
         train_freq: int | tuple[int, str] = 1,
         policy_delay: int = 2,
         target_policy_noise: float = 0.2,
@@ -93,10 +90,7 @@ class TD3(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
-        offered = sorted(set(kwargs) & {*OffPolicyAlgorithm.internal_arguments, *_NOT_TD3_ARGUMENTS})
-        if offered:  # SB3's TD3 has no such argument
-            raise TypeError(f"{type(self).__name__}.__init__() got an unexpected keyword argument {offered[0]!r}")
-        super().__init__(policy, env, learning_rate, train_freq=train_freq, **kwargs)
+        super().__init__(learning_rate=learning_rate, train_freq=train_freq, **kwargs)
         self.policy_delay = policy_delay
         self.target_noise_clip = target_noise_clip
         self.target_policy_noise = target_policy_noise

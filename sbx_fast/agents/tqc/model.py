@@ -12,7 +12,6 @@ from sbx_fast.agents.tqc.core import (
 )
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.nets.mlp import QEnsemble
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
 
@@ -38,20 +37,9 @@ class TQC(SAC):
     algo_name: ClassVar[str] = "TQC"
 
     @extends(SAC.__init__)
-    def __init__(
-        self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule = 3e-4,
-        *,
-        top_quantiles_to_drop_per_net: int = 2,
-        _init_setup_model: bool = True,
-        **kwargs: Any,
-    ) -> None:
-        super().__init__(policy, env, learning_rate, _init_setup_model=False, **kwargs)
-        self.top_quantiles_to_drop_per_net = top_quantiles_to_drop_per_net
-        if _init_setup_model:
-            self._setup_model()
+    def __init__(self, *, top_quantiles_to_drop_per_net: int = 2, **kwargs: Any) -> None:
+        self.top_quantiles_to_drop_per_net = top_quantiles_to_drop_per_net  # before SAC's __init__ builds the networks
+        super().__init__(**kwargs)
 
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
         return parse_off_policy_kwargs(self.policy_kwargs, extra_keys=("n_quantiles",), use_sde=self.use_sde)
