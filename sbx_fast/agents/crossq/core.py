@@ -40,6 +40,7 @@ from sbx_fast.agents.sac.core import (
     sample_actions,
     soft_td_target,
     temperature_update,
+    update_metrics,
 )
 from sbx_fast.agents.state import Trainable, apply_gradients, create_trainable
 from sbx_fast.common.buffers import Transitions
@@ -68,17 +69,8 @@ class CrossQFunctions(SACFunctions):
     ``config.target_update_interval`` are unused (no target networks)."""
 
     def init(self, key: jax.Array, sample_obs: Any, n_actions: int) -> CrossQState:
-        """Fresh parameters, running statistics and optimizer states.
-
-        :param key: PRNG key.
-        :param sample_obs: a batch of one observation (numpy), to shape the networks.
-        :param n_actions: action dimension.
-        :return: the state.
-        """
-        key, actor_key, critic_key = jax.random.split(key, 3)
-        features = self.features(sample_obs)
-        actor_vars = self.actor.init(actor_key, features)
-        critic_vars = self.critic.init(critic_key, features, jnp.zeros((features.shape[0], n_actions)))
+        """Fresh parameters, running statistics and optimizer states (arguments as :meth:`SACFunctions.init`)."""
+        key, actor_vars, critic_vars = self.init_actor_critic(key, sample_obs, n_actions)
         log_ent_coef = jnp.asarray(self.init_log_ent_coef, jnp.float32)
         return CrossQState(
             actor=create_trainable({"params": actor_vars["params"]}, self.actor_tx),
@@ -188,11 +180,4 @@ class CrossQFunctions(SACFunctions):
             log_ent_coef=log_ent_coef,
             n_updates=state.n_updates + 1,
         )
-        metrics = {
-            "actor_loss": actor_loss,
-            "critic_loss": critic_loss,
-            "ent_coef": ent_coef,
-            "ent_coef_loss": ent_loss,
-            "policy_update": is_policy_step.astype(jnp.float32),
-        }
-        return new_state, metrics
+        return new_state, update_metrics(actor_loss, critic_loss, ent_coef, ent_loss, is_policy_step)

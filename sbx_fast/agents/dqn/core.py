@@ -19,15 +19,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
-from sbx_fast.agents.state import Trainable, apply_gradients, create_trainable, soft_update
+from sbx_fast.agents.state import ObservationFeatures, Trainable, apply_gradients, create_trainable, soft_update
 from sbx_fast.common.buffers import Transitions
-from sbx_fast.common.preprocessing import preprocess_obs
 from sbx_fast.drivers.contract import MetricSpec
 from sbx_fast.nets.mlp import DiscreteQNetwork
 
@@ -139,7 +137,7 @@ class DQNConfig:
 
 
 @dataclass(frozen=True)
-class DQNFunctions:
+class DQNFunctions(ObservationFeatures):
     """DQN's init / act / update (an :class:`~sbx_fast.drivers.contract.OffPolicyCore`) and the target update.
 
     :param observation_space: the observation space (for preprocessing).
@@ -149,8 +147,6 @@ class DQNFunctions:
     :param config: the static hyperparameters.
     """
 
-    observation_space: gym.Space
-    normalize_images: bool
     q_net: DiscreteQNetwork
     tx: optax.GradientTransformation
     config: DQNConfig
@@ -159,10 +155,6 @@ class DQNFunctions:
     def metrics(self) -> MetricSpec:
         """The loss, as SB3's DQN logs it ("train/loss"); every step updates the network (no policy steps)."""
         return MetricSpec({"loss": "train/loss"}, policy_flag=None)
-
-    def features(self, obs: Any) -> jax.Array:
-        """Preprocessed observations (one-hot, images / 255, flattened and concatenated)."""
-        return preprocess_obs(obs, self.observation_space, self.normalize_images)
 
     def init(self, key: jax.Array, sample_obs: Any, n_actions: int) -> DQNState:
         """Fresh parameters, optimizer state, and the target as a copy of the Q-network (SB3's ``load_state_dict``).

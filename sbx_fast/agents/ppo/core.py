@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import optax
@@ -28,8 +27,7 @@ from sbx_fast.agents.ppo.losses import (
     swap_and_flatten,
     value_loss_fn,
 )
-from sbx_fast.agents.state import Trainable, create_trainable
-from sbx_fast.common.preprocessing import preprocess_obs
+from sbx_fast.agents.state import ObservationFeatures, Trainable, create_trainable
 from sbx_fast.common.rollout_buffer import RolloutData
 from sbx_fast.drivers.contract import MetricSpec
 from sbx_fast.nets import gsde
@@ -121,7 +119,7 @@ class PPOConfig:
 
 
 @dataclass(frozen=True)
-class PPOFunctions:
+class PPOFunctions(ObservationFeatures):
     """PPO's pure functions, built from the network, the action distribution, the optimizer and a config.
 
     :param observation_space: the observation space (for preprocessing).
@@ -135,8 +133,6 @@ class PPOFunctions:
         action is mean + latent_pi @ theta_eps (not squashed), and log-probability and entropy use sigma_hat.
     """
 
-    observation_space: gym.Space
-    normalize_images: bool
     network: ActorCritic
     dist: ActionDistribution
     tx: optax.GradientTransformation
@@ -148,10 +144,6 @@ class PPOFunctions:
         """SB3's PPO metrics (``std`` for Gaussian policies); ``n_epochs_run`` is counted, not logged."""
         names = ("entropy_loss", "policy_gradient_loss", "value_loss", "approx_kl", "clip_fraction", "loss")
         return MetricSpec({name: f"train/{name}" for name in (*names, "explained_variance", "std")}, policy_flag=None)
-
-    def features(self, obs: Any) -> jax.Array:
-        """Preprocessed float32 features (one-hot for discrete spaces, Dict entries concatenated)."""
-        return preprocess_obs(obs, self.observation_space, self.normalize_images)
 
     def init(self, key: jax.Array, sample_obs: Any) -> PPOState:
         """Fresh parameters and optimizer state.

@@ -18,15 +18,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
-from sbx_fast.agents.state import Trainable, apply_gradients, create_trainable, soft_update
+from sbx_fast.agents.state import ObservationFeatures, Trainable, apply_gradients, create_trainable, soft_update
 from sbx_fast.common.buffers import Transitions
-from sbx_fast.common.preprocessing import preprocess_obs
 from sbx_fast.drivers.contract import MetricSpec
 from sbx_fast.nets import gsde
 from sbx_fast.nets.distributions import squashed_gaussian_sample
@@ -224,6 +222,27 @@ def maybe_apply(condition: jax.Array, policy_delay: int, step_fn: Callable, oper
 # ---------------------------------------------------------------------------------------------
 
 
+def update_metrics(
+    actor_loss: jax.Array, critic_loss: jax.Array, ent_coef: jax.Array, ent_coef_loss: jax.Array, is_policy_step: jax.Array
+) -> dict[str, jax.Array]:
+    """One update's metrics, by the names :attr:`SACFunctions.metrics` gives the logger.
+
+    :param actor_loss: the actor's loss (0 on a step without a policy update).
+    :param critic_loss: the critics' loss.
+    :param ent_coef: the entropy coefficient the step used.
+    :param ent_coef_loss: the temperature's loss (0 when it is fixed or on a step without a policy update).
+    :param is_policy_step: whether the step updated the actor (bool scalar).
+    :return: the metrics.
+    """
+    return {
+        "actor_loss": actor_loss,
+        "critic_loss": critic_loss,
+        "ent_coef": ent_coef,
+        "ent_coef_loss": ent_coef_loss,
+        "policy_update": is_policy_step.astype(jnp.float32),
+    }
+
+
 @dataclass(frozen=True)
 class SACConfig:
     """Static hyperparameters closed over by the compiled functions.
@@ -243,7 +262,7 @@ class SACConfig:
 
 
 @dataclass(frozen=True)
-class SACFunctions:
+class SACFunctions(ObservationFeatures):
     """SAC's init / act / update, built from networks, optimizers and a config (all static).
 
     With ``sde`` (gSDE, :mod:`sbx_fast.nets.gsde`), the actor returns (mean, log_std, latent_sde) and actions are
@@ -252,8 +271,6 @@ class SACFunctions:
     gradient step), and differentiable in log_std; when acting, the driver passes the matrices it holds.
     """
 
-    observation_space: gym.Space
-    normalize_images: bool
     actor: SquashedGaussianActor
     critic: QEnsemble
     actor_tx: optax.GradientTransformation
@@ -271,9 +288,6 @@ class SACFunctions:
             keys["ent_coef_loss"] = "train/ent_coef_loss"
         return MetricSpec(keys, frozenset({"actor_loss", "ent_coef_loss"}), self.config.policy_delay, "policy_update")
 
-    def features(self, obs: Any) -> jax.Array:
-        return preprocess_obs(obs, self.observation_space, self.normalize_images)
-
     def init(self, key: jax.Array, sample_obs: Any, n_actions: int) -> SACState:
         """Fresh parameters and optimizer states.
 
@@ -282,10 +296,7 @@ class SACFunctions:
         :param n_actions: action dimension.
         :return: the state.
         """
-        key, actor_key, critic_key = jax.random.split(key, 3)
-        features = self.features(sample_obs)
-        actor_params = self.actor.init(actor_key, features)
-        critic_params = self.critic.init(critic_key, features, jnp.zeros((features.shape[0], n_actions)))
+        key, actor_params, critic_params = self.init_actor_critic(key, sample_obs, n_actions)
         log_ent_coef = jnp.asarray(self.init_log_ent_coef, jnp.float32)
         return SACState(
             actor=create_trainable(actor_params, self.actor_tx),
@@ -456,11 +467,4 @@ class SACFunctions:
         new_state = state.replace(
             actor=actor, critic=critic, critic_target=critic_target, log_ent_coef=log_ent_coef, n_updates=state.n_updates + 1
         )
-        metrics = {
-            "actor_loss": actor_loss,
-            "critic_loss": critic_loss,
-            "ent_coef": ent_coef,
-            "ent_coef_loss": ent_loss,
-            "policy_update": is_policy_step.astype(jnp.float32),
-        }
-        return new_state, metrics
+        return new_state, update_metrics(actor_loss, critic_loss, ent_coef, ent_loss, is_policy_step)

@@ -21,15 +21,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
-from sbx_fast.agents.state import Trainable, apply_gradients, create_trainable, soft_update
+from sbx_fast.agents.state import ObservationFeatures, Trainable, apply_gradients, create_trainable, soft_update
 from sbx_fast.common.buffers import Transitions
-from sbx_fast.common.preprocessing import preprocess_obs
 from sbx_fast.drivers.contract import MetricSpec
 from sbx_fast.nets.mlp import QEnsemble
 from sbx_fast.nets.policies import DeterministicActor
@@ -142,7 +140,7 @@ class TD3Config:
 
 
 @dataclass(frozen=True)
-class TD3Functions:
+class TD3Functions(ObservationFeatures):
     """TD3's init / act / update (an :class:`~sbx_fast.drivers.contract.OffPolicyCore`), built from networks,
     optimizers and a config (all static).
 
@@ -155,8 +153,6 @@ class TD3Functions:
     :param config: the static hyperparameters.
     """
 
-    observation_space: gym.Space
-    normalize_images: bool
     actor: DeterministicActor
     critic: QEnsemble
     actor_tx: optax.GradientTransformation
@@ -169,10 +165,6 @@ class TD3Functions:
         keys = {"actor_loss": "train/actor_loss", "critic_loss": "train/critic_loss"}
         return MetricSpec(keys, frozenset({"actor_loss"}), self.config.policy_delay, "policy_update")
 
-    def features(self, obs: Any) -> jax.Array:
-        """Observations as the networks read them (flattened, images scaled, Dict keys concatenated)."""
-        return preprocess_obs(obs, self.observation_space, self.normalize_images)
-
     def init(self, key: jax.Array, sample_obs: Any, n_actions: int) -> TD3State:
         """Fresh parameters, optimizer states, and targets equal to the online networks (as SB3 copies them).
 
@@ -181,10 +173,7 @@ class TD3Functions:
         :param n_actions: action dimension.
         :return: the state.
         """
-        key, actor_key, critic_key = jax.random.split(key, 3)
-        features = self.features(sample_obs)
-        actor_params = self.actor.init(actor_key, features)
-        critic_params = self.critic.init(critic_key, features, jnp.zeros((features.shape[0], n_actions)))
+        key, actor_params, critic_params = self.init_actor_critic(key, sample_obs, n_actions)
         return TD3State(
             actor=create_trainable(actor_params, self.actor_tx),
             actor_target=jax.tree_util.tree_map(jnp.copy, actor_params),  # own buffers: the state is donated
