@@ -12,7 +12,7 @@ import json
 import os
 import tempfile
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -68,6 +68,23 @@ DISABLED = 50
 
 # ``exclude`` as given to ``record``: one format name, several, or none.
 ExcludeArg = str | tuple[str, ...] | None
+
+
+def _log_at(level: int, name: str) -> Callable[..., None]:
+    """The method ``Logger.<name>(*args)``: ``log`` at one level.
+
+    :param level: the level (DEBUG, INFO, WARN or ERROR).
+    :param name: the method's name.
+    :return: the method.
+    """
+
+    def log_at(self, *args: Any) -> None:
+        self.log(*args, level=level)
+
+    log_at.__name__ = name
+    log_at.__qualname__ = f"Logger.{name}"
+    log_at.__doc__ = f"``log`` at the {name.upper()} level.\n\n:param args: the things to log"
+    return log_at
 
 
 class Logger:
@@ -167,37 +184,10 @@ class Logger:
         if self.level <= level:
             self._do_log(args)
 
-    def debug(self, *args: Any) -> None:
-        """
-        ``log`` at the DEBUG level.
-
-        :param args: the things to log
-        """
-        self.log(*args, level=DEBUG)
-
-    def info(self, *args: Any) -> None:
-        """
-        ``log`` at the INFO level.
-
-        :param args: the things to log
-        """
-        self.log(*args, level=INFO)
-
-    def warn(self, *args: Any) -> None:
-        """
-        ``log`` at the WARN level.
-
-        :param args: the things to log
-        """
-        self.log(*args, level=WARN)
-
-    def error(self, *args: Any) -> None:
-        """
-        ``log`` at the ERROR level.
-
-        :param args: the things to log
-        """
-        self.log(*args, level=ERROR)
+    debug = _log_at(DEBUG, "debug")
+    info = _log_at(INFO, "info")
+    warn = _log_at(WARN, "warn")
+    error = _log_at(ERROR, "error")
 
     def set_level(self, level: int) -> None:
         """
