@@ -72,17 +72,11 @@ def flat_obs_dim(space: gym.Space) -> int:
     :param space: the observation space.
     :return: the feature dimension.
     """
-    if isinstance(space, spaces.Box):
-        return int(np.prod(space.shape))
-    if isinstance(space, spaces.Discrete):
-        return int(space.n)
-    if isinstance(space, spaces.MultiDiscrete):
-        return int(np.sum(space.nvec))
-    if isinstance(space, spaces.MultiBinary):
-        return int(np.prod(space.shape))
     if isinstance(space, spaces.Dict):
         return sum(flat_obs_dim(sub) for sub in space.spaces.values())
-    raise UnsupportedSpaceError(f"Observation space {space} is not supported")
+    if not isinstance(space, SUPPORTED_OBS_SPACES):
+        raise UnsupportedSpaceError(f"Observation space {space} is not supported")
+    return get_flattened_obs_dim(space)
 
 
 def preprocess_obs(obs: Any, space: gym.Space, normalize_images: bool = True) -> jax.Array:

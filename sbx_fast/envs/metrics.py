@@ -34,8 +34,16 @@ __all__ = [
 Policy = Callable[[Any], np.ndarray]
 
 
+class _Evaluation:
+    """What every evaluation offers besides its fields."""
+
+    def as_dict(self) -> dict[str, float]:
+        """:return: the fields by name."""
+        return asdict(self)  # type: ignore[call-overload]
+
+
 @dataclass(frozen=True)
-class QuadrupedEvaluation:
+class QuadrupedEvaluation(_Evaluation):
     """
     :param mean_speed: mean over episodes of the trunk's forward displacement divided by the episode's
         duration (m/s); an episode that ends in a fall counts with its duration up to the fall
@@ -51,12 +59,9 @@ class QuadrupedEvaluation:
     mean_seconds: float
     n_episodes: int
 
-    def as_dict(self) -> dict[str, float]:
-        return asdict(self)
-
 
 @dataclass(frozen=True)
-class NeckEvaluation:
+class NeckEvaluation(_Evaluation):
     """
     :param success_rate: fraction of episodes that reached the target (10 mm and 5 degrees by default)
     :param mean_time_to_target: mean seconds to the target over the successful episodes (nan if none)
@@ -70,9 +75,6 @@ class NeckEvaluation:
     continuity_cost: float
     mean_return: float
     n_episodes: int
-
-    def as_dict(self) -> dict[str, float]:
-        return asdict(self)
 
 
 def _control_frequency(env: gym.Env) -> float:
