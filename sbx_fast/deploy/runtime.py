@@ -20,12 +20,19 @@ from typing import Any
 import numpy as np
 
 from sbx_fast.deploy.activations import NUMPY_ACTIVATIONS
+from sbx_fast.deploy.fast_path import build_fast_path
 from sbx_fast.deploy.policy_file import read_policy_file, validate_spec
 
 __all__ = ["NumpyPolicy", "draw_noise"]
 
 Array = np.ndarray
 _LOG_STD_MIN, _LOG_STD_MAX = -20.0, 2.0  # the SAC family's clip of the state-dependent log std
+
+
+def _clip(x: Array, low: Any, high: Any) -> Array:
+    """np.clip in place, as two ufunc calls (np.clip's dispatch costs several microseconds a call)."""
+    np.maximum(x, low, out=x)
+    return np.minimum(x, high, out=x)
 
 
 def _f32(arrays: dict[str, Array], name: str) -> Array:
@@ -100,7 +107,7 @@ class _ObservationPart:
             else:
                 z = np.asarray(arr, dtype=np.float64).reshape(batch, -1) - self.mean
                 z /= self.std
-                x = np.clip(z, -self.clip, self.clip).astype(np.float32)
+                x = _clip(z, -self.clip, self.clip).astype(np.float32)
             if self.scale is not None:
                 x *= np.float32(self.scale)
             return x
@@ -161,6 +168,9 @@ class NumpyPolicy:
         self._sde_std = _f32(arrays, spec["head"]["sde_std"]) if spec["head"].get("sde_std") else None
         if self._noise is not None and self._noise.get("held"):
             self.reset_noise()
+        # one observation of a deterministic Box-observation policy: preallocated buffers (sbx_fast.deploy.fast_path)
+        self._fast = build_fast_path(spec, arrays)
+        self._fast_shape = self._parts[0].shape
 
     @classmethod
     def load(cls, path: str | pathlib.Path, seed: int | None = None, sde_sample_freq: int = -1) -> NumpyPolicy:
@@ -188,7 +198,7 @@ class NumpyPolicy:
             if head.get("sde_std"):
                 return latent @ noise  # noise: gSDE's exploration matrix (sigma * N(0, 1))
             if state_log_std is not None:
-                std = np.exp(np.clip(state_log_std(latent), _LOG_STD_MIN, _LOG_STD_MAX))
+                std = np.exp(_clip(state_log_std(latent), _LOG_STD_MIN, _LOG_STD_MAX))
             else:
                 std = np.exp(param_log_std)
             return std * noise.reshape(out.shape)
@@ -197,7 +207,7 @@ class NumpyPolicy:
             out = mean(latent)
             if kind in ("squashed_gaussian", "gaussian", "tanh"):
                 if clip_mean is not None:
-                    np.clip(out, -clip_mean, clip_mean, out=out)
+                    _clip(out, -clip_mean, clip_mean)
                 if noise is not None:
                     out += gaussian_noise(latent, out, noise)
                 return out if kind == "gaussian" else np.tanh(out, out=out)
@@ -232,7 +242,7 @@ class NumpyPolicy:
                 a *= half_span  # low + (a + 1) (high - low) / 2
                 a += center
             if clip:
-                np.clip(a, low, high, out=a)
+                _clip(a, low, high)
             return a.reshape((a.shape[0], *shape)).astype(dtype, copy=False)
 
         return box_action
@@ -281,6 +291,10 @@ class NumpyPolicy:
             ``(batch, *spec["noise"]["shape"])``, or gSDE's ``spec["noise"]["shape"]``: a standard normal matrix).
         :return: the action in the env's action space (with the batch axis if the observation had one).
         """
+        if noise is None and self._fast is not None:
+            shape = observation.shape if type(observation) is np.ndarray else np.shape(observation)
+            if shape == self._fast_shape:
+                return self._fast(observation)
         x, batch, batched = self._features(observation)
         for layer in self._layers:
             x = layer(x)
