@@ -263,3 +263,47 @@ def test_sb3_test_envs():
     obs, _ = env.reset(seed=0)
     assert env.step(obs)[1] == 1.0
     assert FakeImageEnv(n_channels=3, channel_first=True).observation_space.shape == (3, 84, 84)
+
+
+def test_load_with_one_undecodable_entry_warns_and_loads_the_rest(make_env, tmp_path):
+    """Item 5 (test_save_load::test_load_invalid_object): one entry that cannot be decoded (here a class sbx_fast does
+    not restore from a file; in SB3's test a damaged pickle) gives a warning that points at custom_objects, and the
+    rest of the model loads; with custom_objects for that entry there is no warning."""
+    import json
+    import zipfile
+
+    path = tmp_path / "sac.zip"
+    model = _sac(make_env("box"), gamma=0.9)
+    model.save(path)
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(members["data"])
+    data["gamma"] = {":codec:": "ref", "name": "os.system"}  # not a name sbx_fast restores from a file
+    members["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, raw in members.items():
+            archive.writestr(name, raw)
+    with pytest.warns(UserWarning, match=r"custom_objects"):
+        loaded = SAC.load(path)
+    obs = np.zeros(3, np.float32)
+    assert np.array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert SAC.load(path, custom_objects=dict(gamma=0.9)).gamma == 0.9
+
+
+def test_schedules_as_sb3():
+    """Item 16 (test_utils::test_deprecated_schedules, test_save_load::test_save_load_clip_range_portable): the
+    learning rate and PPO's clip range are FloatSchedules returning Python floats; ConstantSchedule keeps ``val``;
+    the deprecated helpers warn."""
+    from sbx_fast.common.utils import ConstantSchedule, FloatSchedule, constant_fn, get_linear_fn, get_schedule_fn
+
+    model = PPO("MlpPolicy", "Pendulum-v1", learning_rate=lambda p: np.float64(p * 1e-3), n_steps=64, batch_size=64)
+    assert isinstance(model.lr_schedule, FloatSchedule) and type(model.lr_schedule(0.5)) is float
+    assert isinstance(model.clip_range, FloatSchedule) and model.clip_range.value_schedule.val == 0.2
+    inner = FloatSchedule(0.3)
+    assert FloatSchedule(inner).value_schedule is inner.value_schedule
+    assert ConstantSchedule(2.0)(0.1) == 2.0
+    for deprecated in (lambda: get_schedule_fn(0.1), lambda: get_linear_fn(1.0, 0.0, 0.5), lambda: constant_fn(1.0)):
+        with pytest.warns(UserWarning, match="deprecated"):
+            deprecated()

@@ -46,5 +46,10 @@ def check_same_structure(
         raise error(f"Parameter {path} should be an array, got a dict")
     if np.shape(current) != np.shape(new):
         raise error(f"Parameter {path} has shape {np.shape(new)}, expected {np.shape(current)}")
-    if check_dtypes and np.result_type(current) != np.result_type(new):
-        raise error(f"Parameter {path} has dtype {np.result_type(new)}, expected {np.result_type(current)}")
+    if check_dtypes and _dtype(current) != _dtype(new):
+        raise error(f"Parameter {path} has dtype {_dtype(new)}, expected {_dtype(current)}")
+
+
+def _dtype(value: Any) -> np.dtype:
+    # An array's own dtype: np.result_type(jax_array) is a deprecated implicit conversion in JAX.
+    return np.dtype(value.dtype) if hasattr(value, "dtype") else np.result_type(value)
