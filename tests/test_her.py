@@ -339,11 +339,11 @@ def test_dqn_without_relabelling_fails_bit_flipping():
 
 @pytest.mark.parametrize(
     "algo",
-    [SAC, *(pytest.param(a, marks=pytest.mark.expensive) for a in (TQC, DroQ, CrossQ, TD3, DDPG))],
+    [pytest.param(a, marks=pytest.mark.expensive) for a in (SAC, TQC, DroQ, CrossQ, TD3, DDPG)],
     ids=lambda a: a.__name__,
 )
 def test_every_off_policy_algorithm_trains_with_her(algo):
-    """The continuous ones (DQN: the tests above); the default run keeps SAC (each is a few seconds of compiling)."""
+    """The continuous ones (DQN: the tests above; each is a few seconds of compiling: -m expensive)."""
     env = make_vec_env(lambda: BitFlippingEnv(n_bits=4, continuous=True), 2)
     model = algo(
         "MultiInputPolicy",

@@ -13,16 +13,14 @@ EXCLUDED_FILES: dict[str, str] = {
     "test_distributions.py": "torch internals: SB3's common.distributions are torch distributions (sbx_fast's are flax/JAX)",
 }
 
-_TEST_ENVS = "not offered yet: SB3's test envs BitFlippingEnv and SimpleMultiObsEnv (common.envs)"
+_TEST_ENVS = "not offered yet: SB3's test env SimpleMultiObsEnv (common.envs)"
 
 # Skipped, with the reason.
 EXCLUDED: dict[str, list[str]] = {
     _TEST_ENVS: [
         "test_envs.py::test_custom_envs",
-        "test_envs.py::test_bit_flipping",
         "test_envs.py::test_common_failures_reset",
         "test_envs.py::test_common_failures_step",
-        "test_vec_monitor.py::test_vec_monitor_info_keywords",
         "test_callbacks.py::test_callbacks",
         "test_dict_env.py::*",
     ],
@@ -45,10 +43,9 @@ EXCLUDED: dict[str, list[str]] = {
     ],
     "declined: rollout_buffer_class / DictRolloutBuffer checks of SB3's A2C constructor (sbx_fast's rollout lives in the "
     "compiled rollout; its message differs)": ["test_buffers.py::test_custom_rollout_buffer"],
-    "not offered: HerReplayBuffer (another issue)": [
-        "test_her.py::*",
-        "test_vec_normalize.py::test_her_normalization",
-        "test_callbacks.py::test_eval_success_logging",
+    "the HER class SB3 removed in 2.1: its vendored stand-in (tests/sb3/_sb3_support.absent) does not carry SB3's "
+    "message; sbx_fast.HER's own error points to HerReplayBuffer (tests/test_sb3_paths.py)": [
+        "test_her.py::test_import_error"
     ],
     "not offered: Atari (make_atari_env and the Atari wrappers need ale-py and OpenCV, not in the test extra)": [
         "test_utils.py::test_make_atari_env",
@@ -97,6 +94,7 @@ NEEDS_TORCH: dict[str, list[str]] = {
         "test_sde.py::test_state_dependent_exploration_grad",
         "test_sde.py::test_sde_check",
         "test_gae.py::*",
+        "test_her.py::test_save_load",
     ],
 }
 
@@ -114,6 +112,14 @@ SLOW: dict[str, list[str]] = {
         "test_sde.py::*",
         "test_spaces.py::*",
         "test_tensorboard.py::*",
+        "test_her.py::test_her",
+        "test_her.py::test_multiprocessing",
+        "test_her.py::test_goal_selection_strategy",
+        "test_her.py::test_save_load_replay_buffer",
+        "test_her.py::test_full_replay_buffer",
+        "test_her.py::test_performance_her",
+        "test_vec_normalize.py::test_her_normalization",
+        "test_callbacks.py::test_eval_success_logging",
         "test_vec_monitor.py::test_vec_monitor_ppo",
         "test_vec_normalize.py::test_offpolicy_normalization",
         "test_vec_normalize.py::test_obs_rms_vec_normalize",

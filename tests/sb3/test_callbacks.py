@@ -7,12 +7,10 @@ import numpy as np
 import pytest
 th = optional_module('torch')
 
-from sbx_fast import A2C, DDPG, DQN, PPO, SAC, TD3
-HerReplayBuffer = absent('stable_baselines3', 'HerReplayBuffer')
+from sbx_fast import A2C, DDPG, DQN, PPO, SAC, TD3, HerReplayBuffer
 from sbx_fast.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback, EveryNTimesteps, LogEveryNTimesteps, StopTrainingOnMaxEpisodes, StopTrainingOnNoModelImprovement, StopTrainingOnRewardThreshold
 from sbx_fast.common.env_util import make_vec_env
-from sbx_fast.common.envs import IdentityEnv
-BitFlippingEnv = absent('stable_baselines3.common.envs', 'BitFlippingEnv')
+from sbx_fast.common.envs import BitFlippingEnv, IdentityEnv
 from sbx_fast.common.vec_env import DummyVecEnv, VecNormalize
 
 

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 th = optional_module('torch')
 
-from sbx_fast import DDPG, DQN, SAC, TD3
-HerReplayBuffer = absent('stable_baselines3', 'HerReplayBuffer')
+from sbx_fast import DDPG, DQN, SAC, TD3, HerReplayBuffer
 from sbx_fast.common.env_util import make_vec_env
-BitFlippingEnv = absent('stable_baselines3.common.envs', 'BitFlippingEnv')
+from sbx_fast.common.envs import BitFlippingEnv
 from sbx_fast.common.evaluation import evaluate_policy
 from sbx_fast.common.monitor import Monitor
 from sbx_fast.common.noise import NormalActionNoise

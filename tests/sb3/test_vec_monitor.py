@@ -10,7 +10,7 @@ import pandas
 import pytest
 
 from sbx_fast import PPO
-BitFlippingEnv = absent('stable_baselines3.common.envs.bit_flipping_env', 'BitFlippingEnv')
+from sbx_fast.common.envs.bit_flipping_env import BitFlippingEnv
 from sbx_fast.common.evaluation import evaluate_policy
 from sbx_fast.common.monitor import Monitor, get_monitor_files, load_results
 from sbx_fast.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize

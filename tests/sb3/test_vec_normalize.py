@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from sbx_fast import SAC, TD3
-HerReplayBuffer = absent('stable_baselines3', 'HerReplayBuffer')
+from sbx_fast import SAC, TD3, HerReplayBuffer
 from sbx_fast.common.envs import FakeImageEnv
 from sbx_fast.common.monitor import Monitor
 from sbx_fast.common.running_mean_std import RunningMeanStd
