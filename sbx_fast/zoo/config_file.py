@@ -9,6 +9,7 @@ here as the plain mapping it is, without PyYAML's unsafe loader (nothing in a fi
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Mapping
 from typing import Any
@@ -20,13 +21,16 @@ __all__ = ["dump_yaml", "is_run_config", "load_yaml", "read_hyperparameters", "s
 _ORDERED_DICT_TAG = "tag:yaml.org,2002:python/object/apply:collections.OrderedDict"
 
 
+@functools.cache
 def _loader() -> type:
     import yaml
 
-    class ZooLoader(yaml.SafeLoader):
+    base = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's when PyYAML has it: the same rules, faster
+
+    class ZooLoader(base):
         """PyYAML's safe loader, plus rl-zoo3's OrderedDict tag read as a mapping."""
 
-    def ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
+    def ordered_dict(loader: Any, node: Any) -> dict[str, Any]:
         pairs = loader.construct_sequence(node, deep=True)
         if len(pairs) == 1 and isinstance(pairs[0], list):  # apply:OrderedDict's single argument: the list of pairs
             pairs = pairs[0]
