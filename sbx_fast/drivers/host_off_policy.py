@@ -129,10 +129,11 @@ class HostOffPolicyDriver:
         # waits: an interrupt in between would lose the rows or leave the model with deleted buffers.
         with critical_section():
             buffer = model.replay_buffer
+            # Drawn before the staged rows are taken, so that a draw's error (HER: no finished episode yet) loses none.
+            drawn = buffer.draw_batches(gradient_steps, model.batch_size)  # None: sampled inside the call
             chunk, count, chunk_pos = buffer.take_chunk()
             next_obs, _ = batch_observation(model._last_obs, model.observation_space)
             counters = np.array([count, chunk_pos, buffer.pos, buffer.full, gradient_steps], np.int32)
-            drawn = buffer.draw_batches(gradient_steps, model.batch_size)  # None: sampled inside the call
             stats = norm_stats_from_env(model._vec_normalize_env)
             host_inputs, layout = pack((chunk, counters, np.float32(learning_rate), stats, next_obs, drawn))
             static_steps = gradient_steps if gradient_steps == self.static_steps else None
