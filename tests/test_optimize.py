@@ -82,6 +82,10 @@ def test_host_cmaes_improves_a_known_objective() -> None:
     assert len(result.candidates) == 5
     policy = result.policy()
     assert run_episode(TrackingEnv(), policy)[0] == pytest.approx(result.best_value)
+    with pytest.raises(ValueError, match=r"produces actions of shape \(3,\), TrackingEnv takes \(1,\)"):
+        optimize_host(TrackingEnv(), JointSpaceOscillator(n_joints=3), n_trials=1)
+    with pytest.raises(ValueError, match="n_trials"):
+        optimize_host(TrackingEnv(), TRACKER, n_trials=0)
 
 
 def test_batched_cmaes_improves_a_known_objective() -> None:

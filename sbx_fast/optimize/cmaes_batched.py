@@ -18,7 +18,14 @@ from typing import Any
 import numpy as np
 
 from sbx_fast.optimize.objective import objective_of
-from sbx_fast.optimize.result import OptimizationResult, denormalize, distributions, normalize, top_candidates
+from sbx_fast.optimize.result import (
+    OptimizationResult,
+    check_action_shape,
+    denormalize,
+    distributions,
+    normalize,
+    top_candidates,
+)
 from sbx_fast.oscillators.base import Oscillator
 
 __all__ = ["optimize_batched", "default_population_size"]
@@ -81,6 +88,7 @@ def optimize_batched(
     size = int(population_size or default_population_size(n))
     if size < 2:
         raise ValueError(f"population_size must be at least 2, got {size}")
+    check_action_shape(oscillator, (env.action_size,), type(env).__name__)
     task = getattr(env, "task", None)
     objective = objective_of(task)
     dt = float(getattr(getattr(task, "config", None), "control_dt", 0.0) or getattr(env, "dt", 1.0 / 60.0))

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from sbx_fast.optimize.objective import objective_of, run_episode
-from sbx_fast.optimize.result import OptimizationResult, distributions, top_candidates
+from sbx_fast.optimize.result import OptimizationResult, check_action_shape, distributions, top_candidates
 from sbx_fast.oscillators.base import Oscillator
 from sbx_fast.oscillators.policy import OscillatorPolicy
 
@@ -83,6 +83,7 @@ def optimize_host(
     if int(n_trials) != n_trials or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials}")
     unwrapped = getattr(env, "unwrapped", env)
+    check_action_shape(oscillator, env.action_space.shape, type(unwrapped).__name__)
     task = getattr(unwrapped, "task", None)
     objective = objective_of(task)
     dt = float(getattr(getattr(task, "config", None), "control_dt", 0.0) or getattr(unwrapped, "dt", 1.0 / 60.0))

@@ -13,7 +13,15 @@ from sbx_fast.optimize.objective import Objective
 from sbx_fast.oscillators.base import Oscillator
 from sbx_fast.oscillators.policy import OscillatorPolicy
 
-__all__ = ["Candidate", "OptimizationResult", "distributions", "top_candidates", "normalize", "denormalize"]
+__all__ = [
+    "Candidate",
+    "OptimizationResult",
+    "check_action_shape",
+    "distributions",
+    "top_candidates",
+    "normalize",
+    "denormalize",
+]
 
 
 @dataclass(frozen=True)
@@ -75,6 +83,18 @@ class OptimizationResult:
 
     def best_params_dict(self) -> dict[str, float]:
         return dict(zip(self.oscillator.param_names, self.best_params.tolist(), strict=True))
+
+
+def check_action_shape(oscillator: Oscillator, shape: tuple[int, ...], env_name: str) -> None:
+    """
+    :raises ValueError: when the oscillator's actions do not fit an env's action shape
+    """
+    produced = np.shape(oscillator.action(np, oscillator.defaults, oscillator.initial_phase(np)))
+    if tuple(produced) != tuple(shape):
+        raise ValueError(
+            f"{type(oscillator).__name__} produces actions of shape {produced}, {env_name} takes {tuple(shape)}: "
+            "build the oscillator for this env (OscillatorPolicy.for_env, or n_joints=the action's length)"
+        )
 
 
 def distributions(oscillator: Oscillator) -> dict[str, Any]:
