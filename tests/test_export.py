@@ -22,18 +22,11 @@ from sbx_fast.deploy import NumpyPolicy, PolicyFileError, load_policy
 N_OBS = 1000
 
 
-class DictEnv(gym.Env):
-    """Every observation kind in one Dict, and an asymmetric Box action (the rescaling shows)."""
+class SpacesEnv(gym.Env):
+    """Observations drawn from ``observation_space``; any action space."""
 
-    observation_space = spaces.Dict(
-        {
-            "pos": spaces.Box(-2.0, 2.0, (3,), np.float32),
-            "mode": spaces.Discrete(3),
-            "flags": spaces.MultiBinary(2),
-            "grid": spaces.MultiDiscrete([2, 3]),
-        }
-    )
-    action_space = spaces.Box(np.array([-1.0, 0.0], np.float32), np.array([2.0, 5.0], np.float32))
+    def __init__(self, observation_space: spaces.Space, action_space: spaces.Space) -> None:
+        self.observation_space, self.action_space = observation_space, action_space
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -41,6 +34,26 @@ class DictEnv(gym.Env):
 
     def step(self, action):
         return self.observation_space.sample(), 0.0, False, False, {}
+
+
+IMAGE = spaces.Box(0, 255, (6, 6, 1), np.uint8)  # an image space: the policies divide it by 255
+
+
+class DictEnv(SpacesEnv):
+    """Every observation kind in one Dict, and an asymmetric Box action (the rescaling shows)."""
+
+    OBSERVATIONS = spaces.Dict(
+        {
+            "pos": spaces.Box(-2.0, 2.0, (3,), np.float32),
+            "mode": spaces.Discrete(3),
+            "flags": spaces.MultiBinary(2),
+            "grid": spaces.MultiDiscrete([2, 3]),
+        }
+    )
+    ACTIONS = spaces.Box(np.array([-1.0, 0.0], np.float32), np.array([2.0, 5.0], np.float32))
+
+    def __init__(self, action_space: spaces.Space | None = None) -> None:
+        super().__init__(self.OBSERVATIONS, self.ACTIONS if action_space is None else action_space)
 
 
 def _scale_params(model, name: str, factor: float) -> None:
@@ -118,10 +131,14 @@ def _make(name: str):
         return PPO("MlpPolicy", "CartPole-v1", seed=9, **PPO_KW)
     if name == "ppo_gsde":
         return PPO("MlpPolicy", "Pendulum-v1", use_sde=True, seed=10, **PPO_KW)
-    if name == "a2c":
-        return A2C("MlpPolicy", "CartPole-v1", n_steps=8, policy_kwargs=dict(net_arch=[16], activation_fn="relu"), seed=11)
+    if name == "a2c":  # image observations (divided by 255), MultiBinary actions (Bernoulli head)
+        env = SpacesEnv(IMAGE, spaces.MultiBinary(3))
+        return A2C("MlpPolicy", env, n_steps=8, policy_kwargs=dict(net_arch=[16], activation_fn="relu"), seed=11)
+    if name == "ppo_multidiscrete":  # Dict observations, MultiDiscrete actions
+        env = DictEnv(spaces.MultiDiscrete([3, 4]))
+        return PPO("MultiInputPolicy", env, seed=13, **dict(PPO_KW, policy_kwargs=dict(net_arch=[16], activation_fn="gelu")))
     if name == "sac_dict":
-        venv = _vec_normalize(DictEnv, norm_obs_keys=["pos"], clip_obs=2.0)
+        venv = _vec_normalize(lambda: DictEnv(), norm_obs_keys=["pos"], clip_obs=2.0)
         return SAC("MultiInputPolicy", venv, seed=12, **dict(OFF, policy_kwargs=dict(net_arch=[32, 32], activation_fn="elu")))
     raise KeyError(name)
 
@@ -140,6 +157,7 @@ CONFIGS = [
     "ppo_discrete",
     "ppo_gsde",
     "a2c",
+    "ppo_multidiscrete",
     "sac_dict",
 ]
 _MODELS: dict[str, object] = {}
@@ -264,7 +282,7 @@ def test_sampling_discrete_follows_the_softmax(tmp_path):
     np.testing.assert_allclose(frequencies, probs, atol=0.015)  # 4 standard errors of 20000 draws
 
 
-@pytest.mark.parametrize("name", ["sac", "sac_gsde", "ppo_gsde", "ppo_discrete", "sac_dict"])
+@pytest.mark.parametrize("name", ["sac", "sac_gsde", "ppo_gsde", "ppo_discrete", "a2c", "ppo_multidiscrete", "sac_dict"])
 def test_onnx_sampling_equals_numpy_sampling(name, tmp_path):
     pytest.importorskip("onnxruntime")
     model = model_for(name)
