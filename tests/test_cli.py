@@ -14,8 +14,8 @@ import pytest
 from sbx_fast.cli import CliError, main, parse_hyperparams
 
 TINY = [
-    "--timesteps", "300", "--eval-freq", "150", "--eval-episodes", "1",
-    "--hyperparams", "learning_starts=100", "batch_size=32", "policy_kwargs=dict(net_arch=[32, 32])",
+    "--timesteps", "300", "--eval-freq", "150", "--eval-episodes", "1", "--save-freq", "150", "--progress",
+    "--hyperparams", "learning_starts=100", "batch_size=32", "policy_kwargs:dict(net_arch=[32, 32], activation_fn=nn.ReLU)",
 ]  # fmt: skip
 RUN = os.path.join("sac", "Pendulum-v1_1")
 
@@ -166,3 +166,62 @@ def test_algorithms_register_by_being_exported(monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setattr(sbx_fast, "TQC", TQC, raising=False)
     assert resolve_algo("tqc") is TQC
     assert resolve_algo("SAC") is sbx_fast.SAC
+
+
+def _parameters(path: str) -> list[np.ndarray]:
+    import jax
+
+    from sbx_fast import SAC
+
+    return [np.asarray(leaf) for leaf in jax.tree_util.tree_leaves(SAC.load(path).state)]
+
+
+def test_a_run_reproduces_from_its_config_bit_for_bit(trained: tuple[str, str], tmp_path) -> None:
+    log_folder, _ = trained
+    params = os.path.join(log_folder, RUN, "Pendulum-v1")
+    with open(os.path.join(params, "config.yml")) as f:
+        config = f.read()
+    assert "activation_fn=th.nn.ReLU" in config and "n_timesteps: 20000" in config  # the file's budget; -n in args.yml
+    status, out, err = _run(["train", "--conf-file", os.path.join(params, "config.yml"), "-f", str(tmp_path),
+                             "--verbose", "0"])  # fmt: skip
+    assert status == 0, err
+    assert "300 steps" in out  # args.yml's -n 300, seed 0, evaluation settings
+    again = os.path.join(str(tmp_path), RUN)
+    for original, copy in zip(_parameters(os.path.join(log_folder, RUN, "Pendulum-v1.zip")),
+                              _parameters(os.path.join(again, "Pendulum-v1.zip")), strict=True):  # fmt: skip
+        np.testing.assert_array_equal(original, copy)
+    np.testing.assert_array_equal(np.load(os.path.join(log_folder, RUN, "evaluations.npz"))["results"],
+                                  np.load(os.path.join(again, "evaluations.npz"))["results"])  # fmt: skip
+
+
+def test_enjoy_runs_steps_and_checkpoints(trained: tuple[str, str]) -> None:
+    log_folder, _ = trained
+    assert os.path.isfile(os.path.join(log_folder, RUN, "rl_model_150_steps.zip"))
+    status, out, err = _run(["enjoy", "-f", log_folder, "--algo", "sac", "--env", "Pendulum-v1", "-n", "450",
+                             "--no-render", "--load-checkpoint", "150"])  # fmt: skip
+    assert status == 0, err
+    assert "rl_model_150_steps.zip" in out and out.count("Episode Reward:") == 2
+    assert "over 2 episodes (deterministic)" in out
+    status, out, err = _run(["enjoy", "-f", log_folder, "--load-last-checkpoint", "--no-render", "-n", "10"])
+    assert status == 0 and "rl_model_300_steps.zip" in out and "no episode ended in 10 steps" in out
+    status, _, err = _run(["enjoy", "-f", log_folder, "--load-checkpoint", "7", "--no-render"])
+    assert status == 2 and "rl_model_7_steps.zip" in err
+
+
+def test_record_video(trained: tuple[str, str], tmp_path) -> None:
+    pytest.importorskip("imageio")
+    pytest.importorskip("imageio_ffmpeg")
+    log_folder, _ = trained
+    status, out, err = _run(["record-video", "-f", log_folder, "-n", "30", "-o", str(tmp_path), "--load-best"])
+    assert status == 0, err
+    (video,) = tmp_path.glob("*.mp4")
+    assert video.stat().st_size > 1000 and "30 frames at 30 fps" in out
+
+
+def test_continue_training_a_trained_agent(trained: tuple[str, str], tmp_path) -> None:
+    log_folder, _ = trained
+    agent = os.path.join(log_folder, RUN, "Pendulum-v1.zip")
+    status, out, err = _run(["train", "-i", agent, "-n", "100", "--eval-freq", "-1", "--eval-episodes", "1",
+                             "-f", str(tmp_path), "--verbose", "0"])  # fmt: skip
+    assert status == 0, err
+    assert "400 steps" in out  # the 300 it had, and 100 more
