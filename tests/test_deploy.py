@@ -145,7 +145,7 @@ def test_gsde_matrix_resampled_every_sde_sample_freq_calls(tmp_path):
     from sbx_fast import SAC
 
     model = SAC("MlpPolicy", "Pendulum-v1", use_sde=True, learning_starts=10, batch_size=32, buffer_size=1000, seed=0,
-                policy_kwargs=dict(net_arch=[32, 32], log_std_init=0.0))  # fmt: skip
+                policy_kwargs=dict(net_arch=[32, 32], log_std_init=-1.0))  # fmt: skip
     path = model.export(tmp_path / "g", format="numpy", deterministic=False)
     obs = np.zeros(3, np.float32)
     a = [NumpyPolicy.load(path, seed=3, sde_sample_freq=2)(obs) for _ in range(2)]

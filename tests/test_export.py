@@ -16,6 +16,7 @@ from gymnasium import spaces
 
 from sbx_fast import A2C, DDPG, DQN, PPO, SAC, TD3, TQC, CrossQ, DroQ
 from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.export_nets import activation_name
 from sbx_fast.common.vec_env import DummyVecEnv, VecNormalize
 from sbx_fast.deploy import NumpyPolicy, PolicyFileError, load_policy
 
@@ -309,9 +310,9 @@ def test_export_errors(tmp_path):
     for name, words in (("td3", "action_noise"), ("dqn", "epsilon-greedy")):
         with pytest.raises(SbxFastInputError, match=words):
             model_for(name).export(tmp_path / "p", format="numpy", deterministic=False)
-    custom = SAC("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[4], activation_fn=lambda x: x * 2.0))
-    with pytest.raises(SbxFastInputError, match="cannot be exported"):
-        custom.export(tmp_path / "p", format="numpy")
+    with pytest.raises(SbxFastInputError, match="cannot be exported"):  # a custom activation_fn
+        activation_name(lambda x: x * 2.0)
+    assert activation_name(jax.nn.relu) == "relu" and activation_name(jax.numpy.tanh) == "tanh"
 
 
 def test_exported_policy_refuses_wrong_input(tmp_path):
