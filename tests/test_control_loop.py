@@ -68,6 +68,15 @@ def test_an_overrun_is_counted_and_skipped_or_caught_up(mode):
     np.testing.assert_allclose(report.policy[3], 0.05, atol=1e-5)
 
 
+def test_action_latency_in_control_steps():
+    clock = FakeClock()
+    loop, _ = _loop(clock, dict.fromkeys(range(20), 0.004))  # 4 ms of policy work a tick, at 50 Hz (20 ms)
+    report = loop.run(max_ticks=20)
+    assert report.action_latency_steps() == 0  # 0.2 periods
+    assert report.action_latency_steps(actuation_delay_s=0.02) == 1  # 1.2 periods
+    assert report.action_latency_steps(actuation_delay_s=0.03) == 2  # 1.7 periods
+
+
 def test_stop_and_errors():
     clock = FakeClock()
     loop, actions = _loop(clock, {})

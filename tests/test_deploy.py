@@ -155,3 +155,21 @@ def test_gsde_matrix_resampled_every_sde_sample_freq_calls(tmp_path):
     np.testing.assert_array_equal(actions[0], actions[1])
     assert not np.allclose(actions[1], actions[2])
     np.testing.assert_array_equal(actions[2], actions[3])
+
+
+def test_command_line_info_latency_and_to_onnx(tmp_path, capsys):
+    from sbx_fast.deploy.__main__ import main
+
+    spec, arrays = _hand_spec("tanh", np.random.default_rng(2))
+    path = write_policy_file(tmp_path / "p", spec, arrays)
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "hand policy, deterministic" in out and "dense 4 -> 8" in out and "action: box (2,)" in out
+    assert main(["latency", str(path), "--calls", "50"]) == 0
+    assert "50 calls: p50" in capsys.readouterr().out
+    pytest.importorskip("onnxruntime")
+    from sbx_fast.deploy.onnx_policy import OnnxPolicy
+
+    assert main(["to-onnx", str(path)]) == 0
+    obs = np.random.default_rng(3).normal(size=(16, 4)).astype(np.float32)
+    np.testing.assert_allclose(OnnxPolicy(tmp_path / "p.onnx")(obs), NumpyPolicy.load(path)(obs), rtol=0, atol=1e-5)

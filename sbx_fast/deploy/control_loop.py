@@ -23,8 +23,11 @@ The simulated counterpart: :class:`GymRobot` gives a gymnasium env (e.g. ``sbx_f
 same read / write interface, stepping it once per tick, in real time. The action then acts from the env's next
 step on; a real robot's extra delay between the command and its effect (bus, servo firmware) is what the envs'
 ``action_latency`` knob simulates, in whole control steps: train with
-``action_latency = round(measured command-to-effect delay * rate_hz)`` (0 when the busy time and the actuation
-delay together stay within one period), so that the policy learns the delay it will meet on the robot.
+``action_latency = report.action_latency_steps(actuation_delay_s)`` (the measured delay from reading the sensors to
+the action's effect, in periods, rounded: 0 while it stays a small part of one period), so that the policy learns
+the delay it will meet on the robot. In such a loop the policy runs with cold caches (its weights leave the CPU's
+caches during the sleep between ticks), so its latency there is higher than a benchmark's back-to-back calls:
+the report measures the one that counts.
 """
 
 from __future__ import annotations
@@ -90,6 +93,17 @@ class LoopReport:
             for label, q in (("p50", 50), ("p99", 99), ("max", 100)):
                 out[f"{name}_{label}_us"] = float(np.percentile(us, q)) if len(us) else math.nan
         return out
+
+    def action_latency_steps(self, actuation_delay_s: float = 0.0) -> int:
+        """The envs' ``action_latency`` (whole control steps) that simulates this loop: the median time from reading
+        the observation to the action taking effect (the tick's busy time plus the actuator's own delay), in periods.
+
+        :param actuation_delay_s: the robot's delay from receiving a command to acting on it (bus, servo firmware).
+        :return: the number of control steps to train with (``gym.make(env_id, action_latency=...)``).
+        """
+        if not self.ticks:
+            raise ValueError("No ticks were run: run() the loop first")
+        return int(round((float(np.median(self.busy)) + actuation_delay_s) * self.rate_hz))
 
     def table(self) -> str:
         """The summary as a markdown table."""
