@@ -16,7 +16,10 @@ env's wrappers do in between:
 Formats: ``"numpy"`` (an ``.npz`` of the arrays and a JSON description, run by :class:`sbx_fast.deploy.NumpyPolicy`,
 numpy only) and ``"onnx"`` (written with the ``onnx`` package, checked with onnxruntime when it is installed:
 ``pip install "sbx_fast[export]"``). A stochastic ONNX policy takes the standard noise as its second input,
-``noise`` (see :func:`sbx_fast.deploy.onnx_graph.onnx_model`); the numpy runtime draws it itself.
+``noise`` (see :func:`sbx_fast.deploy.onnx_graph.onnx_model`); the numpy runtime draws it itself. The arrays are
+float32 (VecNormalize's statistics float64, as VecNormalize computes); a model trained with bf16 matmuls
+(``policy_kwargs=dict(dtype="bfloat16")``) is exported in float32, so its exported actions differ from its
+``predict()`` by bf16's rounding.
 """
 
 from __future__ import annotations
