@@ -221,8 +221,9 @@ def test_record_video(trained: tuple[str, str], tmp_path) -> None:
 def test_continue_training_a_trained_agent(trained: tuple[str, str], tmp_path) -> None:
     log_folder, _ = trained
     agent = os.path.join(log_folder, RUN, "Pendulum-v1.zip")
+    # learning_starts overrides the saved one (rl-zoo3 passes the hyperparameters to load): no update to compile
     status, out, err = _run(["train", "-i", agent, "-n", "100", "--eval-freq", "-1", "--eval-episodes", "1",
-                             "-f", str(tmp_path), "--verbose", "0"])  # fmt: skip
+                             "-f", str(tmp_path), "--verbose", "0", "-params", "learning_starts:10000"])  # fmt: skip
     assert status == 0, err
     assert "400 steps" in out  # the 300 it had, and 100 more
 
@@ -231,7 +232,7 @@ def test_normalized_runs_keep_and_reload_their_statistics(tmp_path) -> None:
     # no gradient step (learning_starts beyond the budget): what is tested is VecNormalize's file, cheaply
     argv = ["train", "-n", "60", "--eval-freq", "30", "--eval-episodes", "1", "-f", str(tmp_path), "--verbose", "0",
             "-params", "learning_starts:1000", "normalize:dict(norm_reward=True)", "policy_kwargs:dict(net_arch=[8])",
-            ]  # fmt: skip
+            "--env-kwargs", "g:9.0"]  # fmt: skip
     status, out, err = _run(argv)
     assert status == 0, err
     stats = tmp_path / RUN / "Pendulum-v1" / "vecnormalize.zip"
@@ -240,6 +241,7 @@ def test_normalized_runs_keep_and_reload_their_statistics(tmp_path) -> None:
 
     loaded = VecNormalize.load(str(stats), DummyVecEnv([lambda: __import__("gymnasium").make("Pendulum-v1")]))
     assert loaded.obs_rms.count > 60 and loaded.gamma == 0.99  # the algorithm's gamma, as rl-zoo3 passes it
+    assert (tmp_path / RUN / "Pendulum-v1" / "env_kwargs.yml").read_text() == "g: 9.0\n"
     status, enjoyed, err = _run(["enjoy", "-f", str(tmp_path), "--eval-episodes", "1", "--no-render"])
     assert status == 0, err
     assert _return_of(enjoyed) == _return_of(out)  # the same normalized observations as train's final evaluation
