@@ -142,6 +142,8 @@ def _objective(args: argparse.Namespace, algo_cls: type, base: dict[str, Any], s
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
         hyperparams = {**base, **convert_params(args.algo, sample_params(trial, space))}
         settings = preprocess_hyperparams(hyperparams, n_timesteps)
+        if args.env_kwargs is not None:  # the command line's, over the file's
+            settings.env_kwargs = dict(args.env_kwargs)
         seed = args.seed + trial.number  # rl-zoo3 leaves trials unseeded; here a study replays
         env = build_env(args.env, settings, settings.n_envs, seed, vec_env=args.vec_env)
         eval_env = build_env(args.env, settings, args.n_eval_envs, seed + EVAL_SEED_OFFSET, eval_env=True,
