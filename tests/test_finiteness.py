@@ -160,3 +160,10 @@ class _DictActionEnv(NanAndInfEnv):
     def __init__(self) -> None:
         super().__init__()
         self.action_space = spaces.Dict({"a": spaces.Box(-1, 1, (1,))})
+
+
+def test_explained_variance_is_a_diagnostic_not_a_loss():
+    """NaN explained variance (constant returns, as SB3 logs it) is not divergence; a NaN loss beside it still is."""
+    state = {"w": jnp.ones(3)}
+    assert int(nonfinite_code({"explained_variance": jnp.float32(jnp.nan), "loss": jnp.float32(1.0)}, state)) == 0
+    assert int(nonfinite_code({"explained_variance": jnp.float32(jnp.nan), "loss": jnp.float32(jnp.nan)}, state)) == 1

@@ -154,12 +154,12 @@ def test_attribute_access_of_a_missing_name_is_an_attribute_error_with_the_messa
 
 def test_from_import_in_a_function_and_from_a_package():
     def import_inside():
-        from sbx_fast.common.vec_env import VecFrameStack  # noqa: F401
+        from sbx_fast.common.vec_env import VecVideoRecorder  # noqa: F401
 
-    with pytest.raises(NotOfferedImportError, match=r"stable_baselines3\.common\.vec_env\.VecFrameStack"):
+    with pytest.raises(NotOfferedImportError, match=r"stable_baselines3\.common\.vec_env\.VecVideoRecorder"):
         import_inside()
-    with pytest.raises(NotOfferedImportError, match=r"stable_baselines3\.common\.envs\.SimpleMultiObsEnv: "):
-        _from_import("sbx_fast.common.envs", "SimpleMultiObsEnv")
+    with pytest.raises(NotOfferedImportError, match=r"stable_baselines3\.common\.env_util\.make_atari_env: "):
+        _from_import("sbx_fast.common.env_util", "make_atari_env")
 
 
 def test_unknown_names_keep_python_errors():

@@ -114,18 +114,6 @@ NO_ATARI = (
     "does the usual Atari preprocessing"
 )
 VEC_WRAPPERS = {
-    "VecFrameStack": (
-        "not implemented yet; gymnasium.wrappers.FrameStackObservation (FrameStack before gymnasium 1.0) stacks the "
-        "frames of each env, e.g. make_vec_env(env_id, wrapper_class=FrameStackObservation, wrapper_kwargs=...)"
-    ),
-    "StackedObservations": "not implemented yet (it is VecFrameStack's helper); see VecFrameStack",
-    "VecTransposeImage": (
-        "sbx_fast has no CNN policies, so images are never transposed: its MLP policies flatten image observations"
-    ),
-    "VecExtractDictObs": (
-        "not implemented yet; policy='MultiInputPolicy' reads Dict observations, or wrap each env in a "
-        "gymnasium.ObservationWrapper that returns the entry you want"
-    ),
     "VecVideoRecorder": "not implemented yet; gymnasium.wrappers.RecordVideo records the episodes of one env",
 }
 SB3_TEST_ENVS = (

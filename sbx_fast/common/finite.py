@@ -150,9 +150,15 @@ def checked_parameters(state: Any) -> Any:
     return jax.tree_util.tree_map(lambda node: node.params if is_trainable(node) else node, state, is_leaf=is_trainable)
 
 
+# Metrics that are diagnostics, not losses: NaN by definition in healthy training (the explained variance of
+# constant returns, as SB3 logs it), so never a sign of divergence.
+DIAGNOSTIC_METRICS = frozenset({"explained_variance"})
+
+
 def nonfinite_code(metrics: Any, state: Any) -> Any:
     """One int32 scalar (traced): bit 1 if a metric (a loss) is not finite, bit 2 if a parameter of ``state`` is
     not (every floating leaf of :func:`checked_parameters`). One fused reduction, in the training call itself.
+    The :data:`DIAGNOSTIC_METRICS` of a dict of metrics are not checked.
 
     :param metrics: the metrics of the phase (a pytree of arrays).
     :param state: the new state.
@@ -166,6 +172,8 @@ def nonfinite_code(metrics: Any, state: Any) -> Any:
             return jnp.bool_(False)
         return jnp.logical_not(jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in leaves])))
 
+    if isinstance(metrics, dict):
+        metrics = {name: value for name, value in metrics.items() if name not in DIAGNOSTIC_METRICS}
     return any_bad(metrics).astype(jnp.int32) * LOSSES + any_bad(checked_parameters(state)).astype(jnp.int32) * PARAMETERS
 
 
@@ -176,7 +184,8 @@ def describe_code(code: int, metrics: dict[str, Any] | None = None, keys: Any = 
     if code & LOSSES:
         names = []
         for name, value in (metrics or {}).items():
-            if name != "nonfinite" and not np.all(np.isfinite(np.asarray(value, np.float64))):
+            checked = name != "nonfinite" and name not in DIAGNOSTIC_METRICS
+            if checked and not np.all(np.isfinite(np.asarray(value, np.float64))):
                 names.append((keys or {}).get(name, name))
         parts.append("the training loss" + (f" ({', '.join(names)})" if names else "es"))
     if code & PARAMETERS:

@@ -13,30 +13,12 @@ EXCLUDED_FILES: dict[str, str] = {
     "test_distributions.py": "torch internals: SB3's common.distributions are torch distributions (sbx_fast's are flax/JAX)",
 }
 
-_TEST_ENVS = "not offered yet: SB3's test env SimpleMultiObsEnv (common.envs)"
-
 # Skipped, with the reason.
 EXCLUDED: dict[str, list[str]] = {
-    _TEST_ENVS: [
-        "test_envs.py::test_custom_envs",
-        "test_envs.py::test_common_failures_reset",
-        "test_envs.py::test_common_failures_step",
-        "test_callbacks.py::test_callbacks",
-        "test_dict_env.py::*",
-    ],
     "not offered yet: CnnPolicy (NatureCNN, image preprocessing, VecTransposeImage use by the algorithms)": [
         "test_cnn.py::*",
         "test_save_load.py::test_save_load_env_cnn",
     ],
-    "not offered yet: VecFrameStack and StackedObservations (frame stacking)": [
-        "test_vec_stacked_obs.py::*",
-        "test_vec_normalize.py::test_sync_vec_normalize",
-        "test_vec_envs.py::test_framestack_vecenv",
-        "test_vec_envs.py::test_vecenv_custom_calls[[]VecFrameStack-*",
-        "test_vec_envs.py::test_vecenv_terminal_obs[[]VecFrameStack-*",
-        "test_vec_envs.py::test_vec_env_is_wrapped",
-    ],
-    "not offered yet: VecExtractDictObs": ["test_vec_extract_dict_obs.py::*"],
     "declined: replay-buffer storage dtypes (_maybe_cast_dtype); sbx_fast's buffers live on the device in the compute "
     "dtype, so that the compiled training step samples them without a host round trip": [
         "test_buffers.py::test_buffer_dtypes"

@@ -10,9 +10,7 @@ from gymnasium import spaces
 from sbx_fast import A2C, DQN, PPO, SAC, TD3
 from sbx_fast.common.envs import FakeImageEnv
 from sbx_fast.common.preprocessing import is_image_space, is_image_space_channels_first
-from sbx_fast.common.vec_env import DummyVecEnv, VecNormalize, is_vecenv_wrapped
-VecFrameStack = absent('stable_baselines3.common.vec_env', 'VecFrameStack')
-VecTransposeImage = absent('stable_baselines3.common.vec_env', 'VecTransposeImage')
+from sbx_fast.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize, VecTransposeImage, is_vecenv_wrapped
 
 
 @pytest.mark.parametrize("model_class", [A2C, PPO, SAC, TD3, DQN])

@@ -7,11 +7,9 @@ from gymnasium import spaces
 from sbx_fast import A2C, DDPG, DQN, PPO, SAC, TD3
 from sbx_fast.common.env_checker import check_env
 from sbx_fast.common.env_util import make_vec_env
-from sbx_fast.common.envs import BitFlippingEnv
-SimpleMultiObsEnv = absent('stable_baselines3.common.envs', 'SimpleMultiObsEnv')
+from sbx_fast.common.envs import BitFlippingEnv, SimpleMultiObsEnv
 from sbx_fast.common.evaluation import evaluate_policy
-from sbx_fast.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
-VecFrameStack = absent('stable_baselines3.common.vec_env', 'VecFrameStack')
+from sbx_fast.common.vec_env import DummyVecEnv, SubprocVecEnv, VecFrameStack, VecNormalize
 
 
 class DummyDictEnv(gym.Env):

@@ -8,8 +8,7 @@ import pytest
 from gymnasium import spaces
 
 from sbx_fast.common.env_checker import check_env
-from sbx_fast.common.envs import BitFlippingEnv, FakeImageEnv, IdentityEnv, IdentityEnvBox, IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
-SimpleMultiObsEnv = absent('stable_baselines3.common.envs', 'SimpleMultiObsEnv')
+from sbx_fast.common.envs import BitFlippingEnv, FakeImageEnv, IdentityEnv, IdentityEnvBox, IdentityEnvMultiBinary, IdentityEnvMultiDiscrete, SimpleMultiObsEnv
 
 ENV_CLASSES = [
     BitFlippingEnv,

@@ -14,8 +14,7 @@ from gymnasium import spaces
 from sbx_fast import PPO
 from sbx_fast.common.env_util import make_vec_env
 from sbx_fast.common.monitor import Monitor
-from sbx_fast.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
-VecFrameStack = absent('stable_baselines3.common.vec_env', 'VecFrameStack')
+from sbx_fast.common.vec_env import DummyVecEnv, SubprocVecEnv, VecFrameStack, VecNormalize
 VecVideoRecorder = absent('stable_baselines3.common.vec_env', 'VecVideoRecorder')
 
 try:

@@ -3,8 +3,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sbx_fast import PPO
-from sbx_fast.common.vec_env import VecEnv, VecMonitor
-VecExtractDictObs = absent('stable_baselines3.common.vec_env', 'VecExtractDictObs')
+from sbx_fast.common.vec_env import VecEnv, VecExtractDictObs, VecMonitor
 
 
 class DictObsVecEnv(VecEnv):

@@ -11,8 +11,7 @@ from sbx_fast import SAC, TD3, HerReplayBuffer
 from sbx_fast.common.envs import FakeImageEnv
 from sbx_fast.common.monitor import Monitor
 from sbx_fast.common.running_mean_std import RunningMeanStd
-from sbx_fast.common.vec_env import DummyVecEnv, VecNormalize, sync_envs_normalization, unwrap_vec_normalize
-VecFrameStack = absent('stable_baselines3.common.vec_env', 'VecFrameStack')
+from sbx_fast.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize, sync_envs_normalization, unwrap_vec_normalize
 
 ENV_ID = "Pendulum-v1"
 

@@ -2,7 +2,7 @@ from ._sb3_support import absent, optional_module  # noqa: F401 (added by vendor
 import numpy as np
 from gymnasium import spaces
 
-StackedObservations = absent('stable_baselines3.common.vec_env.stacked_observations', 'StackedObservations')
+from sbx_fast.common.vec_env.stacked_observations import StackedObservations
 
 compute_stacking = StackedObservations.compute_stacking
 NUM_ENVS = 2

@@ -1,10 +1,9 @@
 """SB3's ``common.envs``: the small test environments of SB3's own test suite.
 
-The identity envs, ``FakeImageEnv`` and ``BitFlippingEnv`` (:mod:`sbx_fast.envs.bit_flipping`) are here;
-``SimpleMultiObsEnv`` is not yet (its name raises an error that says so).
+The identity envs, ``FakeImageEnv``, ``BitFlippingEnv`` (:mod:`sbx_fast.envs.bit_flipping`) and
+``SimpleMultiObsEnv`` (a grid world with Dict observations of a vector and an image).
 """
 
-from sbx_fast.common._compat import SB3_TEST_ENVS, missing_names
 from sbx_fast.common.envs.bit_flipping_env import BitFlippingEnv
 from sbx_fast.common.envs.identity_env import (
     FakeImageEnv,
@@ -13,6 +12,7 @@ from sbx_fast.common.envs.identity_env import (
     IdentityEnvMultiBinary,
     IdentityEnvMultiDiscrete,
 )
+from sbx_fast.common.envs.multi_input_envs import SimpleMultiObsEnv
 
 __all__ = [
     "BitFlippingEnv",
@@ -21,6 +21,5 @@ __all__ = [
     "IdentityEnvBox",
     "IdentityEnvMultiBinary",
     "IdentityEnvMultiDiscrete",
+    "SimpleMultiObsEnv",
 ]
-
-__getattr__ = missing_names(__name__, dict.fromkeys(("SimpleMultiObsEnv",), SB3_TEST_ENVS))

@@ -17,10 +17,14 @@ from sbx_fast.common.vec_env.base_vec_env import (
     is_vec_env_like,
 )
 from sbx_fast.common.vec_env.dummy_vec_env import DummyVecEnv
+from sbx_fast.common.vec_env.stacked_observations import StackedObservations
 from sbx_fast.common.vec_env.subproc_vec_env import SubprocVecEnv
 from sbx_fast.common.vec_env.vec_check_nan import VecCheckNan
+from sbx_fast.common.vec_env.vec_extract_dict_obs import VecExtractDictObs
+from sbx_fast.common.vec_env.vec_frame_stack import VecFrameStack
 from sbx_fast.common.vec_env.vec_monitor import VecMonitor
 from sbx_fast.common.vec_env.vec_normalize import VecNormalize
+from sbx_fast.common.vec_env.vec_transpose import VecTransposeImage
 
 VecEnvWrapperT = TypeVar("VecEnvWrapperT", bound=VecEnvWrapper)
 
@@ -98,6 +102,7 @@ def sync_envs_normalization(env: VecEnv, eval_env: VecEnv) -> None:
 __all__ = [
     "CloudpickleWrapper",
     "DummyVecEnv",
+    "StackedObservations",
     "SubprocVecEnv",
     "VecCheckNan",
     "VecEnv",
@@ -105,8 +110,11 @@ __all__ = [
     "VecEnvObs",
     "VecEnvStepReturn",
     "VecEnvWrapper",
+    "VecExtractDictObs",
+    "VecFrameStack",
     "VecMonitor",
     "VecNormalize",
+    "VecTransposeImage",
     "is_vec_env_like",
     "is_vecenv_wrapped",
     "make_vec_env",

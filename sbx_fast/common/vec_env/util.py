@@ -3,6 +3,7 @@ Tuple...), and reaching through an env's gymnasium wrappers (``is_wrapped``, att
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any, TypeVar
 
@@ -181,3 +182,17 @@ def is_image_space(observation_space: spaces.Space) -> bool:
         and bool(np.all(observation_space.low == 0))
         and bool(np.all(observation_space.high == 255))
     )
+
+
+def is_image_space_channels_first(observation_space: spaces.Box) -> bool:
+    """
+    Whether an image space is channel-first (C, H, W): its smallest dimension comes first (SB3's heuristic; a
+    smallest dimension in the middle warns and counts as channel-last).
+
+    :param observation_space: an image space (see :func:`is_image_space`)
+    :return: True for channel-first, False for channel-last (H, W, C)
+    """
+    smallest = int(np.argmin(observation_space.shape))
+    if smallest == 1:
+        warnings.warn("Treating image space as channels-last, while second dimension was smallest of the three.", stacklevel=2)
+    return smallest == 0
