@@ -447,7 +447,8 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         :param allow_pickle: also load the pickled buffers of sbx_fast 0.1. Unpickling runs code stored in the file:
             only for files you trust (without it, such a file is an error that says so).
         """
-        candidates = [c for c in (self.replay_buffer_class, type(self.replay_buffer)) if isinstance(c, type)]
+        current = getattr(self, "replay_buffer", None)  # SB3's tests `del model.replay_buffer` before loading
+        candidates = [c for c in (self.replay_buffer_class, type(current)) if isinstance(c, type)]
         buffer = load_buffer(path, allow_pickle=allow_pickle, candidates=candidates)
         if not isinstance(buffer, ReplayBuffer):
             raise SbxFastInputError(f"{path!s} does not hold an sbx_fast ReplayBuffer (got {type(buffer).__name__})")
