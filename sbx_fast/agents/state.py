@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from sbx_fast.common.preprocessing import preprocess_obs
+from sbx_fast.common.preprocessing import obs_storage_spec, preprocess_obs
 from sbx_fast.nets.policies import set_learning_rate
 
 
@@ -76,6 +76,21 @@ class ObservationFeatures:
         :return: shape (batch, n_features).
         """
         return preprocess_obs(obs, self.observation_space, self.normalize_images)
+
+    def sample_observation(self) -> Any:
+        """A batch of one zero observation as the replay buffer stores it (what the model's ``init`` is shaped
+        with), made with jax.numpy so that a compiled program can re-initialise networks (``param_resets``).
+
+        :return: an array of shape (1, *obs_shape), or a dict of them for Dict spaces.
+        """
+
+        def zeros(spec: Any) -> Any:
+            if isinstance(spec, dict):
+                return {key: zeros(sub) for key, sub in spec.items()}
+            shape, dtype = spec
+            return jnp.zeros((1, *shape), dtype)
+
+        return zeros(obs_storage_spec(self.observation_space))
 
     def init_actor_critic(self, key: jax.Array, sample_obs: Any, n_actions: int) -> tuple[jax.Array, Any, Any]:
         """An actor's and a critic's initial flax variables (the subclass's fields ``actor`` and

@@ -103,6 +103,11 @@ class OffPolicyCore(Protocol):
         """gSDE only: fresh exploration matrices, one per env."""
         ...
 
+    def reset_networks(self, state: Any) -> Any:
+        """``param_resets`` only (the model's attribute): the state with re-initialised networks, same structure
+        (traced inside the training call, under a ``lax.cond`` on the reset flag)."""
+        ...
+
 
 @runtime_checkable
 class OnPolicyCore(Protocol):

@@ -47,7 +47,7 @@ from sbx_fast.drivers.contract import LearnCall
 from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
 from sbx_fast.drivers.host_off_policy import HostOffPolicyDriver
 from sbx_fast.drivers.schedule import learning_rates_after
-from sbx_fast.drivers.train_call import NONFINITE, train_phase
+from sbx_fast.drivers.train_call import NONFINITE, reset_due_traced, train_phase
 from sbx_fast.drivers.train_log import phase_means, record_train_metrics
 from sbx_fast.envs.batched import BatchedJaxEnv
 from sbx_fast.envs.jax_env import State
@@ -83,6 +83,7 @@ class Clock(struct.PyTreeNode):
     pos: jax.Array  # int32: ring write position of the replay buffer
     full: jax.Array  # bool: whether the ring has wrapped
     prefetched: jax.Array  # bool: the last step ended with a training phase, so carry.action is fresh
+    resets_done: jax.Array | None = None  # int32 with param_resets (model.reset_idx), else None (nothing in the program)
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,7 @@ class OffPolicySpec:
     :param handle_timeouts: store time-outs apart from terminations (bootstrap truncated episodes).
     :param low: lower action bounds (float32).
     :param high: upper action bounds (float32).
+    :param param_resets: env steps of SBX's network resets (see :func:`sbx_fast.drivers.train_call.reset_due`); ().
     """
 
     fns: Any
@@ -113,6 +115,7 @@ class OffPolicySpec:
     handle_timeouts: bool
     low: np.ndarray = field(repr=False)
     high: np.ndarray = field(repr=False)
+    param_resets: tuple[int, ...] = ()
 
 
 def off_policy_chunk(
@@ -136,7 +139,9 @@ def off_policy_chunk(
     n_actions = low.shape[-1]
     buffer_size = carry.data.actions.shape[0]
 
-    def train(algo: Any, data: ReplayData, clock: Clock, lr: jax.Array, obs: Any) -> tuple[Any, dict, jax.Array]:
+    def train(
+        algo: Any, data: ReplayData, clock: Clock, lr: jax.Array, obs: Any, reset: jax.Array | None = None
+    ) -> tuple[Any, dict, jax.Array]:
         # The transition is in the storage already: the phase inserts an empty chunk (a no-op XLA removes).
         empty = _row(carry, obs, carry.action, carry.env)
         state, _, metrics, actions = train_phase(
@@ -155,6 +160,7 @@ def off_policy_chunk(
             lr,
             None,
             obs,
+            reset=reset,
         )[:4]  # (state, data, metric means, next actions[, gSDE matrices])
         return state, metrics, actions
 
@@ -225,9 +231,13 @@ def off_policy_chunk(
         data = insert_chunk(carry.data, row, active.astype(jnp.int32), clock.pos)
         do_train = active & (clock_after.rollout_steps % spec.train_freq == 0)
         do_train = do_train & (clock_after.num_timesteps > spec.learning_starts) & (spec.gradient_steps > 0)
+        reset = None
+        if spec.param_resets:  # shared by the seeds (the clock is): a real branch inside the phase
+            reset = do_train & reset_due_traced(spec.param_resets, clock.resets_done, clock_after.num_timesteps)
+            clock_after = clock_after.replace(resets_done=clock.resets_done + reset.astype(jnp.int32))
 
         def with_training(algo: Any) -> tuple[Any, dict, jax.Array]:
-            return train(algo, data, clock_after, lr, light.env.obs)
+            return train(algo, data, clock_after, lr, light.env.obs, reset)
 
         def without(algo: Any) -> tuple[Any, dict, jax.Array]:
             return algo, zero_metrics, light.action
@@ -321,11 +331,22 @@ def make_spec(model: Any) -> OffPolicySpec:
         handle_timeouts=bool(model.replay_buffer.handle_timeout_termination),
         low=np.asarray(space.low, np.float32).reshape(-1),
         high=np.asarray(space.high, np.float32).reshape(-1),
+        param_resets=tuple(getattr(model, "param_resets", None) or ()),
     )
 
 
 def _same_spec(a: OffPolicySpec, b: OffPolicySpec) -> bool:
-    fields = ("fns", "env", "batch_size", "gamma", "n_steps", "learning_starts", "train_freq", "gradient_steps")
+    fields = (
+        "fns",
+        "env",
+        "batch_size",
+        "gamma",
+        "n_steps",
+        "learning_starts",
+        "train_freq",
+        "gradient_steps",
+        "param_resets",
+    )
     return all(getattr(a, f) is getattr(b, f) or getattr(a, f) == getattr(b, f) for f in fields) and (
         a.handle_timeouts == b.handle_timeouts and np.array_equal(a.low, b.low) and np.array_equal(a.high, b.high)
     )
@@ -390,6 +411,7 @@ def learn_off_policy(model: Any, call: LearnCall) -> Any:
         pos=jnp.int32(buffer.pos),
         full=jnp.bool_(buffer.full),
         prefetched=jnp.bool_(False),
+        resets_done=jnp.int32(model.reset_idx) if run.spec.param_resets else None,
     )
     callback.on_training_start(locals(), globals())
     remaining = -(-(total_timesteps - model.num_timesteps) // n_envs)
@@ -407,6 +429,8 @@ def learn_off_policy(model: Any, call: LearnCall) -> Any:
             model.state = carry.algo
             buffer.data = carry.data
             buffer.pos, buffer.full = int(clock.pos), bool(clock.full)
+            if clock.resets_done is not None:
+                model.reset_idx = int(clock.resets_done)
         trained = np.asarray(trained)
         if trained.any():
             _record_train(model, records.metrics, trained, lrs, spec.gradient_steps, delay)

@@ -29,6 +29,7 @@ from sbx_fast.drivers.train_call import (
     compile_acting,
     matrices_for_batch,
     policy_steps_in,
+    reset_due,
     train_phase_packed,
 )
 from sbx_fast.drivers.train_log import record_train_metrics
@@ -133,7 +134,12 @@ class HostOffPolicyDriver:
             drawn = buffer.draw_batches(gradient_steps, model.batch_size)  # None: sampled inside the call
             chunk, count, chunk_pos = buffer.take_chunk()
             next_obs, _ = batch_observation(model._last_obs, model.observation_space)
-            counters = np.array([count, chunk_pos, buffer.pos, buffer.full, gradient_steps], np.int32)
+            counters = [count, chunk_pos, buffer.pos, buffer.full, gradient_steps]
+            reset = False
+            if getattr(model, "param_resets", None):  # the reset flag travels as a sixth counter (see train_phase_packed)
+                reset = reset_due(model.param_resets, model.reset_idx, model.num_timesteps)
+                counters.append(int(reset))
+            counters = np.array(counters, np.int32)
             stats = norm_stats_from_env(model._vec_normalize_env)
             host_inputs, layout = pack((chunk, counters, np.float32(learning_rate), stats, next_obs, drawn))
             static_steps = gradient_steps if gradient_steps == self.static_steps else None
@@ -144,7 +150,7 @@ class HostOffPolicyDriver:
             policy_steps = policy_steps_in(model._n_updates, gradient_steps, delay)
             flat_state, spec = model._state.flat()
             ahead = None
-            if self.act_ahead and not _actor_changes(model, gradient_steps, delay):
+            if self.act_ahead and not _actor_changes(model, gradient_steps, delay) and not reset:
                 # The actor leaves this phase as it enters it: draw the next action from it now, so the next env step
                 # need not wait for the updates and the host's work overlaps them (see act_after_updates).
                 ahead = self.jit_act_ahead(spec, flat_state, next_obs, np.int32(gradient_steps))
@@ -152,6 +158,8 @@ class HostOffPolicyDriver:
                 layout, static_steps, spec, flat_state, buffer.data, host_inputs, model._sde_noise
             )
             model._state.set_flat(flat_state, spec)
+            if reset:
+                model.reset_idx += 1
             if model.use_sde:
                 model._sde_noise, model._sde_resample, model._sde_noise_fresh = sde_noise, False, True
             actions = actions if ahead is None else ahead

@@ -168,6 +168,7 @@ def train_seeds(
         pos=jnp.int32(0),
         full=jnp.bool_(False),
         prefetched=jnp.bool_(False),
+        resets_done=jnp.int32(0) if spec.param_resets else None,
     )
     shardings = _seed_sharding(axes, carry, len(seeds)) if shard else None
     if shardings is not None:
@@ -207,6 +208,8 @@ def train_seeds(
         model.replay_buffer.pos, model.replay_buffer.full = int(clock.pos), bool(clock.full)
         model.num_timesteps = done_steps * n_envs
         model._n_updates = n_phases * spec.gradient_steps
+        if clock.resets_done is not None:
+            model.reset_idx = int(clock.resets_done)
         model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
         model.env = BatchedJaxEnv(env, n_envs)
         model.env.states = own.env

@@ -53,9 +53,10 @@ def train_phase(
     sde_noise: jax.Array | None = None,
     static_steps: int | None = None,
     drawn: DrawnBatches | None = None,
+    reset: jax.Array | None = None,
 ) -> tuple[Any, ReplayData, dict[str, jax.Array], jax.Array, jax.Array | None]:
-    """Insert the staged transitions, run ``gradient_steps`` updates, then draw the exploration action for
-    the envs' current observations with the new actor (pure; compiled by the driver).
+    """Insert the staged transitions, (with ``reset``) re-initialise the networks, run ``gradient_steps`` updates, then
+    draw the exploration action for the envs' current observations with the new actor (pure; compiled by the driver).
 
     Drawing that action here saves the rollout's next ``predict()`` call, a separate device dispatch
     that would otherwise wait for these updates anyway. With gSDE that action is the first of the next rollout,
@@ -83,10 +84,14 @@ def train_phase(
         the loop then has a fixed trip count (see :func:`sbx_fast.drivers.host_off_policy.static_loop_length`).
     :param drawn: minibatches the buffer drew on the host (Hindsight Experience Replay: rows, new goals and
         rewards; see ``ReplayBuffer.draw_batches``), one per gradient step; None to sample on the device.
+    :param reset: ``param_resets`` only: a traced bool, whether this phase starts with ``fns.reset_networks`` (one
+        ``lax.cond``: a reset never recompiles); None (no resets configured) adds nothing to the program.
     :return: (state, storage, metrics averaged over the updates (plus ``NONFINITE``), actions in [-1, 1] for
         ``next_obs``, the fresh gSDE matrices or None).
     """
     data = insert_chunk(data, chunk, chunk_count, chunk_pos)
+    if reset is not None:
+        state = jax.lax.cond(reset, fns.reset_networks, lambda s: s, state)
 
     def minibatch(step: jax.Array, sample_key: jax.Array) -> Any:
         if drawn is not None:
@@ -121,6 +126,30 @@ def train_phase(
         sde_noise = fns.sample_exploration_noise(actor_variables, noise_key, sde_noise.shape[0])
         actions = fns.act(actor_variables, next_obs, act_key, False, matrices_for_batch(sde_noise, next_obs))
     return state.replace(key=key), data, means, actions, sde_noise
+
+
+def reset_due(param_resets: list[int] | None, resets_done: int, num_timesteps: int) -> bool:
+    """SBX's rule for ``param_resets``, checked at each training call: reset when the env step count has reached
+    the next listed one (at most one reset per call; the list in increasing order).
+
+    :param param_resets: the env steps of the resets, or None.
+    :param resets_done: how many have been done.
+    :param num_timesteps: the env steps so far.
+    :return: whether this training call resets.
+    """
+    return bool(param_resets) and resets_done < len(param_resets) and num_timesteps >= param_resets[resets_done]
+
+
+def reset_due_traced(param_resets: tuple[int, ...], resets_done: jax.Array, num_timesteps: jax.Array) -> jax.Array:
+    """:func:`reset_due` on traced counters (the device driver's clock).
+
+    :param param_resets: the env steps of the resets (static, not empty).
+    :param resets_done: int32 scalar.
+    :param num_timesteps: int32 scalar.
+    :return: bool scalar.
+    """
+    thresholds = jnp.asarray((*param_resets, 2**31 - 1), jnp.int32)  # the sentinel is never reached
+    return (resets_done < len(param_resets)) & (num_timesteps >= thresholds[jnp.minimum(resets_done, len(param_resets))])
 
 
 def policy_steps_in(done: int, steps: int, delay: int) -> int:
@@ -170,14 +199,15 @@ def train_phase_packed(
     :mod:`sbx_fast.common.host_transfer`).
 
     :param layout: the buffer's layout (static): it packs (chunk, counters, learning_rate, stats, next_obs, drawn),
-        counters being int32 [chunk_count, chunk_pos, pos, full, gradient_steps], drawn the host-drawn minibatches
-        or None (see :func:`train_phase`).
+        counters being int32 [chunk_count, chunk_pos, pos, full, gradient_steps] and, with ``param_resets``, a sixth,
+        the reset flag; drawn the host-drawn minibatches or None (see :func:`train_phase`).
     :param host_inputs: the packed buffer.
     :param static_steps: as in :func:`train_phase`.
     :return: as :func:`train_phase`.
     """
     chunk, counters, learning_rate, stats, next_obs, drawn = unpack(host_inputs, layout)
     chunk_count, chunk_pos, pos, full, gradient_steps = (counters[i] for i in range(5))
+    reset = counters[5] != 0 if counters.shape[0] > 5 else None  # the layout is static: so is this test
     return train_phase(
         fns,
         batch_size,
@@ -197,6 +227,7 @@ def train_phase_packed(
         sde_noise,
         static_steps,
         drawn,
+        reset,
     )
 
 

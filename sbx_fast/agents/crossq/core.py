@@ -104,7 +104,7 @@ class CrossQFunctions(SACFunctions):
         :param state: the current state.
         :param batch: a minibatch.
         :param key: PRNG key of the action samples.
-        :param learning_rate: learning rate of all three optimizers (traced).
+        :param learning_rate: learning rate of the three optimizers (traced; the critics' is ``qf_learning_rate`` if set).
         :param step: index of this step within the training phase (unused: no target networks).
         :return: (new state, metrics dict of scalars; ``policy_update`` is 1 where the actor was updated).
         """
@@ -138,7 +138,7 @@ class CrossQFunctions(SACFunctions):
         (critic_loss, critic_batch_stats), critic_grad = jax.value_and_grad(critic_objective, has_aux=True)(
             state.critic.params
         )
-        critic = apply_gradients(state.critic, critic_grad, self.critic_tx, learning_rate)
+        critic = apply_gradients(state.critic, critic_grad, self.critic_tx, cfg.critic_learning_rate(learning_rate))
         updated_critic = {**critic.params, "batch_stats": critic_batch_stats}
 
         # 3. Policy steps: actor in training mode, alpha's step, then the actor's through the critics in eval mode.

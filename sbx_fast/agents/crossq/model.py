@@ -19,6 +19,7 @@ from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.nets.batch_renorm import BRNQEnsemble, BRNSquashedGaussianActor
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
+from sbx_fast.nets.simba import BRNOptions, SimbaActor, SimbaQEnsemble, check_simba_arch
 
 # ---------------------------------------------------------------------------------------------
 # The SB3-shaped shell
@@ -51,7 +52,8 @@ class CrossQ(SAC):
     :param policy_kwargs: network options: those of SAC (net_arch default dict(pi=[256, 256], qf=[1024, 1024]);
         optimizer_kwargs default betas (0.5, 0.999) for Adam/AdamW) plus sb3-contrib's batch_norm (True),
         batch_norm_momentum (0.01), batch_norm_eps (0.001), renorm_warmup_steps (100 000), and
-        actor_batch_norm (None: as batch_norm; False keeps BatchRenorm in the critics only).
+        actor_batch_norm (None: as batch_norm; False keeps BatchRenorm in the critics only). With "SimbaPolicy"
+        (SBX's), residual blocks whose normalisation is BatchRenorm (also on the input), AdamW by default.
     """
 
     algo_name: ClassVar[str] = "CrossQ"
@@ -63,7 +65,7 @@ class CrossQ(SAC):
         super().__init__(learning_rate=learning_rate, policy_delay=policy_delay, tau=1.0, **kwargs)
 
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
-        kwargs = dict(self.policy_kwargs)
+        kwargs = self._policy_kwargs_with_defaults()
         if kwargs.get("net_arch") is None:
             kwargs["net_arch"] = {"pi": [256, 256], "qf": [1024, 1024]}
         spec = parse_off_policy_kwargs(kwargs, extra_keys=_BN_KEYS, use_sde=self.use_sde)
@@ -99,6 +101,23 @@ class CrossQ(SAC):
         batch_norm, actor_batch_norm, brn = self._batch_renorm_options(spec)
         kwargs = self._function_kwargs(spec)
         n_actions = action_dim(self.action_space)
+        if self._simba():
+            # SBX's SimbaCrossQPolicy: BatchRenorm in place of every layer norm, and on the input; without batch_norm
+            # (actor_batch_norm) that network keeps SimBa's layer normalisation.
+            options = BRNOptions(**brn)
+            actor_arch, critic_arch = check_simba_arch(spec.pi_arch, "pi"), check_simba_arch(spec.qf_arch, "qf")
+            kwargs["actor"] = SimbaActor(
+                actor_arch,
+                n_actions,
+                spec.activation_fn,
+                brn=options if actor_batch_norm else None,
+                dtype=spec.dtype,
+                **spec.actor_sde_kwargs(),
+            )
+            kwargs["critic"] = SimbaQEnsemble(
+                critic_arch, spec.n_critics, spec.activation_fn, brn=options if batch_norm else None, dtype=spec.dtype
+            )
+            return CrossQFunctions(**kwargs)
         kwargs["actor"] = BRNSquashedGaussianActor(
             spec.pi_arch,
             n_actions,

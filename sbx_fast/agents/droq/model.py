@@ -11,7 +11,7 @@ from sbx_fast.agents.droq.core import (
 from sbx_fast.agents.sac.model import SAC
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.signature import extends
-from sbx_fast.nets.mlp import DROPOUT_RNGS, QEnsemble
+from sbx_fast.nets.mlp import DROPOUT_RNGS
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
 
 
@@ -32,7 +32,8 @@ class DroQ(SAC):
     :param actor_q_reduction: how the actor loss combines the critics: "mean" (default, the paper) or
         "min" (SAC's and SBX's DroQ configuration).
     :param policy_kwargs: network options: those of SAC plus dropout_rate (0.01), layer_norm (True) and
-        dropout_rng ("hash" or "threefry": how the dropout masks are drawn).
+        dropout_rng ("hash" or "threefry": how the dropout masks are drawn). With "SimbaPolicy" the dropout follows
+        each residual block and layer normalisation is always on, as in SBX's SimbaPolicy.
     """
 
     algo_name: ClassVar[str] = "DroQ"
@@ -48,7 +49,7 @@ class DroQ(SAC):
 
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
         return parse_off_policy_kwargs(
-            self.policy_kwargs, extra_keys=("dropout_rate", "layer_norm", "dropout_rng"), use_sde=self.use_sde
+            self._policy_kwargs_with_defaults(), extra_keys=("dropout_rate", "layer_norm", "dropout_rng"), use_sde=self.use_sde
         )
 
     def _build_functions(self, spec: OffPolicyNetSpec) -> DroQFunctions:
@@ -64,13 +65,7 @@ class DroQ(SAC):
         if dropout_rng not in DROPOUT_RNGS:
             raise SbxFastInputError(f"policy_kwargs dropout_rng must be one of {DROPOUT_RNGS}, got {dropout_rng!r}")
         kwargs = self._function_kwargs(spec)
-        kwargs["critic"] = QEnsemble(
-            spec.qf_arch,
-            spec.n_critics,
-            spec.activation_fn,
-            use_layer_norm=bool(layer_norm),
-            dropout_rate=dropout_rate,
-            dtype=spec.dtype,
-            dropout_rng=dropout_rng,
+        kwargs["critic"] = self._critic_network(
+            spec, use_layer_norm=bool(layer_norm), dropout_rate=dropout_rate, dropout_rng=dropout_rng
         )
         return DroQFunctions(**kwargs, actor_q_reduction=getattr(self, "actor_q_reduction", "mean"))

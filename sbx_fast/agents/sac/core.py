@@ -252,6 +252,8 @@ class SACConfig:
     :param target_entropy: target entropy of the temperature loss.
     :param learn_ent_coef: whether alpha is learned ("auto") or fixed.
     :param policy_delay: update the actor and alpha every this many critic updates.
+    :param qf_learning_rate: the critics' own constant learning rate (SBX's ``qf_learning_rate``); None: the
+        learning rate passed to :meth:`SACFunctions.update` (the schedule's), as for the actor.
     """
 
     tau: float
@@ -259,6 +261,15 @@ class SACConfig:
     target_entropy: float
     learn_ent_coef: bool
     policy_delay: int = 1
+    qf_learning_rate: float | None = None
+
+    def critic_learning_rate(self, learning_rate: jax.Array) -> jax.Array:
+        """The critics' learning rate of a step: ``qf_learning_rate`` if set, else ``learning_rate``.
+
+        :param learning_rate: the step's learning rate (traced).
+        :return: the critics' learning rate.
+        """
+        return learning_rate if self.qf_learning_rate is None else jnp.float32(self.qf_learning_rate)
 
 
 @dataclass(frozen=True)
@@ -306,6 +317,22 @@ class SACFunctions(ObservationFeatures):
             key=key,
             n_updates=jnp.zeros((), jnp.int32),
         )
+
+    def reset_networks(self, state: Any) -> Any:
+        """SBX's ``param_resets``: the state with fresh networks, drawn from a split of ``state.key`` (pure, traceable:
+        the drivers call it inside the compiled training call).
+
+        Everything but the entropy coefficient is re-initialised as :meth:`init` makes it: the actor and the critics
+        with their optimizer states, the target critics (copies of the new critics) and, for CrossQ, the running
+        statistics. The entropy coefficient and its optimizer state, the update counter and the key stream go on, as
+        in SBX (whose ``_maybe_reset_params`` rebuilds the policy, not the entropy coefficient).
+
+        :param state: the state.
+        :return: the state after the reset (same structure, shapes and dtypes).
+        """
+        key, init_key = jax.random.split(state.key)
+        fresh = self.init(init_key, self.sample_observation(), self.actor.action_dim)
+        return fresh.replace(log_ent_coef=state.log_ent_coef, key=key, n_updates=state.n_updates)
 
     def act(
         self, actor_params: Any, obs: Any, key: jax.Array, deterministic: bool, exploration_mat: jax.Array | None = None
@@ -402,7 +429,7 @@ class SACFunctions(ObservationFeatures):
         :param state: the current state.
         :param batch: a minibatch.
         :param key: PRNG key for the action samples (and dropout masks).
-        :param learning_rate: learning rate of all three optimizers (traced).
+        :param learning_rate: learning rate of the three optimizers (traced; the critics' is ``qf_learning_rate`` if set).
         :param step: index of this step within the training phase (target_update_interval counts it).
         :return: (new state, metrics dict of scalars; ``policy_update`` is 1 where the actor was updated).
         """
@@ -432,7 +459,7 @@ class SACFunctions(ObservationFeatures):
             return self.critic_loss(self.critic_values(critic_params, obs, batch.actions, key_critic), target)
 
         critic_loss, critic_grad = jax.value_and_grad(critic_objective)(state.critic.params)
-        critic = apply_gradients(state.critic, critic_grad, self.critic_tx, learning_rate)
+        critic = apply_gradients(state.critic, critic_grad, self.critic_tx, cfg.critic_learning_rate(learning_rate))
 
         # 2. Entropy coefficient and actor (through the updated critics), on policy steps.
         def policy_step(operand: tuple[Trainable, Trainable]) -> tuple[tuple[Trainable, Trainable], tuple[jax.Array, ...]]:

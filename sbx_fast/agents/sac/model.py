@@ -25,6 +25,7 @@ from sbx_fast.nets.policies import (
     make_optimizer,
     parse_off_policy_kwargs,
 )
+from sbx_fast.nets.simba import SIMBA_POLICY, SimbaActor, SimbaQEnsemble, check_simba_arch, simba_policy_kwargs
 
 # ---------------------------------------------------------------------------------------------
 # The SB3-shaped shell
@@ -57,6 +58,47 @@ def parse_ent_coef(ent_coef: str | float) -> tuple[bool, float]:
     return False, value
 
 
+def check_qf_learning_rate(qf_learning_rate: Any) -> float | None:
+    """SBX's ``qf_learning_rate``: None, or a constant float >= 0 (SBX has no schedule for it).
+
+    :param qf_learning_rate: the user's value.
+    :return: None or the float.
+    """
+    if qf_learning_rate is None:
+        return None
+    if callable(qf_learning_rate) or isinstance(qf_learning_rate, bool):
+        raise SbxFastInputError(
+            f"qf_learning_rate must be a float (a constant: SBX has no schedule for it) or None, got {qf_learning_rate!r}"
+        )
+    try:
+        value = float(qf_learning_rate)
+    except (TypeError, ValueError) as e:
+        raise SbxFastInputError(f"qf_learning_rate must be a float or None, got {qf_learning_rate!r}") from e
+    if not (np.isfinite(value) and value >= 0.0):
+        raise SbxFastInputError(f"qf_learning_rate must be a finite float >= 0, got {qf_learning_rate!r}")
+    return value
+
+
+def check_param_resets(param_resets: Any) -> list[int] | None:
+    """SBX's ``param_resets``: None, or env step counts in increasing order.
+
+    :param param_resets: the user's value.
+    :return: None or a list of ints.
+    """
+    if param_resets is None:
+        return None
+    if isinstance(param_resets, (str, bytes)) or not hasattr(param_resets, "__iter__"):
+        raise SbxFastInputError(
+            f"param_resets must be a list of env step counts (e.g. [50_000, 100_000]) or None, got {param_resets!r}"
+        )
+    steps = list(param_resets)
+    if not all(isinstance(t, (int, np.integer)) and not isinstance(t, bool) and 0 <= t < 2**31 for t in steps):
+        raise SbxFastInputError(f"param_resets must hold ints in [0, 2**31), got {steps!r}")
+    if any(b <= a for a, b in zip(steps[:-1], steps[1:], strict=True)):
+        raise SbxFastInputError(f"param_resets must be in increasing order (each step once), got {steps!r}")
+    return [int(t) for t in steps]
+
+
 def sde_config(spec: OffPolicyNetSpec) -> GSDEConfig | None:
     """gSDE's options for the SAC family (None without ``use_sde``): squashed, and ``learn_features=True`` as SB3's
     SAC actor sets it (the features the noise is linear in are trained through the noise and sigma_hat).
@@ -76,8 +118,9 @@ class SAC(OffPolicyAlgorithm):
     Same constructor, defaults and behaviour as ``stable_baselines3.SAC``; the update is a
     compiled JAX function and all gradient steps of a training phase run in one call.
 
-    :param policy: "MlpPolicy" (Box, Discrete, MultiDiscrete, MultiBinary observations) or
-        "MultiInputPolicy" (Dict observations).
+    :param policy: "MlpPolicy" (Box, Discrete, MultiDiscrete, MultiBinary observations), "MultiInputPolicy" (Dict
+        observations) or "SimbaPolicy" (SBX's residual networks with layer normalisation, :mod:`sbx_fast.nets.simba`:
+        each ``net_arch`` entry is one residual block; AdamW by default).
     :param env: the environment: a gymnasium.Env, an env id (str), or a VecEnv (ours or SB3's).
     :param learning_rate: learning rate of all optimizers, a float or a schedule of progress_remaining.
     :param buffer_size: size of the replay buffer.
@@ -118,10 +161,17 @@ class SAC(OffPolicyAlgorithm):
     :param device: accepted for compatibility; JAX runs on its default device (set JAX_PLATFORMS to choose).
     :param n_envs: number of worlds stepped together when ``env`` is a JAX env (a ``sbx_fast.envs.jax_env.JaxEnv``,
         trained by the device driver, :mod:`sbx_fast.drivers.device_off_policy`); None means 1. Only valid with a JAX env.
+    :param qf_learning_rate: the critics' own learning rate, a constant float (SBX's; None: ``learning_rate`` and its
+        schedule, as for the actor and the entropy coefficient).
+    :param param_resets: env steps at which the networks are reset (SBX's, for high update-to-data ratios): at the
+        first training call with ``num_timesteps >= param_resets[i]`` (one reset per call, in order), the actor, the
+        critics, the target critics and their optimizer states are re-initialised inside that compiled call (no
+        recompilation); the entropy coefficient is kept, as in SBX. None: never.
     :param _init_setup_model: build the networks at construction (False when loading).
     """
 
     algo_name: ClassVar[str] = "SAC"
+    policy_aliases: ClassVar[dict[str, str]] = {**OffPolicyAlgorithm.policy_aliases, SIMBA_POLICY: SIMBA_POLICY}
     state: SACState
 
     @extends(OffPolicyAlgorithm.__init__, hide=OffPolicyAlgorithm.internal_arguments)
@@ -134,6 +184,8 @@ class SAC(OffPolicyAlgorithm):
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
         policy_delay: int = 1,
+        qf_learning_rate: float | None = None,
+        param_resets: list[int] | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -142,6 +194,9 @@ class SAC(OffPolicyAlgorithm):
         self.target_entropy = target_entropy
         self.target_update_interval = target_update_interval
         self.policy_delay = policy_delay
+        self.qf_learning_rate = check_qf_learning_rate(qf_learning_rate)
+        self.param_resets = check_param_resets(param_resets)
+        self.reset_idx = 0  # resets done (SBX's name): the next one is param_resets[reset_idx]
         if not isinstance(target_update_interval, (int, np.integer)) or target_update_interval < 1:
             raise SbxFastInputError(f"target_update_interval must be an int >= 1, got {target_update_interval!r}")
         if not isinstance(policy_delay, (int, np.integer)) or isinstance(policy_delay, bool) or policy_delay < 1:
@@ -152,7 +207,37 @@ class SAC(OffPolicyAlgorithm):
 
     # -- hooks of OffPolicyAlgorithm --------------------------------------------------------------
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
-        return parse_off_policy_kwargs(self.policy_kwargs, use_sde=self.use_sde)
+        return parse_off_policy_kwargs(self._policy_kwargs_with_defaults(), use_sde=self.use_sde)
+
+    def _policy_kwargs_with_defaults(self) -> dict[str, Any]:
+        """``policy_kwargs`` with the policy's own defaults under them (SimbaPolicy: AdamW, as SBX)."""
+        return simba_policy_kwargs(self.policy_kwargs) if self._simba() else dict(self.policy_kwargs)
+
+    def _simba(self) -> bool:
+        return getattr(self, "policy_alias", None) == SIMBA_POLICY
+
+    def _critic_network(self, spec: OffPolicyNetSpec, **options: Any) -> Any:
+        """The critic ensemble of the policy: :class:`QEnsemble`, or :class:`SimbaQEnsemble` for SimbaPolicy (whose
+        blocks always carry layer normalisation, so ``use_layer_norm`` does not apply to it, as in SBX).
+
+        :param spec: the parsed policy_kwargs.
+        :param options: QEnsemble's n_outputs, use_layer_norm, dropout_rate, dropout_rng.
+        :return: the flax module.
+        """
+        if self._simba():
+            if options.pop("use_layer_norm", True) is False:
+                raise SbxFastInputError("SimbaPolicy's residual blocks always use layer normalisation: drop layer_norm=False")
+            return SimbaQEnsemble(
+                check_simba_arch(spec.qf_arch, "qf"), spec.n_critics, spec.activation_fn, dtype=spec.dtype, **options
+            )
+        return QEnsemble(spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype, **options)
+
+    def _actor_network(self, spec: OffPolicyNetSpec) -> Any:
+        n_actions = action_dim(self.action_space)
+        if self._simba():
+            arch = check_simba_arch(spec.pi_arch, "pi")
+            return SimbaActor(arch, n_actions, spec.activation_fn, dtype=spec.dtype, **spec.actor_sde_kwargs())
+        return SquashedGaussianActor(spec.pi_arch, n_actions, spec.activation_fn, spec.dtype, **spec.actor_sde_kwargs())
 
     def _resolved_target_entropy(self) -> float:
         if self.target_entropy == "auto":
@@ -166,14 +251,14 @@ class SAC(OffPolicyAlgorithm):
         """The fields of :class:`SACFunctions` (the subclasses replace the critic and add their own)."""
         learn_ent, init_ent = parse_ent_coef(self.ent_coef)
         lr0 = self.lr_schedule(1.0)
-        n_actions = action_dim(self.action_space)
+        qf_lr = getattr(self, "qf_learning_rate", None)  # models saved before qf_learning_rate existed
         return dict(
             observation_space=self.observation_space,
             normalize_images=spec.normalize_images,
-            actor=SquashedGaussianActor(spec.pi_arch, n_actions, spec.activation_fn, spec.dtype, **spec.actor_sde_kwargs()),
-            critic=QEnsemble(spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype),
+            actor=self._actor_network(spec),
+            critic=self._critic_network(spec),
             actor_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
-            critic_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
+            critic_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0 if qf_lr is None else qf_lr),
             ent_tx=make_optimizer(optax.adam, {}, lr0),
             config=SACConfig(
                 tau=float(self.tau),
@@ -181,6 +266,7 @@ class SAC(OffPolicyAlgorithm):
                 target_entropy=self._resolved_target_entropy(),
                 learn_ent_coef=learn_ent,
                 policy_delay=int(getattr(self, "policy_delay", 1)),  # models saved before policy_delay existed
+                qf_learning_rate=qf_lr,
             ),
             init_log_ent_coef=float(np.log(init_ent)),
             sde=sde_config(spec),

@@ -12,7 +12,6 @@ from sbx_fast.agents.tqc.core import (
 )
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.signature import extends
-from sbx_fast.nets.mlp import QEnsemble
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
 
 # ---------------------------------------------------------------------------------------------
@@ -42,7 +41,7 @@ class TQC(SAC):
         super().__init__(**kwargs)
 
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
-        return parse_off_policy_kwargs(self.policy_kwargs, extra_keys=("n_quantiles",), use_sde=self.use_sde)
+        return parse_off_policy_kwargs(self._policy_kwargs_with_defaults(), extra_keys=("n_quantiles",), use_sde=self.use_sde)
 
     def _build_functions(self, spec: OffPolicyNetSpec) -> TQCFunctions:
         n_quantiles = spec.extra.get("n_quantiles", 25)
@@ -55,7 +54,5 @@ class TQC(SAC):
                 "at least one target quantile per critic must remain"
             )
         kwargs = self._function_kwargs(spec)
-        kwargs["critic"] = QEnsemble(
-            spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype, n_outputs=int(n_quantiles)
-        )
+        kwargs["critic"] = self._critic_network(spec, n_outputs=int(n_quantiles))
         return TQCFunctions(**kwargs, n_target_quantiles=int((n_quantiles - drop) * spec.n_critics))
