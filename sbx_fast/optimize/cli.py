@@ -189,6 +189,7 @@ def optimize_command(args: argparse.Namespace) -> int:
         "trials": len(result.values),
         "seconds": result.seconds,
         "trials_per_second": result.trials_per_second,
+        "compile_seconds": result.compile_seconds,
         "best_params": result.best_params_dict(),
         "reevaluation": [
             {"trial": c.trial, "trial_value": c.trial_value, "mean": c.mean, "std": c.std} for c in result.candidates
@@ -199,7 +200,11 @@ def optimize_command(args: argparse.Namespace) -> int:
     }
     with open(os.path.join(folder, "result.json"), "w") as f:
         json.dump(summary, f, indent=2)
-    print(f"{len(result.values)} trials in {result.seconds:.1f} s ({result.trials_per_second:.2f} trials/s)")
+    rate = f"{result.trials_per_second:.2f} trials/s"
+    if result.compile_seconds > 0:
+        after = len(result.values) / max(result.seconds - result.compile_seconds, 1e-9)
+        rate += f"; {result.compile_seconds:.0f} s of it compiling, {after:.2f} trials/s after"
+    print(f"{len(result.values)} trials in {result.seconds:.1f} s ({rate})")
     print(f"re-evaluated best {len(result.candidates)} over {args.final_episodes} episodes ({result.objective.name}):")
     for c in result.candidates:
         print(f"  trial {c.trial:4d}: {c.mean:8.3f} +- {c.std:.3f}   (trial value {c.trial_value:.3f})")

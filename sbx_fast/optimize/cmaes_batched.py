@@ -110,11 +110,14 @@ def optimize_batched(
 
         bar = tqdm(total=size * math.ceil(n_trials / size), desc="trials", unit="trial")
     start_time = time.perf_counter()
+    call_seconds = []
     for generation in range(math.ceil(n_trials / size)):
         unit = np.stack([cma.ask() for _ in range(size)])
         params = denormalize(oscillator, unit)
         key, episode_key = jax.random.split(key)
+        call_start = time.perf_counter()
         values = np.asarray(evaluate(params, episode_key), dtype=np.float64)
+        call_seconds.append(time.perf_counter() - call_start)
         values = np.where(np.isfinite(values), values, _WORST)
         cma.tell([(u, -v) for u, v in zip(unit, values, strict=True)])  # cmaes minimizes
         all_params.append(params)
@@ -134,6 +137,7 @@ def optimize_batched(
             bar.update(size)
             bar.set_postfix(generation=generation, best=f"{max(v.max() for v in all_values):.3f}")
     seconds = time.perf_counter() - start_time
+    compile_seconds = max(0.0, call_seconds[0] - float(np.mean(call_seconds[1:]))) if len(call_seconds) > 1 else 0.0
     if bar is not None:
         bar.close()
     params, values = np.concatenate(all_params), np.concatenate(all_values)
@@ -151,4 +155,6 @@ def optimize_batched(
     candidates = top_candidates(params, values, reevaluate, min(top_k, size))
     best = candidates[0]
     study.set_user_attr("reevaluation", [{"trial": c.trial, "mean": c.mean, "std": c.std} for c in candidates])
-    return OptimizationResult(oscillator, best.params, best.mean, values, candidates, objective, dt, seconds, study)
+    return OptimizationResult(
+        oscillator, best.params, best.mean, values, candidates, objective, dt, seconds, study, compile_seconds
+    )

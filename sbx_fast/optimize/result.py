@@ -59,7 +59,9 @@ class OptimizationResult:
     :param candidates: the re-evaluated candidates, best first
     :param objective: what the values mean
     :param dt: the control period of the env (s), for ``policy()``
-    :param seconds: wall time of the trials (s)
+    :param seconds: wall time of the trials (s), compilation included
+    :param compile_seconds: of which the batched form's first call spent compiling (estimated as its excess over
+        the mean of the later calls; 0 for the host form)
     :param study: the Optuna study that holds the trials (None when none was made)
     """
 
@@ -72,6 +74,7 @@ class OptimizationResult:
     dt: float
     seconds: float
     study: Any = field(default=None, repr=False)
+    compile_seconds: float = 0.0
 
     @property
     def trials_per_second(self) -> float:
