@@ -115,6 +115,12 @@ def test_task_space_foot_trajectory_is_eq_6_3() -> None:
     x, z = osc.foot_targets(np, params, np.full(4, 1.0))
     assert x[0] == pytest.approx(x[3]) and x[1] == pytest.approx(x[2]) and x[0] != pytest.approx(x[1])
     assert TaskSpaceOscillator(learn_phase_shifts=True).n_params == 9
+    # a fixed step length leaves the parameters (the thesis's pronk: 0)
+    fixed = TaskSpaceOscillator(gait="pronk", step_length=0.0, learn_phase_shifts=True)
+    assert fixed.param_names == ("dz_clear", "dz_pen", "omega_swing", "omega_stance", "phi_0", "phi_1", "phi_2", "phi_3")
+    p = fixed.unpack(np, fixed.defaults)
+    assert p["dx_len"] == 0.0 and p["dz_clear"] == fixed.defaults[0]
+    np.testing.assert_allclose(fixed.foot_targets(np, fixed.defaults, np.full(4, 0.7))[0], fixed.nominal_foot[0])
     action = osc.action(np, params, np.full(4, 0.3))
     assert action.shape == (8,) and np.abs(action).max() <= 1.0
 
@@ -199,6 +205,8 @@ def test_hand_tuned_oscillators_walk_and_evaluate_policy_runs_them() -> None:
     vec_env = DummyVecEnv([lambda: gym.make("sbx_fast/ElasticQuadruped-v0", episode_seconds=1.0)] * 2)
     mean, _ = evaluate_policy(OscillatorPolicy.for_env(vec_env.envs[0]), vec_env, n_eval_episodes=2, warn=False)
     assert mean > 0.1 * 60  # the return is the sum of per-step speeds: > 0.1 m/s over 60 steps
+    pronk = OscillatorPolicy.for_env(gym.make("sbx_fast/ElasticQuadrupedPronk-v0"))
+    assert pronk.oscillator.gait == "pronk" and pronk.oscillator.step_length == 0.0 and pronk.params.shape == (4,)
     with pytest.raises(ValueError, match="joint_space"):
         OscillatorPolicy.for_env(gym.make("Pendulum-v1"), kind="task_space")
     assert OscillatorPolicy.for_env(gym.make("Pendulum-v1"), kind="joint_space").oscillator.high == 2.0

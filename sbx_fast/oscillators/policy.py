@@ -81,6 +81,8 @@ class OscillatorPolicy:
                     f"task-space oscillators drive the elastic quadruped's legs; {type(unwrapped).__name__} is not "
                     "one: use kind='joint_space'"
                 )
+            if getattr(task, "task", None) == "pronk" and gait == "pronk":
+                options.setdefault("step_length", 0.0)  # jumping in place: no step (thesis 6.2.4)
             return cls(TaskSpaceOscillator(gait=gait, config=config, **options), params, dt)
         if kind == "joint_space":
             space = env.action_space

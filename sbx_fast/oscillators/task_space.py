@@ -55,7 +55,9 @@ class TaskSpaceOscillator(Oscillator):
     :param foot_x: forward offset of the feet's nominal position from the hips (m)
     :param foot_z: height of the feet's nominal position below the hips (m, negative); None: where the
         standing pose puts them
-    :param hand_tuned: the default eq. 6.4 parameters (None: ``HAND_TUNED`` for the gait)
+    :param hand_tuned: the default eq. 6.4 parameters, all five of ``ALPHA`` (None: ``HAND_TUNED`` for the gait)
+    :param step_length: fix ``dx_len`` to this (m) and leave it out of the parameters (the thesis's pronk: 0,
+        which ``OscillatorPolicy.for_env`` sets for the pronk task); None searches it
     """
 
     KIND = "task_space"
@@ -66,6 +68,7 @@ class TaskSpaceOscillator(Oscillator):
     foot_x: float = 0.0
     foot_z: float | None = None
     hand_tuned: tuple[float, ...] | None = None
+    step_length: float | None = None
 
     def __post_init__(self) -> None:
         gait_phase_shifts(self.gait)
@@ -82,19 +85,23 @@ class TaskSpaceOscillator(Oscillator):
         return 4
 
     @property
+    def _n_alpha(self) -> int:
+        return len(ALPHA) - (self.step_length is not None)
+
+    @property
     def param_names(self) -> tuple[str, ...]:
-        return ALPHA + (tuple(f"phi_{i}" for i in range(4)) if self.learn_phase_shifts else ())
+        return ALPHA[-self._n_alpha :] + (tuple(f"phi_{i}" for i in range(4)) if self.learn_phase_shifts else ())
 
     @property
     def bounds(self) -> np.ndarray:
-        rows = list(ALPHA_BOUNDS) + ([(0.0, 2 * math.pi)] * 4 if self.learn_phase_shifts else [])
+        rows = list(ALPHA_BOUNDS[-self._n_alpha :]) + ([(0.0, 2 * math.pi)] * 4 if self.learn_phase_shifts else [])
         return np.array(rows, dtype=np.float64)
 
     @property
     def defaults(self) -> np.ndarray:
         alpha = self.hand_tuned if self.hand_tuned is not None else HAND_TUNED.get(self.gait, HAND_TUNED["trot"])
         phases = list(gait_phase_shifts(self.gait)) if self.learn_phase_shifts else []
-        return np.array(list(alpha) + phases, dtype=np.float64)
+        return np.array(list(alpha)[-self._n_alpha :] + phases, dtype=np.float64)
 
     @property
     def nominal_foot(self) -> tuple[float, float]:
@@ -106,9 +113,12 @@ class TaskSpaceOscillator(Oscillator):
         return self.foot_x, float(z)
 
     def unpack(self, xp: Any, params: Any) -> dict[str, Any]:
-        phi = params[5:9] if self.learn_phase_shifts else xp.asarray(gait_phase_shifts(self.gait))
-        names = ("dx_len", "dz_clear", "dz_pen", "omega_swing", "omega_stance")
-        return {**{n: params[i] for i, n in enumerate(names)}, "phi": phi}
+        n = self._n_alpha
+        phi = params[n : n + 4] if self.learn_phase_shifts else xp.asarray(gait_phase_shifts(self.gait))
+        named = {name: params[i] for i, name in enumerate(ALPHA[-n:])}
+        if self.step_length is not None:
+            named["dx_len"] = self.step_length
+        return {**named, "phi": phi}
 
     def foot_targets(self, xp: Any, params: Any, psi: Any) -> tuple[Any, Any]:
         """
