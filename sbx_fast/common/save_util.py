@@ -34,8 +34,8 @@ from typing import IO, Any
 import cloudpickle
 
 from sbx_fast.common import save_codec
-from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SaveFileError
+from sbx_fast.common.open_path import open_path, open_path_pathlib, open_path_str  # noqa: F401 (SB3 has them here)
 from sbx_fast.version import __version__
 
 DATA_FILE = "data"
@@ -517,13 +517,3 @@ def recursive_setattr(obj: Any, attr: str, value: Any) -> None:
     """
     parent, _, last = attr.rpartition(".")
     setattr(recursive_getattr(obj, parent) if parent else obj, last, value)
-
-
-_OPENS_ITSELF = (
-    "it is SB3's helper to open files for its save and load functions; sbx_fast's take a path or a file object "
-    "and open it themselves (use open() or pathlib for your own files)"
-)
-
-__getattr__ = missing_names(
-    __name__, {"open_path": _OPENS_ITSELF, "open_path_str": _OPENS_ITSELF, "open_path_pathlib": _OPENS_ITSELF}
-)

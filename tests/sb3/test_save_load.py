@@ -19,8 +19,7 @@ from sbx_fast import A2C, DDPG, DQN, PPO, SAC, TD3
 from sbx_fast.common.base_class import BaseAlgorithm
 from sbx_fast.common.env_util import make_vec_env
 from sbx_fast.common.envs import FakeImageEnv, IdentityEnv, IdentityEnvBox
-from sbx_fast.common.save_util import load_from_pkl, save_to_pkl
-open_path = absent('stable_baselines3.common.save_util', 'open_path')
+from sbx_fast.common.save_util import load_from_pkl, open_path, save_to_pkl
 from sbx_fast.common.utils import ConstantSchedule, FloatSchedule
 get_device = absent('stable_baselines3.common.utils', 'get_device')
 from sbx_fast.common.vec_env import DummyVecEnv
