@@ -229,10 +229,12 @@ def test_continue_training_a_trained_agent(trained: tuple[str, str], tmp_path) -
 
 
 def test_normalized_runs_keep_and_reload_their_statistics(tmp_path) -> None:
-    # no gradient step (learning_starts beyond the budget): what is tested is VecNormalize's file, cheaply
-    argv = ["train", "-n", "60", "--eval-freq", "30", "--eval-episodes", "1", "-f", str(tmp_path), "--verbose", "0",
-            "-params", "learning_starts:1000", "normalize:dict(norm_reward=True)", "policy_kwargs:dict(net_arch=[8])",
-            "--env-kwargs", "g:9.0"]  # fmt: skip
+    # rl-zoo3's own sac.yml, unchanged; no gradient step (learning_starts beyond the budget): what is tested is
+    # VecNormalize's file, cheaply
+    zoo_file = os.path.join(os.path.dirname(__file__), "data", "rlzoo", "sac.yml")
+    argv = ["train", "--conf-file", zoo_file, "-n", "60", "--eval-freq", "30", "--eval-episodes", "1",
+            "-f", str(tmp_path), "--verbose", "0", "--env-kwargs", "g:9.0", "-params", "learning_starts:1000",
+            "normalize:dict(norm_reward=True)", "policy_kwargs:dict(net_arch=[8])"]  # fmt: skip
     status, out, err = _run(argv)
     assert status == 0, err
     stats = tmp_path / RUN / "Pendulum-v1" / "vecnormalize.zip"
@@ -242,6 +244,8 @@ def test_normalized_runs_keep_and_reload_their_statistics(tmp_path) -> None:
     loaded = VecNormalize.load(str(stats), DummyVecEnv([lambda: __import__("gymnasium").make("Pendulum-v1")]))
     assert loaded.obs_rms.count > 60 and loaded.gamma == 0.99  # the algorithm's gamma, as rl-zoo3 passes it
     assert (tmp_path / RUN / "Pendulum-v1" / "env_kwargs.yml").read_text() == "g: 9.0\n"
+    config = (tmp_path / RUN / "Pendulum-v1" / "config.yml").read_text()
+    assert "learning_rate: 0.001" in config and "n_timesteps: 20000" in config and "norm_reward: true" in config
     status, enjoyed, err = _run(["enjoy", "-f", str(tmp_path), "--eval-episodes", "1", "--no-render"])
     assert status == 0, err
     assert _return_of(enjoyed) == _return_of(out)  # the same normalized observations as train's final evaluation
