@@ -251,6 +251,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_optimize_command(commands)
 
+    from sbx_fast.feedback.cli import add_feedback_command
+
+    add_feedback_command(commands)
+
     commands.add_parser(
         "bench",
         add_help=False,
