@@ -86,16 +86,15 @@ def prepare(args: argparse.Namespace, algo_cls: type) -> tuple[Any, dict[str, An
         close = difflib.get_close_matches(args.env, list(gym.registry), n=1)
         raise CliError(f"unknown environment {args.env!r}" + (f": did you mean {close[0]}?" if close else ""))
     conf = args.conf_file or shipped_file(args.algo)
-    if not os.path.isfile(conf):
-        if args.conf_file:
-            raise CliError(f"no hyperparameter file {conf!r}")
-        conf = shipped_file("sac")  # an algorithm without a file of its own: its defaults
     custom = dict(args.hyperparams or {})
     if getattr(args, "n_envs", None) is not None:
         custom["n_envs"] = args.n_envs
-    hyperparams, saved = read_hyperparameters(conf, args.env, custom)
-    if not args.conf_file and not os.path.isfile(shipped_file(args.algo)):
-        hyperparams = {k: v for k, v in hyperparams.items() if k in ("n_timesteps", "policy", *custom)}
+    if os.path.isfile(conf):
+        hyperparams, saved = read_hyperparameters(conf, args.env, custom)
+    elif args.conf_file:
+        raise CliError(f"no hyperparameter file {conf!r}")
+    else:  # an algorithm without a shipped file: rl-zoo3's 'default' entry, the algorithm's own defaults
+        hyperparams = {"n_timesteps": 1_000_000, "policy": "MlpPolicy", **custom}
         saved = {k: hyperparams[k] for k in sorted(hyperparams)}
     check_hyperparams(algo_cls, hyperparams)
     settings = preprocess_hyperparams(hyperparams, args.n_timesteps)
