@@ -146,7 +146,7 @@ class BaseAlgorithm(ABC):
         if name not in self.policy_aliases:
             raise SbxFastInputError(
                 f"Policy {name!r} unknown: {self.algo_name} supports {sorted(self.policy_aliases)} "
-                "(CNN policies are not available in sbx_fast yet)"
+                "(CnnPolicy: DQN only so far)"
             )
         return self.policy_aliases[name]
 

@@ -236,14 +236,19 @@ class DiscreteQNetwork(nn.Module):
     :param n_actions: number of actions.
     :param activation_fn: activation after each hidden layer.
     :param dtype: computation dtype of the matmuls (the Q-values are float32).
+    :param extractor: a feature extractor applied to the features first (CnnPolicy's
+        :class:`sbx_fast.nets.cnn.FeatureExtractor`; its parameters are the entry "extractor"), or None.
     """
 
     net_arch: Sequence[int]
     n_actions: int
     activation_fn: Activation = nn.relu
     dtype: jnp.dtype | None = None
+    extractor: nn.Module | None = None
 
     @nn.compact
     def __call__(self, features: jax.Array) -> jax.Array:
+        if self.extractor is not None:
+            features = self.extractor(features)
         x = MLP(self.net_arch, self.activation_fn, dtype=self.dtype)(features)
         return Linear(self.n_actions, dtype=self.dtype)(x)

@@ -15,12 +15,16 @@ EXCLUDED_FILES: dict[str, str] = {
 
 # Skipped, with the reason.
 EXCLUDED: dict[str, list[str]] = {
-    "not offered yet: CnnPolicy (NatureCNN, image preprocessing, VecTransposeImage use by the algorithms)": [
+    "not offered yet: CnnPolicy for SAC, TD3, PPO, A2C and MultiInputPolicy with a CNN (DQN has CnnPolicy: "
+    "tests/test_cnn_policy.py; these SB3 tests parametrize over the others)": [
         "test_cnn.py::*",
         "test_save_load.py::test_save_load_env_cnn",
     ],
-    "declined: replay-buffer storage dtypes (_maybe_cast_dtype); sbx_fast's buffers live on the device in the compute "
-    "dtype, so that the compiled training step samples them without a host round trip": [
+    "declined: replay-buffer storage dtypes (_maybe_cast_dtype). uint8 images (and integer observations up to 32 bits) "
+    "are stored as they are on the device and cast to float32 inside the compiled sample (256 84x84x4 frames: 46 ms "
+    "uint8+cast vs 40 ms float32 on a loaded 2-core CPU, 4x less memory); but JAX has no float64 / int64 arrays "
+    "without jax_enable_x64, so float64, int64 and uint64 observations are stored as float32 / int32, float16 as "
+    "float32 and Discrete actions as float32 (the compute dtype of the compiled update), which this test rejects": [
         "test_buffers.py::test_buffer_dtypes"
     ],
     "declined: rollout_buffer_class / DictRolloutBuffer checks of SB3's A2C constructor (sbx_fast's rollout lives in the "

@@ -24,7 +24,9 @@ from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
 from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.common.utils import LinearSchedule
+from sbx_fast.common.vec_env.vec_transpose import maybe_transpose_env
 from sbx_fast.envs.batched import BatchedJaxEnv, is_jax_env
+from sbx_fast.nets.cnn import cnn_extractor
 from sbx_fast.nets.mlp import DiscreteQNetwork
 from sbx_fast.nets.policies import OffPolicyNetSpec, make_optimizer, parse_off_policy_kwargs
 
@@ -130,6 +132,7 @@ class DQN(OffPolicyAlgorithm):
     """
 
     algo_name: ClassVar[str] = "DQN"
+    policy_aliases: ClassVar[dict[str, str]] = {**OffPolicyAlgorithm.policy_aliases, "CnnPolicy": "CnnPolicy"}
     state: DQNState
     policy: DQNPolicy
     exploration_schedule: Schedule
@@ -192,7 +195,7 @@ class DQN(OffPolicyAlgorithm):
                 "exploration and no target update every target_update_interval env steps. Wrap the task as a gymnasium "
                 "env (or a VecEnv) with a Discrete action space."
             )
-        return OffPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper, n_envs)
+        return maybe_transpose_env(OffPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper, n_envs), verbose)
 
     # -- hooks of OffPolicyAlgorithm ------------------------------------------------------------------
     def _parse_policy_kwargs(self) -> OffPolicyNetSpec:
@@ -202,7 +205,15 @@ class DQN(OffPolicyAlgorithm):
         return DQNFunctions(
             observation_space=self.observation_space,
             normalize_images=spec.normalize_images,
-            q_net=DiscreteQNetwork(spec.qf_arch, int(self.action_space.n), spec.activation_fn, spec.dtype),
+            q_net=DiscreteQNetwork(
+                spec.qf_arch,
+                int(self.action_space.n),
+                spec.activation_fn,
+                spec.dtype,
+                cnn_extractor(
+                    self.policy_alias, self.observation_space, spec.normalize_images, self.policy_kwargs, spec.dtype
+                ),
+            ),
             tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, self.lr_schedule(1.0)),
             config=DQNConfig(max_grad_norm=float(self.max_grad_norm), action_start=int(self.action_space.start)),
         )

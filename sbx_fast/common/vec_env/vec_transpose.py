@@ -102,3 +102,25 @@ class VecTransposeImage(VecEnvWrapper):
 
     def close(self) -> None:
         self.venv.close()
+
+
+def maybe_transpose_env(env: VecEnv, verbose: int = 0) -> VecEnv:
+    """``env`` wrapped in :class:`VecTransposeImage` where its images (or Dict entries) are channel-last and it is
+    not wrapped yet, as SB3's algorithms do.
+
+    :param env: the (vectorized) environment.
+    :param verbose: 1 prints that the env was wrapped.
+    :return: the env, wrapped where needed.
+    """
+    wrapper: Any = env
+    while isinstance(wrapper, VecEnvWrapper):
+        if isinstance(wrapper, VecTransposeImage):
+            return env
+        wrapper = wrapper.venv
+    space = env.observation_space
+    subspaces = space.spaces.values() if isinstance(space, spaces.Dict) else [space]
+    if any(is_image_space(sub) and not is_image_space_channels_first(sub) for sub in subspaces):
+        if verbose >= 1:
+            print("Wrapping the env in a VecTransposeImage.")
+        return VecTransposeImage(env)
+    return env
