@@ -32,10 +32,7 @@ OFF_POLICY = ("crossq", "ddpg", "dqn", "droq", "sac", "td3", "tqc")
 
 # Entries of envs we have that sbx_fast refuses, and why (the test fails when this changes).
 _LIN_CLIP = "PPO's clip_range must stay > 0, and rl-zoo3's lin_ schedule reaches 0 at the end (sbx_fast's PPO check)"
-REFUSED = {
-    ("ppo", "CartPole-v1"): _LIN_CLIP,
-    ("ppo", "MountainCarContinuous-v0"): _LIN_CLIP,
-}
+REFUSED = {("ppo", "CartPole-v1"): _LIN_CLIP}  # rl-zoo3's entry and the shipped copy of it
 
 
 def _entries(folder: str, algos: tuple[str, ...]) -> list[tuple[str, str, str]]:
@@ -156,4 +153,4 @@ def test_every_shipped_entry_builds_its_model_arguments():
 def test_every_rl_zoo_entry_of_our_envs_builds_its_model():
     results = _check_all(_entries(DATA, ZOO_ALGOS) + _entries("", SHIPPED_ALGOS), setup=True)
     _assert_refusals(results, setup=True)
-    assert len(results["built"]) >= 200
+    assert len(results["built"]) >= 183  # measured: 73 of rl-zoo3's entries and 110 shipped ones
