@@ -45,9 +45,7 @@ def _entries(folder: str, algos: tuple[str, ...]) -> list[tuple[str, str, str]]:
 
 def _skip_reason(algo: str, env_id: str, hyperparams: dict) -> str | None:
     """Why an entry's env is not one we have (None: we have it)."""
-    if hyperparams.get("policy") == "CnnPolicy":
-        return f"{env_id}: CnnPolicy (sbx_fast has no CNN policies yet)"
-    return _env_missing(env_id)
+    return _env_missing(env_id)  # (the files' CnnPolicy entries are all of Atari or Box2D envs, missing here)
 
 
 @functools.cache

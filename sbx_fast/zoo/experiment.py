@@ -2,9 +2,9 @@
 
 Envs as rl-zoo3 makes them: ``make_vec_env`` (Monitor files in the run folder, the ``env_wrapper`` after the
 Monitor), then ``vec_env_wrapper``, VecNormalize (statistics loaded from a run's ``vecnormalize.zip`` when there
-is one; an eval env neither updates them nor normalizes rewards), and VecFrameStack.
-The run's parameter folder gets ``config.yml`` (the hyperparameters, sorted), ``args.yml`` (the command line),
-``env_kwargs.yml``, ``versions.yml`` and ``command.txt``.
+is one; an eval env neither updates them nor normalizes rewards), VecFrameStack, and VecTransposeImage for
+channel-last images. The run's parameter folder gets ``config.yml`` (the hyperparameters, sorted), ``args.yml``
+(the command line), ``env_kwargs.yml``, ``versions.yml`` and ``command.txt``.
 """
 
 from __future__ import annotations
@@ -94,7 +94,22 @@ def build_env(
         except ImportError as e:
             raise CliError(f"frame_stack: {e}") from None
         env = VecFrameStack(env, settings.frame_stack)
-    return env  # no VecTransposeImage: sbx_fast has no CNN policies, its MLPs flatten images
+    return _maybe_transpose(env)
+
+
+def _maybe_transpose(env: Any) -> Any:
+    """VecTransposeImage for channel-last images, as rl-zoo3 wraps them (CNN policies want channels first)."""
+    from gymnasium import spaces
+
+    from sbx_fast.common.preprocessing import is_image_space, is_image_space_channels_first
+
+    space = env.observation_space
+    subspaces = space.spaces.values() if isinstance(space, spaces.Dict) else [space]
+    if not any(is_image_space(s) and not is_image_space_channels_first(s) for s in subspaces):
+        return env
+    from sbx_fast.common.vec_env import VecTransposeImage
+
+    return VecTransposeImage(env)
 
 
 def build_model(
