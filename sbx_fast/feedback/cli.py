@@ -42,7 +42,7 @@ def add_feedback_command(commands: Any) -> argparse.ArgumentParser:
     p.add_argument("--trial-seconds", type=float, default=3.0, help="simulated trial length (s) (default: %(default)s)")
     p.add_argument("--width", type=int, default=320, help="video width (default: %(default)s)")
     p.add_argument("--height", type=int, default=240, help="video height (default: %(default)s)")
-    p.add_argument("--fps", type=float, default=30.0, help="video frames per second (default: %(default)s)")
+    p.add_argument("--fps", type=float, default=20.0, help="video frames per second (default: %(default)s)")
     p.add_argument("--video-format", default="mp4", choices=["mp4", "webm"], help="video format (default: %(default)s)")
     p.add_argument(
         "--robot",

@@ -90,7 +90,7 @@ class SimulatedRunner(TrialRunner):
         video_dir: str | None = None,
         width: int = 320,
         height: int = 240,
-        fps: float = 30.0,
+        fps: float = 20.0,
         video_format: str = "mp4",
         seed: int = 0,
     ) -> None:
@@ -124,14 +124,18 @@ class SimulatedRunner(TrialRunner):
         if self.camera is not None:
             video = os.path.join(self.video_dir, f"trial_{int(number):05d}.{self.video_format}")
             write_video(frames, video, self.fps, self.video_format)
-        return TrialMedia(video, "rate the gait: does it walk forward?", truth)
+        message = "does it walk forward? (the floor's lines are 10 cm apart, the red one is the start)"
+        return TrialMedia(video, message if video else "", truth)
 
     def _episode(self, seed: int) -> tuple[list[np.ndarray], dict[str, Any]]:
         env, policy = self.env, self.policy
         obs, info = env.reset(seed=seed)
         policy.reset()
         x0 = float(info.get("x_position", 0.0))
-        frames = [self.camera.render()] if self.camera is not None else []
+        frames = []
+        if self.camera is not None:
+            self.camera.mark_start()
+            frames.append(self.camera.render())
         total, steps, terminated, truncated = 0.0, 0, False, False
         while not (terminated or truncated):
             obs, reward, terminated, truncated, info = env.step(np.asarray(policy(obs)))
