@@ -61,7 +61,9 @@ def server(tmp_path):
     finally:
         process.send_signal(signal.SIGINT)  # Ctrl-C: the command stops cleanly
         try:
-            assert process.wait(timeout=30) == 0, "".join(lines) + process.stdout.read()
+            status = process.wait(timeout=30)
+            output = "".join(lines) + process.stdout.read()
+            assert status == 0 and "stopped after" in output, output
         finally:
             if process.poll() is None:
                 process.kill()

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 from typing import Any
 
@@ -147,12 +148,17 @@ def feedback_command(args: argparse.Namespace) -> int:
     def ready(url: str) -> None:
         print(f"open {url} in a browser (Ctrl-C stops; run the same command again to resume)", flush=True)
 
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt  # SIGTERM (kill, systemd) stops as Ctrl-C does: the running trial is stopped
+
+    signal.signal(signal.SIGTERM, interrupt)
     try:
         serve(create_app(session), args.host, args.port, ready)
-    except KeyboardInterrupt:
-        print(f"stopped after {session.n_rated} rated trials; best: {session.best()}", file=sys.stderr)
+    except KeyboardInterrupt:  # Werkzeug's serve_forever ends quietly on it too
+        pass
     except OSError as e:
         raise CliError(f"cannot listen on {args.host}:{args.port}: {e}") from None
     finally:
         session.close()
+    print(f"stopped after {session.n_rated} rated trials in {storage}; best: {session.best()}", file=sys.stderr)
     return 0
