@@ -1,7 +1,7 @@
 """Offscreen frames of a MuJoCo env and their video file, fast enough for a CPU machine.
 
 MuJoCo's software OpenGL (OSMesa or Mesa's EGL on llvmpipe) spends most of a frame on the 4096-pixel shadow
-map and the multisampling: without them a 320 x 240 frame of the quadruped takes ~35 ms on one loaded core
+map and the multisampling: without them a 240 x 160 frame of the quadruped took ~35 ms on a loaded 2-core machine
 instead of ~400 ms. Videos are H.264 MP4 (libx264's ``ultrafast`` preset, ``faststart`` so that the browser
 plays it while it loads) or VP8 WebM, written with imageio's ffmpeg plugin (``imageio-ffmpeg`` ships the
 binary).
