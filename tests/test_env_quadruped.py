@@ -260,3 +260,15 @@ def test_quadruped_metrics_speed_falls_and_return() -> None:
 
     fallen = evaluate_quadruped(UpsideDown(ElasticQuadrupedEnv()), lambda obs: np.zeros(8), n_episodes=2)
     assert fallen.fall_fraction == 1.0 and fallen.mean_seconds == pytest.approx(1 / 60)
+
+
+def test_info_has_the_spring_metrics_inputs() -> None:
+    from sbx_fast.envs.metrics import spring_energy
+
+    env = ElasticQuadrupedEnv()
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.full(8, 0.5))
+    d = env.data
+    np.testing.assert_array_equal(info["joint_velocity"], d.qvel[6:14])
+    assert info["spring_energy"] == pytest.approx(spring_energy(env.spring_stiffness, d.act, d.qpos[7:15]))
+    assert info["spring_energy"] > 0

@@ -121,10 +121,14 @@ class ElasticQuadrupedEnv(RobotGymEnv):
         return obs.astype(np.float32)
 
     def _info(self, terms: dict[str, Any]) -> dict[str, Any]:
+        """Positions, the motor and joint speeds (the spring-use ratio's inputs, eq. 6.6) and the spring energy (J)."""
         d = self.data
+        deflection = d.act - d.qpos[7:15]
         return {
             "x_position": float(d.qpos[0]),
             "trunk_height": float(d.qpos[2]),
             "motor_velocity": d.ctrl.copy(),
+            "joint_velocity": d.qvel[6:14].copy(),
+            "spring_energy": float(0.5 * (self.model.actuator_gainprm[:, 0] * deflection**2).sum()),
             **{k: float(v) for k, v in terms.items()},
         }
