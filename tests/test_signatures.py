@@ -1,6 +1,7 @@
 """Every algorithm shows SB3's constructor: the same argument names and defaults (sbx_fast adds ``n_envs``, and the
 SAC family SBX's ``policy_delay``), although each ``__init__`` declares only what it adds or changes
-(:func:`sbx_fast.common.signature.extends`)."""
+(:func:`sbx_fast.common.signature.extends`); the SAC family also takes SBX's ``qf_learning_rate`` and
+``param_resets``, with SBX's defaults."""
 
 from __future__ import annotations
 
@@ -11,8 +12,9 @@ import pytest
 import sbx_fast
 from sbx_fast.common.signature import extends
 
-# sbx_fast's own additions to the reference signatures.
-EXTRAS = {"n_envs", "policy_delay", "actor_q_reduction"}
+# sbx_fast's own additions to the reference signatures (and SBX's, for the SAC family: see the SBX test below).
+EXTRAS = {"n_envs", "policy_delay", "actor_q_reduction", "qf_learning_rate", "param_resets"}
+SBX_ADDITIONS = {"qf_learning_rate": None, "param_resets": None}
 NAMES = ["SAC", "TQC", "DroQ", "CrossQ", "TD3", "DDPG", "DQN", "PPO", "A2C"]
 
 
@@ -79,3 +81,18 @@ def test_same_arguments_and_defaults_as_the_reference(name):
     if name == "DroQ":
         changed = {k: v for k, v in changed.items() if k not in ("gradient_steps", "policy_delay")}
     assert changed == {}
+
+
+@pytest.mark.parametrize("name", ["SAC", "TQC", "DroQ", "CrossQ"])
+def test_sac_family_takes_sbx_s_high_utd_arguments(name):
+    defaults = _defaults(_available(name))
+    assert {k: defaults[k] for k in SBX_ADDITIONS} == SBX_ADDITIONS
+
+
+@pytest.mark.bench
+@pytest.mark.parametrize("name", ["SAC", "TQC", "CrossQ"])
+def test_sbx_s_names_and_defaults(name):
+    sbx = pytest.importorskip("sbx")
+    theirs = _defaults(getattr(sbx, name))
+    assert {k: theirs[k] for k in SBX_ADDITIONS} == SBX_ADDITIONS
+    assert "SimbaPolicy" in getattr(sbx, name).policy_aliases and "SimbaPolicy" in _available(name).policy_aliases
