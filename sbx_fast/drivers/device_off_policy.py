@@ -17,7 +17,9 @@ What differs from the host loop, on purpose:
 - the learning-rate schedule is evaluated on the host for every step of the chunk and passed in, so any
   Python schedule works and a changing rate never recompiles;
 - ``train_freq`` must count steps (an episode count differs between worlds and seeds), and ``action_noise``
-  is not supported.
+  is not supported;
+- ``HerReplayBuffer`` relabels inside the chunk (:mod:`sbx_fast.her.device`: the episode index on the device, the
+  env's pure-JAX ``compute_reward``), and the host buffer's index is brought up to date after each chunk.
 
 Many seeds (:func:`sbx_fast.drivers.seeds.train_seeds`) vmap the same chunk over a leading seed axis. Everything that decides
 control flow stays *outside* that axis: the step clock, the ring position, the "was there a training
@@ -51,6 +53,7 @@ from sbx_fast.drivers.train_call import NONFINITE, reset_due_traced, train_phase
 from sbx_fast.drivers.train_log import phase_means, record_train_metrics
 from sbx_fast.envs.batched import BatchedJaxEnv
 from sbx_fast.envs.jax_env import State
+from sbx_fast.her import device as her_device
 
 __all__ = [
     "ChunkRecord",
@@ -73,6 +76,7 @@ class OffPolicyCarry(struct.PyTreeNode):
     ep_return: jax.Array  # (n_envs,) float32: return of the running episodes
     ep_length: jax.Array  # (n_envs,) int32
     key: jax.Array  # warm-up actions (apart from algo.key, as the host draws them from NumPy)
+    episodes: her_device.EpisodeIndex | None = None  # HerReplayBuffer: the episode index on the device; else None
 
 
 class Clock(struct.PyTreeNode):
@@ -102,6 +106,7 @@ class OffPolicySpec:
     :param low: lower action bounds (float32).
     :param high: upper action bounds (float32).
     :param param_resets: env steps of SBX's network resets (see :func:`sbx_fast.drivers.train_call.reset_due`); ().
+    :param her: HerReplayBuffer: the relabelling drawn on the device (:mod:`sbx_fast.her.device`); else None.
     """
 
     fns: Any
@@ -116,6 +121,7 @@ class OffPolicySpec:
     low: np.ndarray = field(repr=False)
     high: np.ndarray = field(repr=False)
     param_resets: tuple[int, ...] = ()
+    her: her_device.DeviceHerSpec | None = None
 
 
 def off_policy_chunk(
@@ -140,10 +146,22 @@ def off_policy_chunk(
     buffer_size = carry.data.actions.shape[0]
 
     def train(
-        algo: Any, data: ReplayData, clock: Clock, lr: jax.Array, obs: Any, reset: jax.Array | None = None
+        algo: Any,
+        data: ReplayData,
+        clock: Clock,
+        lr: jax.Array,
+        obs: Any,
+        reset: jax.Array | None = None,
+        episodes: Any = None,
     ) -> tuple[Any, dict, jax.Array]:
         # The transition is in the storage already: the phase inserts an empty chunk (a no-op XLA removes).
         empty = _row(carry, obs, carry.action, carry.env)
+        drawn, gradient_steps = None, jnp.int32(spec.gradient_steps)
+        if spec.her is not None:  # relabelled minibatches; no update before an episode has ended (host: an error)
+            algo_key, her_key = jax.random.split(algo.key)
+            algo = algo.replace(key=algo_key)
+            drawn, count = her_device.draw_relabelled(spec.her, episodes, data, her_key, spec.gradient_steps, spec.batch_size)
+            gradient_steps = jnp.where(count > 0, gradient_steps, 0)
         state, _, metrics, actions = train_phase(
             fns,
             spec.batch_size,
@@ -156,15 +174,20 @@ def off_policy_chunk(
             clock.pos,
             clock.pos,
             clock.full,
-            jnp.int32(spec.gradient_steps),
+            gradient_steps,
             lr,
             None,
             obs,
+            drawn=drawn,
             reset=reset,
         )[:4]  # (state, data, metric means, next actions[, gSDE matrices])
+        if spec.her is not None:
+            metrics = {**metrics, her_device.NO_EPISODE: (count == 0).astype(jnp.int32)}
         return state, metrics, actions
 
-    metric_shapes = jax.eval_shape(lambda c: train(c.algo, c.data, clock, learning_rates[0], c.env.obs)[1], carry)
+    metric_shapes = jax.eval_shape(
+        lambda c: train(c.algo, c.data, clock, learning_rates[0], c.env.obs, None, c.episodes)[1], carry
+    )
     zero_metrics = jax.tree_util.tree_map(lambda m: jnp.zeros(m.shape, m.dtype), metric_shapes)
 
     def env_step(light: OffPolicyCarry, clock: Clock) -> tuple[OffPolicyCarry, Clock, ReplayData, ChunkRecord]:
@@ -227,8 +250,12 @@ def off_policy_chunk(
         carry, clock = pair
         lr, index = xs
         active = index < n_active
-        light, clock_after, row, record = jax.lax.cond(active, env_step, skip, carry.replace(data=None), clock)
+        light, clock_after, row, record = jax.lax.cond(active, env_step, skip, carry.replace(data=None, episodes=None), clock)
         data = insert_chunk(carry.data, row, active.astype(jnp.int32), clock.pos)
+        episodes = carry.episodes  # written at the top level too, as the storage
+        if spec.her is not None:
+            info = light.env.metrics if spec.her.copy_info_dict else None
+            episodes = her_device.record_step(episodes, clock.pos, row.dones[0], active, info)
         do_train = active & (clock_after.rollout_steps % spec.train_freq == 0)
         do_train = do_train & (clock_after.num_timesteps > spec.learning_starts) & (spec.gradient_steps > 0)
         reset = None
@@ -237,13 +264,13 @@ def off_policy_chunk(
             clock_after = clock_after.replace(resets_done=clock.resets_done + reset.astype(jnp.int32))
 
         def with_training(algo: Any) -> tuple[Any, dict, jax.Array]:
-            return train(algo, data, clock_after, lr, light.env.obs, reset)
+            return train(algo, data, clock_after, lr, light.env.obs, reset, episodes)
 
         def without(algo: Any) -> tuple[Any, dict, jax.Array]:
             return algo, zero_metrics, light.action
 
         algo, metrics, next_action = jax.lax.cond(do_train, with_training, without, light.algo)
-        carry = light.replace(algo=algo, data=data, action=next_action)
+        carry = light.replace(algo=algo, data=data, action=next_action, episodes=episodes)
         record = record.replace(metrics=metrics)
         return (carry, clock_after.replace(prefetched=jnp.where(active, do_train, clock.prefetched))), (record, do_train)
 
@@ -307,10 +334,11 @@ def make_spec(model: Any) -> OffPolicySpec:
             f"The device driver needs train_freq in steps, got {model.train_freq}: episodes end at different "
             "steps in different worlds; use train_freq=(n, 'step')"
         )
-    if type(model.replay_buffer).draw_batches is not ReplayBuffer.draw_batches:
+    her = her_device.spec_for(model.replay_buffer, model.env)
+    if her is None and type(model.replay_buffer).draw_batches is not ReplayBuffer.draw_batches:
         raise SbxFastInputError(
-            f"{type(model.replay_buffer).__name__} draws its minibatches on the host (HerReplayBuffer calls the env's "
-            "Python compute_reward): not supported with a JAX env (device driver) yet; use a gymnasium env or VecEnv"
+            f"{type(model.replay_buffer).__name__} draws its minibatches on the host: not supported with a JAX env "
+            "(device driver); use a gymnasium env or VecEnv (HerReplayBuffer itself relabels on the device)"
         )
     if getattr(model, "use_sde", False):
         raise SbxFastInputError("gSDE (use_sde=True) is not supported with a JAX env (device driver) yet: use use_sde=False")
@@ -332,6 +360,7 @@ def make_spec(model: Any) -> OffPolicySpec:
         low=np.asarray(space.low, np.float32).reshape(-1),
         high=np.asarray(space.high, np.float32).reshape(-1),
         param_resets=tuple(getattr(model, "param_resets", None) or ()),
+        her=her,
     )
 
 
@@ -346,6 +375,7 @@ def _same_spec(a: OffPolicySpec, b: OffPolicySpec) -> bool:
         "train_freq",
         "gradient_steps",
         "param_resets",
+        "her",
     )
     return all(getattr(a, f) is getattr(b, f) or getattr(a, f) == getattr(b, f) for f in fields) and (
         a.handle_timeouts == b.handle_timeouts and np.array_equal(a.low, b.low) and np.array_equal(a.high, b.high)
@@ -375,6 +405,7 @@ def fresh_carry(model: Any, env_states: State, key: jax.Array) -> OffPolicyCarry
         ep_return=jnp.zeros((n_envs,), jnp.float32),
         ep_length=jnp.zeros((n_envs,), jnp.int32),
         key=key,
+        episodes=her_device.carried_index(her_device.spec_for(buffer, model.env), buffer, env_states),
     )
 
 
@@ -403,7 +434,8 @@ def learn_off_policy(model: Any, call: LearnCall) -> Any:
         warm_key = jax.random.fold_in(model._key_from_seed(), 2)
         run.carry = fresh_carry(model, env.states, warm_key)
     else:
-        run.carry = run.carry.replace(algo=model.state, data=model.replay_buffer.data)
+        episodes = her_device.carried_index(run.spec.her, model.replay_buffer, env.states, run.carry.episodes)
+        run.carry = run.carry.replace(algo=model.state, data=model.replay_buffer.data, episodes=episodes)
     buffer = model.replay_buffer
     run.clock = Clock(
         num_timesteps=jnp.int32(model.num_timesteps),
@@ -431,6 +463,8 @@ def learn_off_policy(model: Any, call: LearnCall) -> Any:
             buffer.pos, buffer.full = int(clock.pos), bool(clock.full)
             if clock.resets_done is not None:
                 model.reset_idx = int(clock.resets_done)
+            if spec.her is not None:
+                her_device.after_chunk(buffer, carry.episodes, records.metrics, trained)
         trained = np.asarray(trained)
         if trained.any():
             _record_train(model, records.metrics, trained, lrs, spec.gradient_steps, delay)

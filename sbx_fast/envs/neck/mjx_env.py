@@ -142,8 +142,13 @@ class TendonNeckMJX(RobotMJX):
         done = (success | truncated).astype(jnp.float32)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
-    def compute_reward(self, achieved_goal: jax.Array, desired_goal: jax.Array, continuity_cost: jax.Array = 0.0) -> jax.Array:
-        """The reward of (relabelled) goals, batched over leading axes; ``continuity_cost`` from ``metrics``."""
+    def compute_reward(
+        self, achieved_goal: jax.Array, desired_goal: jax.Array, continuity_cost: jax.Array | Mapping[str, Any] = 0.0
+    ) -> jax.Array:
+        """The reward of (relabelled) goals, batched over leading axes; ``continuity_cost`` from ``metrics``, or
+        the stored ``metrics`` dict itself (HER on the device driver passes it, or ``{}``: no continuity cost)."""
+        if isinstance(continuity_cost, Mapping):
+            continuity_cost = continuity_cost.get("continuity_cost", 0.0)
         return self.task.goal_reward(jnp, achieved_goal, desired_goal) - continuity_cost
 
     def _pose(self, data: mjx.Data) -> jax.Array:
