@@ -21,6 +21,7 @@ from gymnasium import spaces
 from sbx_fast import SAC, HerReplayBuffer
 from sbx_fast.common.buffers import ReplayData
 from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.envs.batched import batch_jax_env
 from sbx_fast.envs.jax_env import JaxEnv, State
 from sbx_fast.her import GoalSelectionStrategy
 from sbx_fast.her.device import (
@@ -31,6 +32,7 @@ from sbx_fast.her.device import (
     index_from_buffer,
     index_to_buffer,
     record_step,
+    spec_for,
 )
 from sbx_fast.her.goal_sampling import n_relabelled
 
@@ -229,12 +231,28 @@ def test_sac_her_learns_on_the_device_driver_and_the_buffer_follows(tmp_path):
     model.learn(200, reset_num_timesteps=False)
 
 
-def test_a_jax_env_without_compute_reward_is_refused():
+def test_a_jax_env_without_a_pure_vectorized_compute_reward_is_refused():
     class NoReward(PointGoal):
         compute_reward = None
 
     with pytest.raises(SbxFastInputError, match="compute_reward"):
         _sac(NoReward()).learn(10)
+
+    class NumpyReward(PointGoal):
+        def compute_reward(self, achieved_goal, desired_goal, info):
+            return np.asarray(achieved_goal).sum(-1)  # not traceable
+
+    buffer = _host_buffer(8, 1)
+    with pytest.raises(SbxFastInputError, match="pure JAX function"):
+        spec_for(buffer, batch_jax_env(NumpyReward()))
+
+    class OneReward(PointGoal):
+        def compute_reward(self, achieved_goal, desired_goal, info):
+            return jnp.sum(achieved_goal)  # not vectorized
+
+    with pytest.raises(SbxFastInputError, match="vectorized"):
+        spec_for(buffer, batch_jax_env(OneReward()))
+    assert spec_for(buffer, batch_jax_env(PointGoal())).n_sampled_goal == 4
 
 
 @pytest.mark.expensive

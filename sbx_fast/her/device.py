@@ -218,12 +218,31 @@ def spec_for(buffer: Any, env: Any) -> DeviceHerSpec | None:
             f"HerReplayBuffer on a JAX env needs the env's compute_reward(achieved_goal, desired_goal, info) as a pure "
             f"JAX function; {type(env.unwrapped).__name__} has none: add it, or train on a gymnasium goal env"
         )
+    _check_compute_reward(compute_reward, buffer.observation_space["achieved_goal"], type(env.unwrapped).__name__)
     return DeviceHerSpec(
         n_sampled_goal=int(buffer.n_sampled_goal),
         strategy=buffer.goal_selection_strategy,
         compute_reward=compute_reward,
         copy_info_dict=bool(buffer.copy_info_dict),
     )
+
+
+def _check_compute_reward(compute_reward: Any, goal_space: Any, name: str) -> None:
+    """Trace ``compute_reward`` on a batch of 2 goals: a clear error when it is not pure JAX or not vectorized."""
+    goals = jax.ShapeDtypeStruct((2, *goal_space.shape), jnp.float32)
+    try:
+        out = jax.eval_shape(lambda a, d: compute_reward(a, d, {}), goals, goals)
+    except Exception as error:  # noqa: BLE001 (any failure to trace is the user's function)
+        raise SbxFastInputError(
+            f"HerReplayBuffer on a JAX env traces {name}.compute_reward(achieved_goal, desired_goal, info) inside the "
+            f"compiled loop: it must be a pure JAX function of (batch, goal_dim) goals (jax.numpy, no NumPy "
+            f"conversion); tracing it failed with {type(error).__name__}: {error}"
+        ) from error
+    if getattr(out, "shape", None) not in ((2,), (2, 1)):
+        raise SbxFastInputError(
+            f"{name}.compute_reward must be vectorized (HER calls it on a batch): given 2 goals of shape "
+            f"{goal_space.shape}, it returned {getattr(out, 'shape', out)}; return one reward per goal"
+        )
 
 
 def index_from_buffer(buffer: Any, info_example: Any = None) -> EpisodeIndex:
