@@ -126,6 +126,10 @@ ALGORITHMS: dict[str, Algo] = {
         names={"sbx_fast": _DROQ_NAMES, "sbx": dict(_DROQ_NAMES, actor_q_reduction=("fixed", "min"))},
         why_not={"sb3": "SB3 / sb3-contrib have no DroQ (no dropout or layer norm in their critics)"},
     ),
+    # The high-UTD toolkit (SBX's, issue 29): the residual SimbaPolicy (each net_arch entry one block, AdamW), and
+    # network resets ("mid": one reset halfway between learning_starts and the end of the run, see canonical_hp).
+    "sac_simba": Algo("SAC", sb3=None, hp=dict(policy="SimbaPolicy"), why_not={"sb3": "SB3 has no SimbaPolicy"}),
+    "sac_resets": Algo("SAC", sb3=None, hp=dict(param_resets="mid"), why_not={"sb3": "SB3 has no param_resets"}),
     "td3": Algo("TD3"),
     "ddpg": Algo("DDPG"),
     "dqn": Algo("DQN", action="discrete"),
@@ -207,7 +211,7 @@ SHARED_HP: dict[str, dict[str, Any]] = {
 }
 # The RL Zoo's learning rate for the SAC family on Pendulum (everything else at the libraries' shared defaults).
 ENV_HP: dict[str, dict[str, dict[str, Any]]] = {
-    "Pendulum-v1": {a: dict(learning_rate=1e-3) for a in ("sac", "tqc", "droq")},
+    "Pendulum-v1": {a: dict(learning_rate=1e-3) for a in ("sac", "tqc", "droq", "sac_simba", "sac_resets")},
 }
 
 # fmt: off
@@ -275,6 +279,8 @@ def canonical_hp(algo: str, env_id: str, args: argparse.Namespace, utd: int | No
         if utd is not None:
             hp["gradient_steps"] = utd
         hp["buffer_size"] = max(total_steps(algo, args, hp["gradient_steps"], n_envs), 1)
+        if hp.get("param_resets") == "mid":
+            hp["param_resets"] = [(hp["learning_starts"] + hp["buffer_size"]) // 2]
     if args.small_nets:  # smoke: cheap networks and batches (the same for every library)
         hp["net_arch"] = [64, 64]
         if a.kind == "off" or "batch_size" in hp:
@@ -663,7 +669,7 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
 
     try:
         t0 = time.perf_counter()
-        model = cls("MlpPolicy", env_arg, seed=seed, verbose=0, **kwargs)
+        model = cls(kwargs.pop("policy", "MlpPolicy"), env_arg, seed=seed, verbose=0, **kwargs)
         record["construct_s"] = time.perf_counter() - t0
         if spec["compile"]:
             record["torch_compiled"] = compile_sb3(model)
@@ -752,7 +758,8 @@ def interleaved_worker(spec: dict[str, Any]) -> list[dict[str, Any]]:
         record = _record_base({**spec, **member})
         try:
             cls, record["class"], kwargs = _build(spec, member["lib"], member["device"], algo, hp)
-            model = cls("MlpPolicy", _make_env(member["lib"], env_id, n_envs, seed), seed=seed, verbose=0, **kwargs)
+            policy = kwargs.pop("policy", "MlpPolicy")
+            model = cls(policy, _make_env(member["lib"], env_id, n_envs, seed), seed=seed, verbose=0, **kwargs)
             record["versions"] = _versions(member["lib"])
             record["backend"] = backend_info(member["lib"], member["device"])
             t0 = time.perf_counter()
@@ -807,7 +814,7 @@ def device_worker(spec: dict[str, Any]) -> dict[str, Any]:
     gradient_steps, chunk, vec_steps = hp["gradient_steps"], spec["device_chunk"], spec["vec_steps"]
     try:
         if spec["driver"] == "host":
-            model = cls("MlpPolicy", "Pendulum-v1", seed=0, verbose=0, **kwargs)
+            model = cls(kwargs.pop("policy", "MlpPolicy"), "Pendulum-v1", seed=0, verbose=0, **kwargs)
             model.learn(max(hp["learning_starts"] + 50, 200))
             model.learn(spec["host_steps"], reset_num_timesteps=False)  # untimed: anything compiled late compiles here
             _sync(model, lib)
@@ -820,7 +827,7 @@ def device_worker(spec: dict[str, Any]) -> dict[str, Any]:
             from sbx_fast.envs.pendulum import Pendulum
 
             if spec["n_seeds"] == 1:
-                model = cls("MlpPolicy", Pendulum(), n_envs=n, seed=0, verbose=0, **kwargs)
+                model = cls(kwargs.pop("policy", "MlpPolicy"), Pendulum(), n_envs=n, seed=0, verbose=0, **kwargs)
                 model.device_chunk_steps = chunk
                 # untimed, the same length as the timed call: learn() compiles one program per number of chunks
                 model.learn(vec_steps * n)

@@ -63,6 +63,25 @@ def test_translate_same_arguments_everywhere():
     assert "`sbx.SAC(" in table and "no DroQ" in table
 
 
+def test_translate_the_high_utd_rows():
+    """SAC + SimbaPolicy and SAC + one reset halfway through the run, for sbx_fast and SBX alike (SB3 has neither)."""
+    args = suite.parse_args(["--preset", "cpu"])
+    simba = suite.canonical_hp("sac_simba", "Pendulum-v1", args)
+    resets = suite.canonical_hp("sac_resets", "Pendulum-v1", args)
+    assert resets["param_resets"] == [(args.learning_starts + args.steps) // 2]
+    for algo, hp, name, value in (
+        ("sac_simba", simba, "policy", "SimbaPolicy"),
+        ("sac_resets", resets, "param_resets", resets["param_resets"]),
+    ):
+        (ours_module, ours_cls, ours), (sbx_module, sbx_cls, theirs) = (
+            suite.translate(algo, lib, hp) for lib in ("sbx_fast", "sbx")
+        )
+        assert (ours_module, ours_cls, sbx_module, sbx_cls) == ("sbx_fast", "SAC", "sbx", "SAC")
+        assert ours == theirs and ours[name] == value
+    with pytest.raises(suite.Unsupported, match="SimbaPolicy"):
+        suite.translate("sac_simba", "sb3", simba)
+
+
 def test_plan_alternates_and_leaves_out_what_a_library_lacks():
     args = suite.parse_args(["--preset", "cpu", "--algos", "sac,droq", "--seeds", "0,1,2"])
     specs = suite.plan(args)
