@@ -508,7 +508,7 @@ def table_transfer(args: argparse.Namespace) -> None:
                 report.record(table="6.2", arm=arm, perturbation=name, seed=seed, budget=args.budget, **m)
     names = list(PERTURBATIONS)
     rows = ["| arm | " + " | ".join(f"{n} (m/s)" for n in names) + " | kept, all (%) | continuity cost | "
-            "thesis sim | thesis real |", "| --- " * (len(names) + 6) + "|"]  # fmt: skip
+            "thesis sim | thesis real |", "| --- " * (len(names) + 5) + "|"]  # fmt: skip
     for arm in arms:
         speeds = {n: [x["speed"] for x in results[(arm, n)]] for n in names}
         kept = 100 * np.mean(speeds["all"]) / np.mean(speeds["nominal"]) if np.mean(speeds["nominal"]) > 0 else float("nan")
