@@ -155,13 +155,16 @@ def checked_parameters(state: Any) -> Any:
 DIAGNOSTIC_METRICS = frozenset({"explained_variance"})
 
 
-def nonfinite_code(metrics: Any, state: Any) -> Any:
+def nonfinite_code(metrics: Any, state: Any, check_parameters: Any = True) -> Any:
     """One int32 scalar (traced): bit 1 if a metric (a loss) is not finite, bit 2 if a parameter of ``state`` is
-    not (every floating leaf of :func:`checked_parameters`). One fused reduction, in the training call itself.
+    not (every floating leaf of :func:`checked_parameters`). In the training call itself.
     The :data:`DIAGNOSTIC_METRICS` of a dict of metrics are not checked.
 
     :param metrics: the metrics of the phase (a pytree of arrays).
     :param state: the new state.
+    :param check_parameters: True, or a traced bool: whether to read the parameters in this call (through one
+        ``lax.cond``). Reading every parameter costs a pass over them, a few percent of a small network's UTD 1
+        step on a CPU, while the losses are a few scalars; a NaN parameter also makes the next losses NaN.
     """
     import jax
     import jax.numpy as jnp
@@ -174,7 +177,13 @@ def nonfinite_code(metrics: Any, state: Any) -> Any:
 
     if isinstance(metrics, dict):
         metrics = {name: value for name, value in metrics.items() if name not in DIAGNOSTIC_METRICS}
-    return any_bad(metrics).astype(jnp.int32) * LOSSES + any_bad(checked_parameters(state)).astype(jnp.int32) * PARAMETERS
+    if check_parameters is True:
+        parameters_bad = any_bad(checked_parameters(state))
+    else:
+        parameters_bad = jax.lax.cond(
+            check_parameters, lambda s: any_bad(checked_parameters(s)), lambda s: jnp.bool_(False), state
+        )
+    return any_bad(metrics).astype(jnp.int32) * LOSSES + parameters_bad.astype(jnp.int32) * PARAMETERS
 
 
 def describe_code(code: int, metrics: dict[str, Any] | None = None, keys: Any = None) -> tuple[str, str]:

@@ -90,6 +90,7 @@ def train_phase(
         ``next_obs``, the fresh gSDE matrices or None).
     """
     data = insert_chunk(data, chunk, chunk_count, chunk_pos)
+    n_before = getattr(state, "n_updates", None)
     if reset is not None:
         state = jax.lax.cond(reset, fns.reset_networks, lambda s: s, state)
 
@@ -116,7 +117,7 @@ def train_phase(
     means = {name: value / (n_policy if name in metric_spec.policy_step else n_steps_done) for name, value in sums.items()}
     # One more scalar, in this same call: whether a loss or any parameter of the new state is NaN or inf (read by the
     # drivers once computed: no extra device sync; see sbx_fast.common.finite).
-    means[NONFINITE] = nonfinite_code(means, state)
+    means[NONFINITE] = nonfinite_code(means, state, parameter_check_due(n_before, state))
     key, act_key = jax.random.split(state.key)
     actor_variables = fns.actor_variables(state)
     if sde_noise is None:
@@ -126,6 +127,22 @@ def train_phase(
         sde_noise = fns.sample_exploration_noise(actor_variables, noise_key, sde_noise.shape[0])
         actions = fns.act(actor_variables, next_obs, act_key, False, matrices_for_batch(sde_noise, next_obs))
     return state.replace(key=key), data, means, actions, sde_noise
+
+
+# The parameters are read for NaN/inf once every this many gradient steps (the losses at every call).
+PARAMETER_CHECK_EVERY = 64
+
+
+def parameter_check_due(n_before: jax.Array | None, state: Any) -> jax.Array | bool:
+    """Whether this training call reads the new parameters for NaN/inf (traced): when its updates crossed a
+    multiple of :data:`PARAMETER_CHECK_EVERY`; always for a state without an ``n_updates`` counter.
+
+    :param n_before: the state's update counter before the call, or None.
+    :param state: the state after the call.
+    """
+    if n_before is None:
+        return True
+    return (n_before // PARAMETER_CHECK_EVERY) != (state.n_updates // PARAMETER_CHECK_EVERY)
 
 
 def reset_due(param_resets: list[int] | None, resets_done: int, num_timesteps: int) -> bool:
