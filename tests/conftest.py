@@ -42,6 +42,8 @@ def pytest_configure(config: pytest.Config) -> None:
     cache_dir = os.environ.get(_CACHE_ENV)
     if not cache_dir:
         cache_dir = _session_cache_dir = tempfile.mkdtemp(prefix="sbx_fast_jax_cache_")
+        # pytest-xdist's workers start after this and inherit the variable: one cache for the whole session
+        os.environ[_CACHE_ENV] = cache_dir
     jax.config.update("jax_compilation_cache_dir", cache_dir)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
@@ -49,6 +51,7 @@ def pytest_configure(config: pytest.Config) -> None:
 
 def pytest_unconfigure(config: pytest.Config) -> None:
     if _session_cache_dir is not None:
+        os.environ.pop(_CACHE_ENV, None)
         shutil.rmtree(_session_cache_dir, ignore_errors=True)
 
 

@@ -90,6 +90,12 @@ SLOW: dict[str, list[str]] = {
     "slow, runs with -m expensive": [
         "test_callbacks.py::*",
         "test_deterministic.py::*",
+        "test_dict_env.py::test_dict_spaces",
+        "test_dict_env.py::test_multiprocessing",
+        "test_dict_env.py::test_consistency",
+        "test_dict_env.py::test_vec_normalize",
+        "test_dict_env.py::test_dict_vec_framestack",
+        "test_dict_env.py::test_goal_env",
         "test_identity.py::*",
         "test_n_step_replay.py::*",
         "test_predict.py::*",
