@@ -269,7 +269,7 @@ def test_her_learns_a_sparse_goal_faster_than_without():
 
 @pytest.mark.expensive
 def test_learning_before_an_episode_ends_is_sb3s_error():
-    model = _sac(PointGoal(horizon=50), n_envs=1, model_kwargs={"learning_starts": 5})
+    model = _sac(PointGoal(horizon=50, tolerance=0.0), n_envs=1, model_kwargs={"learning_starts": 5})  # never a success
     with pytest.raises(RuntimeError, match="Unable to sample before the end of the first episode"):
         model.learn(40)
 
