@@ -442,6 +442,7 @@ def _plot_history(histories: list[list[float]], path: str, ylabel: str, referenc
 def table_trot(args: argparse.Namespace) -> None:
     report = Report(args, "trot")
     arms = ["rl_scratch", "hand_tuned", "optimized", "hand_tuned_rl", "optimized_rl"]
+    arms = [a for a in arms if args.arms is None or a in args.arms.split(",")]
     results: dict[str, list[dict]] = {a: [] for a in arms}
     histories = []
     for out in map_seeds(args, quadruped_seed, "trot", arms):
@@ -469,6 +470,7 @@ def table_trot(args: argparse.Namespace) -> None:
 def table_pronk(args: argparse.Namespace) -> None:
     report = Report(args, "pronk")
     arms = ["hand_tuned", "optimized", "hand_tuned_rl", "optimized_rl"]
+    arms = [a for a in arms if args.arms is None or a in args.arms.split(",")]
     results: dict[str, list[dict]] = {a: [] for a in arms}
     histories = []
     for out in map_seeds(args, quadruped_seed, "pronk", arms):
@@ -672,6 +674,7 @@ def main() -> None:
     parser.add_argument("--noise", default="0.1,0.5,1,2", help="robustness: noise std on observation entry 0")
     parser.add_argument("--envs", default="Swimmer-v5,Hopper-v5,HalfCheetah-v5,Walker2d-v5,Ant-v5", help="mujoco: tasks")
     parser.add_argument("--out-dir", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results"))
+    parser.add_argument("--arms", default=None, help="trot, pronk: only these arms (comma-separated; default: all)")
     parser.add_argument("--jobs", type=int, default=1, help="trot, pronk: seeds run in this many processes")
     parser.add_argument("--suffix", default="", help="appended to the output names (e.g. _gpu)")
     parser.add_argument("--cache", default="/tmp/locomotion_cache", help="trained models and optimized parameters")
