@@ -167,3 +167,12 @@ def test_cli_log_folder_is_a_file(tmp_path):
     )
     assert result.returncode == 2, result.stderr
     assert "Traceback" not in result.stderr and "--log-folder" in result.stderr
+
+
+def test_clip_range_may_reach_zero_at_the_end_only():
+    """rl-zoo3's ``lin_0.2`` clip range is 0 at progress_remaining 0 (SB3 accepts it); 0 before the end is refused."""
+    from sbx_fast.common.utils import LinearSchedule, check_schedule
+
+    check_schedule(LinearSchedule(0.2, 0.0, 1.0), "clip_range", strictly_positive=True)
+    with pytest.raises(ValueError, match="clip_range must be a finite number > 0"):
+        check_schedule(LinearSchedule(0.2, 0.0, 0.5), "clip_range", strictly_positive=True)

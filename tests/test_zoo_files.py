@@ -30,9 +30,9 @@ ZOO_ALGOS = ("a2c", "crossq", "ddpg", "dqn", "ppo", "sac", "td3", "tqc")
 SHIPPED_ALGOS = ("a2c", "crossq", "ddpg", "dqn", "droq", "ppo", "sac", "td3", "tqc")
 OFF_POLICY = ("crossq", "ddpg", "dqn", "droq", "sac", "td3", "tqc")
 
-# Entries of envs we have that sbx_fast refuses, and why (the test fails when this changes).
-_LIN_CLIP = "PPO's clip_range must stay > 0, and rl-zoo3's lin_ schedule reaches 0 at the end (sbx_fast's PPO check)"
-REFUSED = {("ppo", "CartPole-v1"): _LIN_CLIP}  # rl-zoo3's entry and the shipped copy of it
+# Entries of envs we have that sbx_fast refuses, and why (the test fails when this changes). None now: PPO's
+# clip_range may reach 0 at the very end of training, as rl-zoo3's lin_0.2 does (SB3 accepts it).
+REFUSED: dict[tuple[str, str], str] = {}
 
 
 def _entries(folder: str, algos: tuple[str, ...]) -> list[tuple[str, str, str]]:

@@ -152,15 +152,18 @@ def check_schedule(schedule: Schedule, name: str, strictly_positive: bool = Fals
 
     :param schedule: the schedule to check.
     :param name: the argument's name, for the error message.
-    :param strictly_positive: also refuse 0.
+    :param strictly_positive: also refuse 0 before the end of training (at ``progress_remaining`` 0 a linear
+        schedule such as the RL Zoo's ``lin_0.2`` clip range reaches 0, which SB3 accepts).
     """
     for progress in SCHEDULE_CHECK_POINTS:
         value = float(schedule(progress))
-        ok = np.isfinite(value) and (value > 0 if strictly_positive else value >= 0)
+        positive = value > 0 or (value == 0 and progress == 0.0)
+        ok = np.isfinite(value) and (positive if strictly_positive else value >= 0)
         check(
             ok,
             f"{name} must be a finite number {'> 0' if strictly_positive else '>= 0'} (a schedule must return one at "
-            f"every progress_remaining in [0, 1]), got {value} at progress_remaining={progress}",
+            f"every progress_remaining in [0, 1]{'; 0 is allowed at 0' if strictly_positive else ''}), got {value} "
+            f"at progress_remaining={progress}",
         )
 
 
