@@ -157,9 +157,29 @@ def _check_discrete_values(arr: np.ndarray, space: gym.Space, where: str) -> Non
     )
 
 
+def maybe_transpose(observation: np.ndarray, observation_space: gym.Space) -> np.ndarray:
+    """A channel-last image observation (one, or a batch) transposed to channel-first where the space is the
+    channel-first one (the model's env was wrapped in ``VecTransposeImage``), as SB3's ``predict`` does.
+
+    :param observation: the observation(s).
+    :param observation_space: the model's observation space.
+    :return: the observation, transposed where that makes it fit the space.
+    """
+    shape = getattr(observation_space, "shape", None)
+    if not is_image_space(observation_space) or observation.shape in (shape, observation.shape[:1] + tuple(shape)):
+        return observation
+    if observation.ndim not in (3, 4):
+        return observation
+    transposed = np.transpose(observation, (2, 0, 1) if observation.ndim == 3 else (0, 3, 1, 2))
+    fits = transposed.shape == shape or transposed.shape[1:] == shape
+    return transposed if fits else observation
+
+
 def _batch_one(obs: Any, space: gym.Space, key: str | None = None) -> tuple[np.ndarray, bool]:
     arr = np.asarray(obs)
     shape = _single_shape(space)
+    if arr.shape != shape and arr.shape[1:] != shape:  # only then look for a channel-last image
+        arr = maybe_transpose(arr, space)
     where = f" for key {key!r}" if key is not None else ""
     if arr.shape == shape:
         _check_discrete_values(arr, space, where)
