@@ -166,3 +166,59 @@ def test_random_interrupts_leave_usable_models(make, tmp_path):
     assert _stress(model, 200, 0.02) == 200
     model.save(tmp_path / "m")
     type(model).load(tmp_path / "m", env=gym.make("Pendulum-v1")).learn(16)
+
+
+CLI_TRAIN = [
+    "train", "--algo", "sac", "--env", "Pendulum-v1", "--timesteps", "100000", "--seed", "0", "--eval-freq", "200",
+    "--eval-episodes", "1", "--save-freq", "150",
+    "--hyperparams", "learning_starts=50", "batch_size=16", "policy_kwargs:dict(net_arch=[16])",
+]  # fmt: skip
+
+
+def _cli_stress(tmp_path, n: int) -> tuple[int, int]:
+    """``sbx-fast train`` (through ``cli.main``, in this process) cut ``n`` times by one SIGINT at a random moment,
+    from argument parsing to well into ``learn()`` (up to twice the time a warm run takes to reach its first
+    checkpoint); return (runs after which every model file left (final model, checkpoints, best model) loads and
+    predicts finite actions, runs that left a model file)."""
+    import contextlib
+    import glob
+    import io
+    import time
+
+    from sbx_fast.cli import main
+
+    start = time.perf_counter()  # a warm-up run, uninterrupted: compiles, and times one run to its checkpoints
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        main([*CLI_TRAIN[:6], "300", *CLI_TRAIN[7:], "--log-folder", str(tmp_path / "warm")])
+    max_delay = 2 * (time.perf_counter() - start)
+    rng = random.Random(1)
+    saved = 0
+    obs = np.zeros(3, np.float32)
+    usable = 0
+    for i in range(n):
+        folder = tmp_path / f"run{i}"
+        timer = threading.Timer(rng.uniform(0.0, max_delay), _sigint)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+                timer.start()
+                main([*CLI_TRAIN, "--log-folder", str(folder)])
+        except KeyboardInterrupt:
+            pass  # the signal landed outside learn() (parsing, building the env or model): nothing saved yet
+        finally:
+            timer.join()
+        files = [f for f in glob.glob(str(folder / "**" / "*.zip"), recursive=True) if "vecnormalize" not in f]
+        saved += bool(files)
+        good = True
+        for file in files:
+            action, _ = SAC.load(file).predict(obs, deterministic=True)
+            good &= bool(np.all(np.isfinite(action)))
+        usable += good
+    return usable, saved
+
+
+@pytest.mark.expensive
+def test_random_interrupts_of_the_cli_leave_usable_models(tmp_path):
+    """200 of 200: whenever Ctrl-C lands in ``sbx-fast train``, every model file it leaves loads and predicts (and a
+    fair share of the interrupts land after a model was saved, so that the check is not empty)."""
+    usable, saved = _cli_stress(tmp_path, 200)
+    assert usable == 200 and saved >= 50, (usable, saved)

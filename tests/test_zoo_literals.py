@@ -23,8 +23,10 @@ def test_policy_kwargs_strings_of_the_zoo_parse_without_eval():
     value = parse_value(text)
     assert value["log_std_init"] == -2 and value["net_arch"] == {"pi": [256, 256], "vf": [256, 256]}
     relu = value["activation_fn"]
-    assert isinstance(relu, type) and (relu.__module__, relu.__name__) == ("torch.nn", "ReLU")
-    assert parse_value("th.nn.GELU").__name__ == "GELU" and parse_value("th.optim.Adam").__module__ == "torch.optim"
+    # sbx_fast's stand-in for torch's class, or torch's own where torch is installed and imported already
+    assert isinstance(relu, type) and relu.__module__.startswith("torch.nn") and relu.__name__ == "ReLU"
+    adam = parse_value("th.optim.Adam")
+    assert parse_value("th.nn.GELU").__name__ == "GELU" and adam.__module__.startswith("torch.optim")
     assert parse_value(literal_source(value)) == value  # what config.yml writes reads back
     assert parse_value("auto_0.1") == "auto_0.1" and parse_value("(1, 'episode')") == (1, "episode")
     for bad in ("__import__('os').system('true')", "dict(a=os.environ)", "open('x')", "nn.ReLU()", "[1, 2",

@@ -180,7 +180,9 @@ def literal_source(value: Any) -> str:
     if isinstance(value, bool | int | float | str | type(None)):
         return repr(value)
     if isinstance(value, type) and value.__module__.startswith("torch."):
-        return f"{value.__module__.replace('torch.', 'th.', 1)}.{value.__name__}"
+        # torch's own classes live in submodules (torch.nn.modules.activation): write the public th.nn / th.optim name
+        public = "th.optim" if value.__module__.startswith("torch.optim") else "th.nn"
+        return f"{public}.{value.__name__}"
     from sbx_fast.common.save_codec import ref_name
 
     name = ref_name(value)
