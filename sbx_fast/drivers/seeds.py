@@ -56,8 +56,9 @@ class SeedsResult:
 
 
 def _leaves_with_axes(axes: Any, tree: Any) -> tuple[list, list, Any]:
-    axis_leaves = jax.tree_util.tree_leaves(axes, is_leaf=lambda x: x is None)
     leaves, treedef = jax.tree_util.tree_flatten(tree)
+    # one axis per leaf of ``tree``: a None subtree of the tree (e.g. no HER index) has no leaf, and no axis
+    axis_leaves = treedef.flatten_up_to(axes)
     return axis_leaves, leaves, treedef
 
 
