@@ -10,7 +10,6 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
 
-from sbx_fast.common._compat import missing_names
 from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError
 
 # Defined with the vec envs, which need it without importing JAX
@@ -283,13 +282,3 @@ def get_action_dim(action_space: gym.Space) -> int:
             raise UnsupportedSpaceError(f"Multi-dimensional MultiBinary({action_space.n}) action spaces are not supported")
         return int(action_space.n)
     raise UnsupportedSpaceError(f"Action space {action_space} is not supported")
-
-
-__getattr__ = missing_names(
-    __name__,
-    {
-        "maybe_transpose": (
-            "sbx_fast has no CNN policies, so image observations are never transposed (there is no VecTransposeImage)"
-        ),
-    },
-)
