@@ -28,6 +28,7 @@ from sbx_fast.common.buffers import (
     NStepReplayBuffer,
     ReplayBuffer,
 )
+from sbx_fast.common.compiled_init import compiled_init
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.finite import check_host_values
 from sbx_fast.common.flat_state import StateHolder
@@ -229,7 +230,9 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         # The networks' action width: the action dimension (Box), the number of actions (Discrete).
         discrete = isinstance(self.action_space, spaces.Discrete)
         n_actions = int(self.action_space.n) if discrete else action_dim(self.action_space)
-        self.state = self._fns.init(self._key_from_seed(), self._sample_observation(), n_actions)
+        self.state = compiled_init(
+            self._fns.init, self._key_from_seed(), self._sample_observation(), n_actions, static_argnums=(2,)
+        )
         self.policy = Policy(self)
         self._create_aliases()
         self._compile()

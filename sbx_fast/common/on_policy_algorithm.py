@@ -15,6 +15,7 @@ from gymnasium import spaces
 
 from sbx_fast.common.base_class import BaseAlgorithm
 from sbx_fast.common.bound_networks import Policy
+from sbx_fast.common.compiled_init import compiled_init
 from sbx_fast.common.errors import SbxFastInputError, check
 from sbx_fast.common.finite import check_host_values
 from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
@@ -152,7 +153,7 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self._fns = self._build_functions()
-        self.state = self._fns.init(self._key_from_seed(), self._sample_observation())
+        self.state = compiled_init(self._fns.init, self._key_from_seed(), self._sample_observation())
         self.rollout_buffer = self._make_rollout_buffer()
         self.policy = OnPolicyPolicy(self)
         self._compile()

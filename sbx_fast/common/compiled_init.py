@@ -1,0 +1,31 @@
+"""Building a model's initial state as one compiled program.
+
+Flax's ``init`` run eagerly dispatches each random draw and each layer of the sample forward pass as its own small
+program, and XLA compiles every new shape separately: about 60 compilations and 5-8 s on a 2-core CPU for SAC,
+most of it LLVM optimizing the random-bit kernels. One jit of the whole ``init`` compiles once (and lands in JAX's
+persistent compilation cache, so every later model with the same networks reads it back).
+
+The program runs once per model, so it is compiled at LLVM optimization level 1: about half the compile time of
+the default level 3, and the same bits (tests/test_compiled_init.py checks the state against the eager init).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+
+# Level 0 is faster still but changes the parameters' last bits (no fused multiply-add in the initializers' scaling).
+_INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
+
+
+def compiled_init(init: Callable[..., Any], *args: Any, static_argnums: tuple[int, ...] = ()) -> Any:
+    """``init(*args)`` as one compiled program.
+
+    :param init: a pure function of JAX arrays (and of the static arguments) returning the initial state.
+    :param args: its arguments.
+    :param static_argnums: the positions of the arguments that are Python values (shapes, counts), not arrays.
+    :return: what ``init(*args)`` returns, bit for bit.
+    """
+    return jax.jit(init, static_argnums=static_argnums, compiler_options=_INIT_COMPILER_OPTIONS)(*args)

@@ -1,0 +1,25 @@
+"""A model's initial state is built by one compiled program (common/compiled_init.py) with the same bits as
+flax's eager init: the parameters a seed gives did not change."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from sbx_fast import DQN, PPO, SAC, CrossQ
+
+
+@pytest.mark.parametrize(
+    ("algo", "env_id"), [(SAC, "Pendulum-v1"), (CrossQ, "Pendulum-v1"), (PPO, "CartPole-v1"), (DQN, "CartPole-v1")]
+)
+def test_compiled_init_equals_the_eager_init(algo: type, env_id: str) -> None:
+    model = algo("MlpPolicy", env_id, policy_kwargs=dict(net_arch=[8]), seed=3)
+    args = [model._key_from_seed(), model._sample_observation()]
+    if algo in (SAC, CrossQ, DQN):
+        args.append(int(model.action_space.shape[0]) if algo is not DQN else int(model.action_space.n))
+    eager = model._fns.init(*args)
+    compiled, reference = jax.tree_util.tree_flatten(model.state), jax.tree_util.tree_flatten(eager)
+    assert compiled[1] == reference[1]
+    for got, want in zip(compiled[0], reference[0]):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
