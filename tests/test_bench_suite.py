@@ -171,6 +171,7 @@ def test_report_and_plots_on_synthetic_runs(tmp_path):
     assert "| 10.00x | 20.00x | 10.00x | 2.00x | higher |" in (tmp_path / "suite_synthetic.md").read_text()
 
 
+@pytest.mark.expensive  # ~40 s: it trains every row of the suite once
 def test_smoke_run_sbx_fast_only(tmp_path):
     """The parent and one worker process for real: SAC on Pendulum, 250 steps, tiny nets (well under 30 s)."""
     argv = ["--preset", "smoke", "--libs", "sbx_fast", "--algos", "sac", "--steps", "250", "--learning-starts", "100",

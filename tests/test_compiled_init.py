@@ -21,5 +21,5 @@ def test_compiled_init_equals_the_eager_init(algo: type, env_id: str) -> None:
     eager = model._fns.init(*args)
     compiled, reference = jax.tree_util.tree_flatten(model.state), jax.tree_util.tree_flatten(eager)
     assert compiled[1] == reference[1]
-    for got, want in zip(compiled[0], reference[0]):
+    for got, want in zip(compiled[0], reference[0], strict=True):
         np.testing.assert_array_equal(np.asarray(got), np.asarray(want))

@@ -133,7 +133,11 @@ def test_predict_uses_running_statistics(make_env, tmp_path):
     assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(loaded.state))
 
 
-@pytest.mark.parametrize("policy_kwargs", [dict(actor_batch_norm=False), dict(batch_norm=False)])
+@pytest.mark.parametrize(
+    "policy_kwargs",
+    # the actor-only switch compiles one more program (~20 s on 2 CPU cores): expensive
+    [pytest.param(dict(actor_batch_norm=False), marks=pytest.mark.expensive), dict(batch_norm=False)],
+)
 def test_without_batch_renorm(make_env, policy_kwargs):
     model = small_model(make_env("box"), policy_kwargs=policy_kwargs).learn(total_timesteps=30)
     assert model.state.actor_batch_stats == {}
@@ -173,9 +177,9 @@ def test_compiles_once_for_every_policy_delay_phase(make_env):
 
 
 def test_crossq_learns_pendulum_at_utd_1(seeded_eval_env):
-    # net_arch [256, 256] for actor and critic (the default critic is [1024, 1024]: too slow for a test on a CPU);
-    # everything else at sb3-contrib's defaults. On seed 0 the seeded evaluation gives about -253 after 3000 env steps.
-    model = CrossQ("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[256, 256]), seed=0)
+    # net_arch [64, 64] for actor and critic (the default critic is [1024, 1024]: too slow for a test on a CPU);
+    # everything else at sb3-contrib's defaults. On seed 0 the seeded evaluation gives about -202 after 3000 env steps.
+    model = CrossQ("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[64, 64]), seed=0)
     model.learn(total_timesteps=3000)
     mean_reward, _ = evaluate_policy(model, seeded_eval_env("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
     assert mean_reward > -300, f"CrossQ did not learn Pendulum-v1 in 3000 steps: mean return {mean_reward:.1f}"

@@ -245,6 +245,7 @@ def write_seed_params(out: str) -> None:
     np.save(out, flat_params(result.models))
 
 
+@pytest.mark.expensive  # ~40 s: a second process with two host devices compiles the seeds' program again
 def test_sharded_seeds_run_on_two_devices(seeds_result):
     script = "import jax, sys; assert jax.device_count() == 2; import tests.test_device_driver as t; "
     script += "t.write_seed_params(sys.argv[1])"

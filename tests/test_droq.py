@@ -162,6 +162,8 @@ def test_run_and_save_load(make_env, tiny_kwargs, tmp_path):
     loaded.learn(total_timesteps=10, reset_num_timesteps=False)
 
 
+# ~70 s on 2 CPU cores (30k gradient steps): expensive. The default run checks DroQ's update and dropout directly.
+@pytest.mark.expensive
 def test_droq_learns_pendulum_at_utd_20(seeded_eval_env):
     # UTD 20 (gradient_steps=20, policy_delay=20, the defaults); a small critic so that ~30k gradient steps stay
     # short on a CPU. On this seed the return passes -200 after ~1000 env steps.

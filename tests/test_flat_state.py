@@ -83,7 +83,7 @@ def test_holder_builds_each_form_from_the_other_only_when_stale() -> None:
     np.testing.assert_array_equal(np.asarray(holder.flat()[0][0]), np.asarray(buffers[0]))
 
 
-@pytest.mark.parametrize("cls", [SAC, CrossQ])
+@pytest.mark.parametrize("cls", [SAC, pytest.param(CrossQ, marks=pytest.mark.expensive)])  # CrossQ: ~25 s more
 def test_driver_keeps_the_state_flat_between_training_calls(cls) -> None:
     model = cls("MlpPolicy", "Pendulum-v1", learning_starts=50, policy_kwargs=dict(net_arch=[16, 16]), seed=0)
     model.learn(120)

@@ -202,6 +202,7 @@ def _sac(env: JaxEnv, n_envs: int = 4, model_kwargs: dict | None = None, **her_k
     return model
 
 
+@pytest.mark.expensive  # ~35 s; HER's learning on the host driver runs by default (tests/test_her.py)
 def test_sac_her_learns_on_the_device_driver_and_the_buffer_follows(tmp_path):
     model = _sac(PointGoal(), copy_info_dict=True)
     assert model._driver.on_device

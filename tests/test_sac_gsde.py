@@ -54,7 +54,8 @@ def changes(noise: list[np.ndarray]) -> list[int]:
     return [t for t in range(1, len(noise)) if not np.array_equal(noise[t], noise[t - 1])]
 
 
-@pytest.mark.parametrize("algo", [SAC, TQC, CrossQ, DroQ])
+# SAC in the default run; the other members (one more compiled program each, ~20 s on 2 CPU cores) with -m expensive
+@pytest.mark.parametrize("algo", [SAC, *(pytest.param(a, marks=pytest.mark.expensive) for a in (TQC, CrossQ, DroQ))])
 def test_family_runs_with_gsde(algo, make_env, tiny_kwargs):
     model = algo("MlpPolicy", make_env("box"), use_sde=True, sde_sample_freq=4, use_sde_at_warmup=True, seed=0, **tiny_kwargs)
     log_std0 = np.asarray(gsde_log_std(model._actor_params()))

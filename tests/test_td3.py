@@ -277,7 +277,8 @@ def assert_valid_actions(model, obs) -> None:
 
 @pytest.mark.parametrize(
     "algo, env_name",
-    [("TD3", "box"), ("TD3", "dict"), ("TD3", "image"), ("DDPG", "box")],
+    # dict and image observations go through the same preprocessing as SAC's (tests/test_sac_run.py): expensive here
+    [("TD3", "box"), *(pytest.param("TD3", e, marks=pytest.mark.expensive) for e in ("dict", "image")), ("DDPG", "box")],
 )
 def test_observation_spaces(make_env, tiny_kwargs, algo, env_name):
     env = make_env(env_name)

@@ -145,6 +145,9 @@ def test_run_and_save_load(make_env, tiny_kwargs, tmp_path):
     loaded.learn(total_timesteps=20, reset_num_timesteps=False)
 
 
+# ~70 s on 2 CPU cores: expensive. TQC shares SAC's loop and losses but its quantile critic; its update is checked
+# against NumPy in the default run (test_quantile_huber_loss_*), its learning here.
+@pytest.mark.expensive
 def test_tqc_learns_pendulum(seeded_eval_env):
     # RL Zoo's Pendulum learning rate (1e-3), a small net and 4 gradient steps per env step so that the test stays
     # short: at UTD 1 Pendulum needs ~10k steps and swings a lot on the way. On seed 0 the seeded evaluation gives about -167.
