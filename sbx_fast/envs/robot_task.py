@@ -8,7 +8,7 @@ from typing import Any
 
 from sbx_fast.envs.randomization import as_randomization
 
-__all__ = ["ControlTiming", "split_env_kwargs", "check_sim_to_real_options", "delay"]
+__all__ = ["ControlTiming", "RobotTask", "split_env_kwargs", "check_sim_to_real_options", "delay"]
 
 
 class ControlTiming:
@@ -36,6 +36,30 @@ class ControlTiming:
     def replace(self, **changes: Any) -> Any:
         """A copy with some fields changed."""
         return dataclasses.replace(self, **changes)
+
+
+class RobotTask:
+    """
+    Mixin of the robots' frozen task dataclasses, which have ``config`` (a ``ControlTiming``),
+    ``episode_seconds`` and ``action_latency`` fields: the episode's length in control steps and the
+    latency buffer.
+    """
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Control steps of an episode: ``episode_seconds`` at the config's control frequency."""
+        return int(round(self.episode_seconds * self.config.control_frequency))
+
+    def delay(self, xp: Any, action_buffer: Any, action: Any) -> tuple[Any, Any]:
+        """
+        Push ``action`` into the latency buffer (``action_latency`` rows, oldest first).
+
+        :param xp: ``numpy`` or ``jax.numpy``
+        :param action_buffer: the buffer
+        :param action: this control step's action
+        :return: the action to apply now and the new buffer
+        """
+        return delay(xp, self.action_latency, action_buffer, action)
 
 
 def split_env_kwargs(

@@ -162,22 +162,24 @@ class TendonNeckEnv(RobotGymEnv):
 
     def _observe(self) -> tuple[Any, np.ndarray, np.ndarray]:
         """The observation, and the achieved and desired goals in it (float32, noise included)."""
-        task, d = self.task, self.data
-        proprioception = task.proprioception(np, d.ten_length, d.ctrl)
-        achieved = task.goal(np, self._pose())
-        if task.obs_noise_std > 0:
+        return self._assemble(self.task.proprioception(np, self.data.ten_length, self.data.ctrl), self._pose())
+
+    def _assemble(self, proprioception: np.ndarray, pose: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray]:
+        """
+        The observation of a measured (or estimated) state: observation noise, then the task's layout.
+
+        :param proprioception: what the policy senses of the tendons (``task.proprioception``, or a part of it)
+        :param pose: the platform's pose (position, quaternion) the policy is told
+        :return: the observation, and the achieved and desired goals in it (float32)
+        """
+        task = self.task
+        achieved = task.goal(np, pose)
+        if task.obs_noise_std > 0:  # proprioception first: the order of the draws is part of a seeded episode
             proprioception = proprioception + self.np_random.normal(0.0, task.obs_noise_std, size=proprioception.shape)
             achieved = achieved + self.np_random.normal(0.0, task.obs_noise_std, size=achieved.shape)
-        achieved, desired = achieved.astype(np.float32), task.goal(np, self._target).astype(np.float32)
-        if task.goal_conditioned:
-            obs = {
-                "observation": np.concatenate([proprioception, achieved]).astype(np.float32),
-                "achieved_goal": achieved,
-                "desired_goal": desired,
-            }
-        else:
-            obs = np.concatenate([proprioception, achieved, desired]).astype(np.float32)
-        return obs, achieved, desired
+        proprioception, achieved = proprioception.astype(np.float32), achieved.astype(np.float32)
+        desired = task.goal(np, self._target).astype(np.float32)
+        return task.observation(np, proprioception, achieved, desired), achieved, desired
 
     def _info(self, achieved: np.ndarray, desired: np.ndarray, continuity: float = 0.0) -> dict[str, Any]:
         achieved, desired = achieved.astype(np.float64), desired.astype(np.float64)

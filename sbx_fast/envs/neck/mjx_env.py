@@ -166,15 +166,7 @@ class TendonNeckMJX(RobotMJX):
             achieved = achieved + task.obs_noise_std * jax.random.normal(k_goal, achieved.shape)
         desired = task.goal(jnp, target)
         proprioception, achieved, desired = (x.astype(self._dtype) for x in (proprioception, achieved, desired))
-        if task.goal_conditioned:
-            obs = {
-                "observation": jnp.concatenate([proprioception, achieved]),
-                "achieved_goal": achieved,
-                "desired_goal": desired,
-            }
-        else:
-            obs = jnp.concatenate([proprioception, achieved, desired])
-        return obs, achieved, desired
+        return task.observation(jnp, proprioception, achieved, desired), achieved, desired
 
     @property
     def observation_space(self) -> Any:

@@ -200,7 +200,6 @@ class SensedNeckEnv(TendonNeckEnv):
     # --- observation ---------------------------------------------------------------------------------
 
     def _observe(self) -> tuple[Any, np.ndarray, np.ndarray]:
-        task, d = self.task, self.data
         lengths = self._read_sensors()
         if self._estimator is not None:
             if self.estimator_options.fault_tolerant:
@@ -212,23 +211,10 @@ class SensedNeckEnv(TendonNeckEnv):
         else:
             pose = self._pose()
             self._estimated = np.concatenate([pose[0:3], _euler(pose[3:7])])
-        proprioception = task.proprioception(np, lengths, d.ctrl)
+        proprioception = self.task.proprioception(np, lengths, self.data.ctrl)
         if self.thesis_observation:
             proprioception = np.concatenate([proprioception[0:4], proprioception[8:12]])
-        achieved = task.goal(np, pose)
-        if task.obs_noise_std > 0:
-            proprioception = proprioception + self.np_random.normal(0.0, task.obs_noise_std, size=proprioception.shape)
-            achieved = achieved + self.np_random.normal(0.0, task.obs_noise_std, size=achieved.shape)
-        achieved, desired = achieved.astype(np.float32), task.goal(np, self._target).astype(np.float32)
-        if task.goal_conditioned:
-            obs = {
-                "observation": np.concatenate([proprioception, achieved]).astype(np.float32),
-                "achieved_goal": achieved,
-                "desired_goal": desired,
-            }
-        else:
-            obs = np.concatenate([proprioception, achieved, desired]).astype(np.float32)
-        return obs, achieved, desired
+        return self._assemble(proprioception, pose)
 
     def _info(self, achieved: np.ndarray, desired: np.ndarray, continuity: float = 0.0) -> dict[str, Any]:
         info = super()._info(achieved, desired, continuity)

@@ -35,7 +35,7 @@ import numpy as np
 
 from sbx_fast.envs.neck.model import NeckConfig, make_xml
 from sbx_fast.envs.randomization import Randomization
-from sbx_fast.envs.robot_task import check_sim_to_real_options, delay, split_env_kwargs
+from sbx_fast.envs.robot_task import RobotTask, check_sim_to_real_options, split_env_kwargs
 
 __all__ = ["NeckTask", "ReachablePoses", "reachable_poses", "OBS_SIZE", "ACTION_SIZE", "GOAL_SIZE"]
 
@@ -67,7 +67,7 @@ class ReachablePoses:
 
 
 @dataclass(frozen=True)
-class NeckTask:
+class NeckTask(RobotTask):
     """
     Everything the neck env is made of, besides its physics engine.
 
@@ -118,10 +118,6 @@ class NeckTask:
         return make_xml(self.config)
 
     @property
-    def max_episode_steps(self) -> int:
-        return int(round(self.episode_seconds * self.config.control_frequency))
-
-    @property
     def poses(self) -> ReachablePoses:
         return reachable_poses(self.config, self.n_targets)
 
@@ -131,10 +127,6 @@ class NeckTask:
         """Change the tensions by at most ``max_force_change`` and keep them within [min_force, max_force]."""
         c = self.config
         return xp.clip(forces + self.max_force_change * xp.clip(action, -1.0, 1.0), c.min_force, c.max_force)
-
-    def delay(self, xp: Any, action_buffer: Any, action: Any) -> tuple[Any, Any]:
-        """Push ``action`` into the latency buffer; return the action to apply now and the new buffer."""
-        return delay(xp, self.action_latency, action_buffer, action)
 
     # --- observations and rewards --------------------------------------------------------------------
 
@@ -150,6 +142,25 @@ class NeckTask:
         mid, half = 0.5 * (c.max_force + c.min_force), 0.5 * (c.max_force - c.min_force)
         lengths = CM * (tendon_length - xp.asarray(self.poses.neutral_length))
         return xp.concatenate([lengths, (forces - mid) / half])
+
+    def observation(self, xp: Any, proprioception: Any, achieved_goal: Any, desired_goal: Any) -> Any:
+        """
+        The observation the policy sees, from its parts (already noisy and in the observation's dtype).
+
+        :param xp: ``numpy`` or ``jax.numpy``
+        :param proprioception: the tendon lengths and tensions (``proprioception``)
+        :param achieved_goal: the measured pose as a goal
+        :param desired_goal: the target as a goal
+        :return: a Dict (``observation``: proprioception and achieved goal; ``achieved_goal``; ``desired_goal``)
+            when ``goal_conditioned``, else the three concatenated
+        """
+        if self.goal_conditioned:
+            return {
+                "observation": xp.concatenate([proprioception, achieved_goal]),
+                "achieved_goal": achieved_goal,
+                "desired_goal": desired_goal,
+            }
+        return xp.concatenate([proprioception, achieved_goal, desired_goal])
 
     def errors(self, xp: Any, achieved_goal: Any, desired_goal: Any) -> tuple[Any, Any]:
         """

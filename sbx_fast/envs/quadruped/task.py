@@ -27,7 +27,7 @@ import numpy as np
 
 from sbx_fast.envs.quadruped.model import QuadrupedConfig, make_xml
 from sbx_fast.envs.randomization import Randomization
-from sbx_fast.envs.robot_task import check_sim_to_real_options, delay, split_env_kwargs
+from sbx_fast.envs.robot_task import RobotTask, check_sim_to_real_options, split_env_kwargs
 
 __all__ = ["QuadrupedTask", "OBS_SIZE", "ACTION_SIZE", "settled_stance"]
 
@@ -38,7 +38,7 @@ TASKS = ("trot", "pronk")
 
 
 @dataclass(frozen=True)
-class QuadrupedTask:
+class QuadrupedTask(RobotTask):
     """
     Everything the quadruped env is made of, besides its physics engine: model, task and sim-to-real options.
 
@@ -90,10 +90,6 @@ class QuadrupedTask:
     def xml(self) -> str:
         return make_xml(self.config)
 
-    @property
-    def max_episode_steps(self) -> int:
-        return int(round(self.episode_seconds * self.config.control_frequency))
-
     # --- actions -------------------------------------------------------------------------------------
 
     def desired_motor_angles(self, xp: Any, action: Any) -> Any:
@@ -109,14 +105,6 @@ class QuadrupedTask:
         c = self.config
         velocity = (self.desired_motor_angles(xp, action) - motor_angles) / c.control_dt
         return xp.clip(velocity, -c.motor_speed_limit, c.motor_speed_limit)
-
-    def delay(self, xp: Any, action_buffer: Any, action: Any) -> tuple[Any, Any]:
-        """
-        Push ``action`` into the latency buffer (``action_latency`` rows, oldest first).
-
-        :return: the action to apply now and the new buffer
-        """
-        return delay(xp, self.action_latency, action_buffer, action)
 
     # --- observations and rewards --------------------------------------------------------------------
 
