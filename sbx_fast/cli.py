@@ -17,8 +17,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
 
 from sbx_fast.common.errors import CliError, SbxFastInputError
 from sbx_fast.zoo.args import DEFAULT_ALGO, add_enjoy_arguments, add_train_arguments, given_options
@@ -126,28 +126,83 @@ def _tune(args: argparse.Namespace) -> int:
     return tune(args, algo_cls)
 
 
-def _enjoy(args: argparse.Namespace) -> int:
-    from sbx_fast.zoo.enjoy import enjoy
-
+def _saved_model_algos(args: argparse.Namespace) -> dict[str, type]:
+    """What enjoy and record-video do first: ``_setup``, check a given ``--algo``; the algorithms a model may be."""
     _setup(args)
     if args.algo is not None:
         resolve_algo(args.algo)
-    return enjoy(args, exported_algos())
+    return exported_algos()
+
+
+def _enjoy(args: argparse.Namespace) -> int:
+    from sbx_fast.zoo.enjoy import enjoy
+
+    return enjoy(args, _saved_model_algos(args))
 
 
 def _record_video(args: argparse.Namespace) -> int:
     from sbx_fast.zoo.enjoy import record_video
 
-    _setup(args)
-    if args.algo is not None:
-        resolve_algo(args.algo)
-    return record_video(args, exported_algos())
+    return record_video(args, _saved_model_algos(args))
 
 
 def _plot(args: argparse.Namespace) -> int:
     from sbx_fast.zoo.plot import plot
 
     return plot(args)
+
+
+def _add_video_arguments(p: argparse.ArgumentParser, algo_help: str) -> None:
+    add_enjoy_arguments(p, algo_help, video=True)
+
+
+class ZooCommand(NamedTuple):
+    """One of the RL Zoo's jobs as a subcommand: its name, ``add_arguments(parser, algo_help)``, handler and texts."""
+
+    name: str
+    add_arguments: Callable[[argparse.ArgumentParser, str], None]
+    func: Callable[[argparse.Namespace], int]
+    help: str
+    description: str
+
+
+ZOO_COMMANDS = (
+    ZooCommand(
+        "train",
+        add_train_arguments,
+        _train,
+        "train an agent with RL Zoo hyperparameters, evaluate it, save the run",
+        "Train with the hyperparameters of sbx_fast/zoo/hyperparams/ALGO.yml (or --conf-file), evaluate "
+        "periodically (best model kept), and save the run in LOG_FOLDER/ALGO/ENV_N/ (the model ENV.zip, "
+        "best_model.zip, evaluations.npz, monitor files, progress.csv; ENV/ holds config.yml, args.yml, "
+        "env_kwargs.yml, versions.yml and the VecNormalize statistics). `train --conf-file RUN/ENV/config.yml` "
+        "trains that run again.",
+    ),
+    ZooCommand(
+        "tune",
+        add_train_arguments,
+        _tune,
+        "tune hyperparameters with Optuna",
+        "Tune with Optuna: rl-zoo3's "
+        "search spaces, pruning on intermediate evaluations, SQLite (default) or PostgreSQL storage "
+        "shared by several processes; the best hyperparameters written as a hyperparameter file.",
+    ),
+    ZooCommand(
+        "enjoy",
+        add_enjoy_arguments,
+        _enjoy,
+        "run a saved model and print its returns",
+        "Load a run's model (the latest run of ALGO on ENV under LOG_FOLDER, or "
+        "--model PATH) and run it: -n steps, or --eval-episodes episodes.",
+    ),
+    ZooCommand(
+        "record-video",
+        _add_video_arguments,
+        _record_video,
+        "record a video of a saved model (MP4)",
+        "Record -n steps of a run's model as an MP4 (imageio; MuJoCo renders offscreen with MUJOCO_GL=egl or osmesa).",
+    ),
+)
 
 
 # What the suite's SB3 / SBX columns import (the bench extra); sbx_fast itself never imports them.
@@ -201,45 +256,10 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
     algo_help = f"algorithm: {', '.join(ALGOS)} (default {DEFAULT_ALGO})"
 
-    p = commands.add_parser(
-        "train",
-        help="train an agent with RL Zoo hyperparameters, evaluate it, save the run",
-        description="Train with the hyperparameters of sbx_fast/zoo/hyperparams/ALGO.yml (or --conf-file), evaluate "
-        "periodically (best model kept), and save the run in LOG_FOLDER/ALGO/ENV_N/ (the model ENV.zip, "
-        "best_model.zip, evaluations.npz, monitor files, progress.csv; ENV/ holds config.yml, args.yml, "
-        "env_kwargs.yml, versions.yml and the VecNormalize statistics). `train --conf-file RUN/ENV/config.yml` "
-        "trains that run again.",
-    )
-    add_train_arguments(p, algo_help)
-    p.set_defaults(func=_train)
-
-    p = commands.add_parser(
-        "tune",
-        help="tune hyperparameters with Optuna",
-        description="Tune with Optuna: rl-zoo3's "
-        "search spaces, pruning on intermediate evaluations, SQLite (default) or PostgreSQL storage "
-        "shared by several processes; the best hyperparameters written as a hyperparameter file.",
-    )
-    add_train_arguments(p, algo_help)
-    p.set_defaults(func=_tune)
-
-    p = commands.add_parser(
-        "enjoy",
-        help="run a saved model and print its returns",
-        description="Load a run's model (the latest run of ALGO on ENV under LOG_FOLDER, or "
-        "--model PATH) and run it: -n steps, or --eval-episodes episodes.",
-    )
-    add_enjoy_arguments(p, algo_help)
-    p.set_defaults(func=_enjoy)
-
-    p = commands.add_parser(
-        "record-video",
-        help="record a video of a saved model (MP4)",
-        description="Record -n steps of a run's model as an MP4 (imageio; MuJoCo renders "
-        "offscreen with MUJOCO_GL=egl or osmesa).",
-    )
-    add_enjoy_arguments(p, algo_help, video=True)
-    p.set_defaults(func=_record_video)
+    for command in ZOO_COMMANDS:
+        p = commands.add_parser(command.name, help=command.help, description=command.description)
+        command.add_arguments(p, algo_help)
+        p.set_defaults(func=command.func)
 
     from sbx_fast.zoo.plot_args import add_plot_arguments
 

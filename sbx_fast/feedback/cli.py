@@ -14,6 +14,7 @@ import sys
 from typing import Any
 
 from sbx_fast.common.errors import CliError
+from sbx_fast.optimize.cli import add_cmaes_arguments, check_storage
 
 __all__ = ["add_feedback_command", "feedback_command", "load_robot"]
 
@@ -33,13 +34,14 @@ def add_feedback_command(commands: Any) -> argparse.ArgumentParser:
         "rating to CMA-ES (Optuna ask/tell, population 10). The study lives in --storage: stop with Ctrl-C and run "
         "the same command again to resume. Rendering without a display: MUJOCO_GL=osmesa (or egl).",
     )
-    p.add_argument("--env", default="sbx_fast/ElasticQuadruped-v0", help="gymnasium env id (default: %(default)s)")
-    p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///LOG_FOLDER/feedback/feedback.db)")
-    p.add_argument("--study-name", default=None, help="study name in the storage (default: feedback_ENV_SEED)")
-    p.add_argument("--seed", type=int, default=0, help="seed of CMA-ES and the episodes (default: %(default)s)")
-    p.add_argument("--population-size", type=int, default=10, help="CMA-ES population (default: %(default)s)")
-    p.add_argument("--start", default="center", choices=["center", "defaults"], help="CMA-ES's start (default: %(default)s)")
-    p.add_argument("--gait", default=None, help="trot, pronk, bound or pace (default: from the env's task)")
+    add_cmaes_arguments(
+        p,
+        population_size=10,
+        population_default="10, the thesis'",
+        storage_default="sqlite:///LOG_FOLDER/feedback/feedback.db",
+        study_default="feedback_ENV_SEED",
+        log_folder_help="videos and the default storage go here",
+    )
     p.add_argument("--trial-seconds", type=float, default=3.0, help="simulated trial length (s) (default: %(default)s)")
     p.add_argument("--width", type=int, default=320, help="video width (default: %(default)s)")
     p.add_argument("--height", type=int, default=240, help="video height (default: %(default)s)")
@@ -58,7 +60,6 @@ def add_feedback_command(commands: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s)")
     p.add_argument("--port", type=int, default=5000, help="port (0: any free one) (default: %(default)s)")
-    p.add_argument("--log-folder", default="logs", help="videos and the default storage go here (default: %(default)s)")
     p.set_defaults(func=feedback_command)
     return p
 
@@ -110,14 +111,13 @@ def feedback_command(args: argparse.Namespace) -> int:
     from sbx_fast.feedback.app import create_app, serve
     from sbx_fast.feedback.runners import RobotRunner, SimRobot, SimulatedRunner
     from sbx_fast.feedback.session import FeedbackSession
-    from sbx_fast.optimize.cli import _check_storage
     from sbx_fast.oscillators import OscillatorPolicy
 
     safe_env = args.env.replace("/", "-")
     folder = os.path.join(args.log_folder, "feedback")
     os.makedirs(folder, exist_ok=True)
     storage = args.storage or f"sqlite:///{os.path.join(folder, 'feedback.db')}"
-    _check_storage(storage)
+    check_storage(storage)
     study_name = args.study_name or f"feedback_{safe_env}_{args.seed}"
     # the simulated trial's length; the simulated robot's episodes outlast a trial; a real robot's env gives the geometry
     options: dict[str, Any] = {"episode_seconds": args.trial_seconds}

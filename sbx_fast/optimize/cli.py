@@ -15,8 +15,9 @@ from typing import Any
 
 from sbx_fast.common.errors import CliError
 
-__all__ = ["add_optimize_command", "optimize_command", "make_batched_env"]
+__all__ = ["add_cmaes_arguments", "add_optimize_command", "check_storage", "optimize_command", "make_batched_env"]
 
+QUADRUPED_ID = "sbx_fast/ElasticQuadruped-v0"
 QUADRUPED_ENTRY = "sbx_fast.envs.quadruped.gym_env:ElasticQuadrupedEnv"
 
 
@@ -37,7 +38,14 @@ def add_optimize_command(commands: Any) -> argparse.ArgumentParser:
         "OscillatorPolicy.load), history.png and result.json.",
     )
     p.add_argument("--policy", default="oscillators", choices=["oscillators"], help="the policy family (default: %(default)s)")
-    p.add_argument("--env", default="sbx_fast/ElasticQuadruped-v0", help="gymnasium environment id (default: %(default)s)")
+    add_cmaes_arguments(
+        p,
+        population_size=None,
+        population_default="4 + 3 ln(n_params)",
+        storage_default="in memory; e.g. sqlite:///optimize.db",
+        study_default="oscillators_ENV_FORM_SEED",
+        log_folder_help="where the run folder is written",
+    )
     p.add_argument(
         "--oscillator",
         default=None,
@@ -50,24 +58,69 @@ def add_optimize_command(commands: Any) -> argparse.ArgumentParser:
         choices=["full", "no_swing", "no_phase", "neither"],
         help="joint-space variant of eq. 6.2 (default: %(default)s)",
     )
-    p.add_argument("--gait", default=None, help="trot, pronk, bound or pace (default: pronk for the pronk task, else trot)")
     p.add_argument("--learn-phase-shifts", action="store_true", help="task space: search the legs' phase shifts too")
     p.add_argument(
         "--form", default="host", choices=["host", "batched"], help="host (Optuna) or batched (MJX) (default: host)"
     )
     p.add_argument("--trials", type=int, default=250, help="trials (episodes or candidates) to run (default: %(default)s)")
-    p.add_argument("--population-size", type=int, default=None, help="CMA-ES population (default: 4 + 3 ln(n_params))")
     p.add_argument("--episodes", type=int, default=1, help="batched: episodes per candidate (default: %(default)s)")
     p.add_argument("--top-k", type=int, default=5, help="best trials re-evaluated at the end (default: %(default)s)")
     p.add_argument("--final-episodes", type=int, default=10, help="episodes per re-evaluation (default: %(default)s)")
-    p.add_argument("--start", default="center", choices=["center", "defaults"], help="CMA-ES's start (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of CMA-ES and the episodes (default: %(default)s)")
-    p.add_argument("--storage", default=None, help="Optuna storage URL, e.g. sqlite:///optimize.db (default: in memory)")
-    p.add_argument("--study-name", default=None, help="study name in the storage (default: oscillators_ENV_FORM_SEED)")
-    p.add_argument("--log-folder", default="logs", help="where the run folder is written (default: %(default)s)")
     p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false", help="hide the progress bar")
     p.set_defaults(func=optimize_command)
     return p
+
+
+def add_cmaes_arguments(
+    p: argparse.ArgumentParser,
+    *,
+    population_size: int | None,
+    population_default: str,
+    storage_default: str,
+    study_default: str,
+    log_folder_help: str,
+) -> None:
+    """
+    The options of a CMA-ES study over an oscillator's parameters, as ``sbx-fast optimize`` and ``sbx-fast
+    feedback`` both take them (the same names, defaults and meanings).
+
+    :param p: the command's parser
+    :param population_size: ``--population-size``'s default (None: CMA-ES's own)
+    :param population_default: that default in words, for the help
+    :param storage_default: what ``--storage``'s default is, for the help
+    :param study_default: what ``--study-name``'s default is, for the help
+    :param log_folder_help: what the command writes in ``--log-folder`` (its help, before the default)
+    """
+    p.add_argument("--env", default=QUADRUPED_ID, help="gymnasium env id (default: %(default)s)")
+    p.add_argument("--gait", default=None, help="trot, pronk, bound or pace (default: pronk for the pronk task, else trot)")
+    p.add_argument("--seed", type=int, default=0, help="seed of CMA-ES and the episodes (default: %(default)s)")
+    p.add_argument(
+        "--population-size", type=int, default=population_size, help=f"CMA-ES population (default: {population_default})"
+    )
+    p.add_argument("--start", default="center", choices=["center", "defaults"], help="CMA-ES's start (default: %(default)s)")
+    p.add_argument("--storage", default=None, help=f"Optuna storage URL (default: {storage_default})")
+    p.add_argument("--study-name", default=None, help=f"study name in the storage (default: {study_default})")
+    p.add_argument("--log-folder", default="logs", help=f"{log_folder_help} (default: %(default)s)")
+
+
+def check_storage(storage: str | None) -> None:
+    """
+    Open an Optuna storage once, so that a wrong URL is one clear line before any trial runs.
+
+    :param storage: the URL (None: in memory, nothing to check)
+    :raises CliError: when it cannot be opened
+    """
+    if storage is None:
+        return
+    import optuna
+
+    try:
+        optuna.storages.get_storage(storage)
+    except Exception as e:  # SQLAlchemy's and the database drivers' errors have no common base
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise CliError(
+            f"cannot open the Optuna storage {storage!r} ({first}); for SQLite give sqlite:///PATH in a folder that exists"
+        ) from None
 
 
 def make_batched_env(env_id: str) -> Any:
@@ -109,21 +162,6 @@ def _oscillator_policy(args: argparse.Namespace, env: Any) -> Any:
         raise CliError(str(e)) from None
 
 
-def _check_storage(storage: str | None) -> None:
-    """Open the storage once, so that a wrong URL is one clear line before any trial runs."""
-    if storage is None:
-        return
-    import optuna
-
-    try:
-        optuna.storages.get_storage(storage)
-    except Exception as e:  # SQLAlchemy's and the database drivers' errors have no common base
-        first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise CliError(
-            f"cannot open the Optuna storage {storage!r} ({first}); for SQLite give sqlite:///PATH in a folder that exists"
-        ) from None
-
-
 def optimize_command(args: argparse.Namespace) -> int:
     """``sbx-fast optimize``: run the optimization, write the run folder, print a summary."""
     import gymnasium as gym
@@ -141,7 +179,7 @@ def optimize_command(args: argparse.Namespace) -> int:
     except gym.error.Error as e:
         raise CliError(f"cannot make env {args.env!r}: {e}") from None
     policy = _oscillator_policy(args, env)
-    _check_storage(args.storage)
+    check_storage(args.storage)
     oscillator = policy.oscillator
     safe_env = args.env.replace("/", "-")
     study_name = args.study_name or f"oscillators_{safe_env}_{args.form}_{args.seed}"

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from sbx_fast.optimize.objective import objective_of
 from sbx_fast.optimize.result import (
     OptimizationResult,
     check_action_shape,
@@ -26,6 +25,7 @@ from sbx_fast.optimize.result import (
     normalize,
     top_candidates,
 )
+from sbx_fast.optimize.study import check_run_options, objective_and_dt, open_study, record_reevaluation, trials_bar
 from sbx_fast.oscillators.base import Oscillator
 
 __all__ = ["optimize_batched", "default_population_size"]
@@ -80,35 +80,21 @@ def optimize_batched(
 
     from sbx_fast.optimize.batched import make_batch_evaluator
 
-    if int(n_trials) != n_trials or n_trials < 1:
-        raise ValueError(f"n_trials must be a positive integer, got {n_trials}")
-    if start not in ("center", "defaults"):
-        raise ValueError(f"start must be 'center' or 'defaults', got {start!r}")
+    check_run_options(n_trials, start)
     n = oscillator.n_params
     size = int(population_size or default_population_size(n))
     if size < 2:
         raise ValueError(f"population_size must be at least 2, got {size}")
     check_action_shape(oscillator, (env.action_size,), type(env).__name__)
-    task = getattr(env, "task", None)
-    objective = objective_of(task)
-    dt = float(getattr(getattr(task, "config", None), "control_dt", 0.0) or getattr(env, "dt", 1.0 / 60.0))
+    objective, dt = objective_and_dt(env)
     evaluate = evaluator or make_batch_evaluator(env, oscillator, n_episodes, objective)
     mean = np.full(n, 0.5) if start == "center" else np.clip(normalize(oscillator, oscillator.defaults), 0.0, 1.0)
     cma = CMA(mean=mean, sigma=1.0 / 6.0, bounds=np.tile([0.0, 1.0], (n, 1)), population_size=size, seed=seed)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(
-        storage=storage, study_name=study_name, direction="maximize", load_if_exists=study_name is not None
-    )
-    study.set_user_attr("objective", objective.name)
-    study.set_user_attr("oscillator", oscillator.to_dict())
+    study = open_study(storage, study_name, oscillator, objective)  # no sampler: the candidates come from ``cma``
     space = distributions(oscillator)
     key = jax.random.key(seed)
     all_params, all_values = [], []
-    bar = None
-    if progress_bar:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=size * math.ceil(n_trials / size), desc="trials", unit="trial")
+    bar = trials_bar(size * math.ceil(n_trials / size), progress_bar)
     start_time = time.perf_counter()
     call_seconds = []
     for generation in range(math.ceil(n_trials / size)):
@@ -154,7 +140,7 @@ def optimize_batched(
 
     candidates = top_candidates(params, values, reevaluate, min(top_k, size))
     best = candidates[0]
-    study.set_user_attr("reevaluation", [{"trial": c.trial, "mean": c.mean, "std": c.std} for c in candidates])
+    record_reevaluation(study, candidates)
     return OptimizationResult(
         oscillator, best.params, best.mean, values, candidates, objective, dt, seconds, study, compile_seconds
     )

@@ -12,8 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from sbx_fast.optimize.objective import objective_of, run_episode
+from sbx_fast.optimize.objective import run_episode
 from sbx_fast.optimize.result import OptimizationResult, check_action_shape, distributions, top_candidates
+from sbx_fast.optimize.study import (
+    check_run_options,
+    check_start,
+    objective_and_dt,
+    open_study,
+    record_reevaluation,
+    trials_bar,
+)
 from sbx_fast.oscillators.base import Oscillator
 from sbx_fast.oscillators.policy import OscillatorPolicy
 
@@ -35,8 +43,7 @@ def make_sampler(oscillator: Oscillator, seed: int = 0, start: str = "center", p
     """
     import optuna
 
-    if start not in ("center", "defaults"):
-        raise ValueError(f"start must be 'center' or 'defaults', got {start!r}")
+    check_start(start)
     x0 = None
     if start == "defaults":
         x0 = dict(zip(oscillator.param_names, oscillator.defaults.tolist(), strict=True))
@@ -80,26 +87,14 @@ def optimize_host(
     """
     import optuna
 
-    if int(n_trials) != n_trials or n_trials < 1:
-        raise ValueError(f"n_trials must be a positive integer, got {n_trials}")
+    check_run_options(n_trials, start)
     unwrapped = getattr(env, "unwrapped", env)
     check_action_shape(oscillator, env.action_space.shape, type(unwrapped).__name__)
-    task = getattr(unwrapped, "task", None)
-    objective = objective_of(task)
-    dt = float(getattr(getattr(task, "config", None), "control_dt", 0.0) or getattr(unwrapped, "dt", 1.0 / 60.0))
+    objective, dt = objective_and_dt(unwrapped)
     space = distributions(oscillator)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(
-        storage=storage,
-        study_name=study_name,
-        sampler=make_sampler(oscillator, seed, start, population_size),
-        direction="maximize",
-        load_if_exists=study_name is not None,
-    )
-    study.set_user_attr("objective", objective.name)
-    study.set_user_attr("oscillator", oscillator.to_dict())
+    study = open_study(storage, study_name, oscillator, objective, make_sampler(oscillator, seed, start, population_size))
     policy = OscillatorPolicy(oscillator, oscillator.defaults, dt)
-    bar = _progress(n_trials, progress_bar)
+    bar = trials_bar(n_trials, progress_bar)
     start_time = time.perf_counter()
     for _ in range(n_trials):
         trial = study.ask(space)
@@ -129,13 +124,5 @@ def optimize_host(
 
     candidates = top_candidates(params, values, reevaluate, top_k)
     best = candidates[0]
-    study.set_user_attr("reevaluation", [{"trial": c.trial, "mean": c.mean, "std": c.std} for c in candidates])
+    record_reevaluation(study, candidates)
     return OptimizationResult(oscillator, best.params, best.mean, values, candidates, objective, dt, seconds, study)
-
-
-def _progress(total: int, show: bool) -> Any:
-    if not show:
-        return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc="trials", unit="trial")

@@ -14,7 +14,7 @@ from typing import Any
 
 from sbx_fast.zoo.literals import parse_hyperparams
 
-__all__ = ["KeyValues", "add_enjoy_arguments", "add_train_arguments", "add_tune_arguments", "given_options"]
+__all__ = ["KeyValues", "add_enjoy_arguments", "add_key_values", "add_train_arguments", "add_tune_arguments", "given_options"]
 
 DEFAULT_ALGO = "sac"
 DEFAULT_ENV = "Pendulum-v1"
@@ -27,6 +27,17 @@ class KeyValues(argparse.Action):
         self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any, option_string: str | None = None
     ) -> None:
         setattr(namespace, self.dest, parse_hyperparams(values))
+
+
+def add_key_values(p: argparse.ArgumentParser, *flags: str, help: str) -> None:
+    """
+    Add an option of rl-zoo3's ``key:value`` items, a dict once parsed (None when not given).
+
+    :param p: the parser
+    :param flags: the option's names
+    :param help: its help text
+    """
+    p.add_argument(*flags, nargs="+", action=KeyValues, default=None, metavar="KEY:VALUE", help=help)
 
 
 def given_options(parser: argparse.ArgumentParser, argv: Sequence[str]) -> set[str]:
@@ -60,14 +71,7 @@ def _common(p: argparse.ArgumentParser, algo_help: str) -> None:
     p.add_argument("--device", default="auto", help="cpu, cuda/gpu or auto: JAX's platform (default: %(default)s)")
     p.add_argument("--verbose", type=int, default=1, help="0: summary only, 1: logs (default), 2: tracebacks too")
     p.add_argument("--gym-packages", nargs="+", default=[], help="modules to import first (they register envs)")
-    p.add_argument(
-        "--env-kwargs",
-        nargs="+",
-        action=KeyValues,
-        default=None,
-        metavar="KEY:VALUE",
-        help="keyword arguments of the env's constructor",
-    )
+    add_key_values(p, "--env-kwargs", help="keyword arguments of the env's constructor")
 
 
 def add_tune_arguments(p: argparse.ArgumentParser) -> None:
@@ -122,25 +126,15 @@ def add_train_arguments(p: argparse.ArgumentParser, algo_help: str) -> None:
         help="an RL Zoo hyperparameter file (default: the shipped sbx_fast/zoo/hyperparams/ALGO.yml), "
         "or a run's config.yml to train that run again",
     )
-    p.add_argument(
+    add_key_values(
+        p,
         "-params",
         "--hyperparams",
-        nargs="+",
-        action=KeyValues,
-        default=None,
-        metavar="KEY:VALUE",
         help="override hyperparameters, e.g. learning_rate:1e-3 train_freq:\"(1, 'episode')\" "
         'policy_kwargs:"dict(net_arch=[64, 64])"',
     )
     p.add_argument("--n-envs", type=int, default=None, help="override the file's n_envs")
-    p.add_argument(
-        "--eval-env-kwargs",
-        nargs="+",
-        action=KeyValues,
-        default=None,
-        metavar="KEY:VALUE",
-        help="keyword arguments of the eval env (default: --env-kwargs)",
-    )
+    add_key_values(p, "--eval-env-kwargs", help="keyword arguments of the eval env (default: --env-kwargs)")
     p.add_argument("-f", "--log-folder", default="logs", help="where LOG_FOLDER/ALGO/ENV_N/ go (default: %(default)s)")
     p.add_argument("-tb", "--tensorboard-log", default="", help="tensorboard folder (default: none)")
     p.add_argument("-i", "--trained-agent", default="", help="a model .zip to continue training")
