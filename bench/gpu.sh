@@ -11,7 +11,7 @@
 #   suite    every algorithm and env, every library on CPU and CUDA              suite.py --preset gpu       SUITE_S=560
 #   mjx      the MJX quadruped: PPO and SAC vs Brax, 1 vs 16 seeds               mjx_training.py --gpu         MJX_S=345
 #   ppo_mjx  PPO on the MJX quadruped vs Brax, CHUNK iterations per call (15)    mjx_training.py --parts ppo PPO_MJX_S=240
-#   neck     the neck experiment on the MJX neck (device driver), NECK_ARGS choose  neck_experiment.py        NECK_S=560
+#   neck     the neck experiment on the MJX neck (device driver), NECK_ARGS choose  neck.py experiment        NECK_S=560
 #   equiv    the bench equivalence tests, on the CPU (needs pytest in .whl/)     pytest -m bench               EQUIV_S=240
 #   short    = sac family device profile;   all = sac family mjx
 # Knobs: CB=1 runs everything with XLA's command buffers extended to loops and conditionals (XLA_FLAGS=$CB_EXT, for
@@ -74,7 +74,7 @@ part() {
            --budget-s $(( ${MJX_S:-345} - 15 )) --out "$WORK/mjx_training_cuda$SUFFIX.md" ${MJX_ARGS:-} ;;
     ppo_mjx) step ppo_mjx "${PPO_MJX_S:-240}" python3 bench/mjx_training.py --gpu --parts ppo --budget-s 200 \
            --ppo-chunk-iterations "${CHUNK:-15}" --out "$WORK/mjx_ppo_cuda_chunk${CHUNK:-15}$SUFFIX.md" ${MJX_ARGS:-} ;;
-    neck) step neck "${NECK_S:-560}" python3 bench/neck_experiment.py --backend mjx --out "$WORK/neck_experiment_cuda$SUFFIX" \
+    neck) step neck "${NECK_S:-560}" python3 bench/neck.py experiment --backend mjx --out "$WORK/neck_experiment_cuda$SUFFIX" \
            ${NECK_ARGS:-} ;;
     equiv) step equiv "${EQUIV_S:-240}" env JAX_PLATFORMS=cpu python3 -m pytest -m bench -q -p no:cacheprovider \
            tests/test_sb3_equivalence.py tests/test_ppo_equivalence.py ;;

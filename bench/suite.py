@@ -3,7 +3,7 @@
 
 Every library trains with the same hyperparameters (``ALGORITHMS`` maps each library's class and argument names;
 the values are written once, with canonical names, and translated), and every ratio is sbx_fast's value over
-another library's measured in the same run. Three ways to measure (``--mode``, set by the preset):
+another library's measured in the same run. Five ways to measure (``--mode``, set by the preset):
 
 ``run`` (presets ``smoke``, ``cpu``, ``gpu``, ``sac_pendulum``, ``ppo``): one fresh process per library and
     run, the libraries alternated run by run (the first one rotates every seed), over several seeds: steady env
@@ -24,6 +24,14 @@ another library's measured in the same run. Three ways to measure (``--mode``, s
     since the device driver compiles a program per number of chunks), against the host drivers of ``--libs`` on
     gymnasium's Pendulum-v1 (untimed ``learn()`` calls first): env steps/s, gradient steps/s, UTD, ratios to SBX's
     and SB3's host drivers.
+``her`` (preset ``her_cost``, bench/her_cost.py before): what Hindsight Experience Replay costs per gradient step,
+    sbx_fast's HerReplayBuffer against SB3's: DQN on BitFlippingEnv(n_bits=10) with ``--n-envs`` 2, with HER and
+    with the plain Dict buffer, every model in one process, warmed up, then ``--chunks`` alternating timed
+    ``learn(--chunk-steps)`` chunks as in ``interleaved``: the median time per gradient step and HER's extra cost.
+``oscillators`` (preset ``oscillators``, bench/oscillators.py before): trials/s of the oscillators' CMA-ES on the
+    trotting quadruped, the host form (Optuna, one CPU MuJoCo episode a trial, ``--host-trials``) against the
+    batched form (a population per compiled MJX call, ``--populations``, median of ``--calls``), with the compile
+    and ``cmaes``'s own ask/tell time per generation; ``--parts host,batched`` picks the forms.
 
     python bench/suite.py --preset smoke                 # a few minutes: Pendulum, every algorithm, tiny budgets
     python bench/suite.py --preset cpu                   # ~40 min on 2 cores: Pendulum, every algorithm, 3 seeds
@@ -31,6 +39,9 @@ another library's measured in the same run. Three ways to measure (``--mode``, s
     python bench/suite.py --preset family --chunks 7     # SAC, TQC, CrossQ, DroQ at UTD 1, 5, 20, interleaved
     python bench/suite.py --preset ppo                   # PPO on CartPole-v1, 8 envs, SB3's defaults
     python bench/suite.py --preset device                # the device driver against the host drivers
+    python bench/suite.py --preset her_cost              # ~2 minutes on 2 cores (--libs sbx_fast: without torch / SB3)
+    python bench/suite.py --preset oscillators           # --host-trials 10 --populations 8,32 (the CPU record)
+    python bench/suite.py --preset oscillators --parts batched --populations 64,512,4096 --jax-platform cuda  # a GPU
     python bench/suite.py --preset gpu                   # one 10-minute call on a GPU machine (bench/README.md)
     python bench/suite.py --report bench/results/suite_cpu.jsonl    # tables and plots of runs already made
     sbx-fast bench --preset smoke                         # the same through the command line
@@ -44,7 +55,8 @@ XLA's CPU knobs in XLA_FLAGS, and (what really bounds the pools) its own T cores
 
 Output under ``--out-dir`` (default bench/results/): ``suite_<name>.md`` (machine, versions, command, hygiene,
 the argument table, the tables), ``suite_<name>.jsonl`` (one record per run: the raw record bench/results.py
-reads), and for ``run`` the PNGs ``suite_<name>_speed.png`` and ``suite_<name>_curves_<env>.png``. The report
+reads; modes ``her`` and ``oscillators``: one per model / form and population, what the old scripts printed in
+``metrics``), and for ``run`` the PNGs ``suite_<name>_speed.png`` and ``suite_<name>_curves_<env>.png``. The report
 is rewritten after every run, so a suite cut short still leaves what it measured.
 
 Adding an algorithm is one line in ``ALGORITHMS`` (bench/README.md says how).
@@ -80,7 +92,7 @@ ENVS = ("Pendulum-v1", "HalfCheetah-v5", "sbx_fast/ElasticQuadruped-v0")
 # Envs whose actions are discrete (everything else is taken as continuous): an algorithm runs only on its kind.
 DISCRETE_ENVS = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3")
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-MODES = ("run", "interleaved", "device")
+MODES = ("run", "interleaved", "device", "her", "oscillators")
 
 # ----------------------------------------------------------------------------- the algorithm table
 
@@ -214,13 +226,23 @@ ENV_HP: dict[str, dict[str, dict[str, Any]]] = {
     "Pendulum-v1": {a: dict(learning_rate=1e-3) for a in ("sac", "tqc", "droq", "sac_simba", "sac_resets")},
 }
 
+# Mode ``her`` (her_cost.py before): SB3's HER performance test, DQN on BitFlippingEnv(n_bits=10) with 2 envs.
+HER_ENV = "BitFlippingEnv(n_bits=10)"
+HER_HP = dict(
+    learning_rate=2e-3, train_freq=1, gradient_steps=2, learning_starts=200, exploration_final_eps=0.02,
+    target_update_interval=100, batch_size=256, buffer_size=100_000, seed=0,
+)  # fmt: skip
+HER_BUFFERS = {"her": "HerReplayBuffer", "plain": "DictReplayBuffer"}
+HER_WARMUP_STEPS = 1000  # past learning_starts, everything compiled
+
+
 # fmt: off
 _BASE = dict(
     mode="run", envs="Pendulum-v1", algos=",".join(ALGOS), libs=",".join(LIBS), seeds="0", utds="", n_envs="1",
     steps=4000, droq_steps=2000, ppo_n_steps=1024, ppo_steps=0, learning_starts=1000, eval_freq=0, curve_episodes=1,
     eval_episodes=2, predict_calls=1000, predict_warmup=100, skip=100, threads=1, cpu_jobs=1, gpu_jobs=1, budget_s=0,
     jax_platform="cpu", torch_device="cpu", chunks=7, chunk_steps=0, device_seeds="1,8", vec_steps=2000,
-    device_chunk=500, host_steps=2000,
+    device_chunk=500, host_steps=2000, parts="host,batched", host_trials=10, populations="8,32", calls=3,
 )
 PRESETS: dict[str, dict[str, Any]] = {
     "smoke": dict(
@@ -259,6 +281,17 @@ PRESETS: dict[str, dict[str, Any]] = {
     # before).
     "device": dict(
         _BASE, mode="device", algos="sac", libs="sbx_fast,sbx", n_envs="1,16,256", learning_starts=100, name="device",
+    ),
+    # What HER costs per gradient step (her_cost.py before): DQN on BitFlippingEnv(10), 2 envs, UTD 1 per env step,
+    # with HerReplayBuffer and the plain Dict buffer, sbx_fast's and SB3's models in one process, alternating chunks.
+    "her_cost": dict(
+        _BASE, mode="her", envs=HER_ENV, algos="dqn", libs="sbx_fast,sb3", n_envs="2", chunks=5, chunk_steps=1000,
+        name="her_cost",
+    ),
+    # Trials/s of the oscillators' CMA-ES (oscillators.py before): the host form (Optuna, one CPU MuJoCo episode a
+    # trial) against the batched form (a population per compiled MJX call), and cmaes's own ask/tell time.
+    "oscillators": dict(
+        _BASE, mode="oscillators", envs="sbx_fast/ElasticQuadruped-v0", algos="", libs="sbx_fast", name="oscillators",
     ),
 }
 # fmt: on
@@ -748,6 +781,21 @@ def _memory(lib: str, device: str) -> dict[str, float]:
     return out
 
 
+def alternate_chunks(models: list[tuple[Any, str]], chunks: int, chunk_steps: int) -> list[list[float]]:
+    """``chunks`` rounds of one timed ``learn(chunk_steps)`` per model, the order flipping every round, so that a load
+    change on a shared machine hits all alike; ``models`` are (model, library); returns each model's chunk seconds."""
+    seconds: list[list[float]] = [[] for _ in models]
+    for round_ in range(chunks):
+        order = list(range(len(models))) if round_ % 2 == 0 else list(range(len(models)))[::-1]
+        for i in order:
+            model, lib = models[i]
+            t = time.perf_counter()
+            model.learn(total_timesteps=chunk_steps, reset_num_timesteps=False)
+            _sync(model, lib)
+            seconds[i].append(time.perf_counter() - t)
+    return seconds
+
+
 def interleaved_worker(spec: dict[str, Any]) -> list[dict[str, Any]]:
     """Mode ``interleaved``: every member's model in this process, warmed up, then alternating timed chunks."""
     algo, env_id, hp, seed = spec["algo"], spec["env"], spec["hp"], spec["seed"]
@@ -776,15 +824,8 @@ def interleaved_worker(spec: dict[str, Any]) -> list[dict[str, Any]]:
             out.append({**record, "status": "failed", "reason": f"{type(e).__name__}: {str(e)[:500]}", "traceback_tail": tail})
             continue
         models.append((member, model, record, warmup_s))
-    rates: list[list[float]] = [[] for _ in models]
-    for round_ in range(spec["chunks"]):
-        order = list(range(len(models))) if round_ % 2 == 0 else list(range(len(models)))[::-1]
-        for i in order:
-            member, model = models[i][:2]
-            t = time.perf_counter()
-            model.learn(total_timesteps=spec["chunk_steps"], reset_num_timesteps=False)
-            _sync(model, member["lib"])
-            rates[i].append(spec["chunk_steps"] / (time.perf_counter() - t))
+    seconds = alternate_chunks([(model, member["lib"]) for member, model, _, _ in models], spec["chunks"], spec["chunk_steps"])
+    rates = [[spec["chunk_steps"] / t for t in times] for times in seconds]
     if on_policy:
         rollout = hp["n_steps"] * n_envs
         grad_per_env = hp.get("n_epochs", 1) * math.ceil(rollout / hp.get("batch_size", rollout)) / rollout
@@ -858,6 +899,170 @@ def device_worker(spec: dict[str, Any]) -> dict[str, Any]:
     return {**record, "status": "ok"}
 
 
+def _failed(record: dict[str, Any], e: BaseException) -> dict[str, Any]:
+    tail = "".join(traceback.format_exception(type(e), e, e.__traceback__)[-6:])
+    return {**record, "status": "failed", "reason": f"{type(e).__name__}: {str(e)[:500]}", "traceback_tail": tail}
+
+
+def _her_model(lib: str, buffer: str, device: str, n_envs: int, threads: int) -> Any:
+    """DQN of ``lib`` on ``n_envs`` BitFlippingEnv(10), with HerReplayBuffer (4 sampled goals, "future") or without."""
+    if lib == "sbx_fast":
+        from sbx_fast import DQN, HerReplayBuffer
+        from sbx_fast.common.env_util import make_vec_env
+        from sbx_fast.envs import BitFlippingEnv
+    else:
+        import torch
+        from stable_baselines3 import DQN, HerReplayBuffer
+        from stable_baselines3.common.env_util import make_vec_env
+        from stable_baselines3.common.envs import BitFlippingEnv
+
+        torch.set_num_threads(threads)
+    env = make_vec_env(lambda: BitFlippingEnv(n_bits=10), n_envs)
+    extra: dict[str, Any] = {"device": device if lib == "sb3" else "auto"}
+    if buffer == "her":
+        extra.update(replay_buffer_class=HerReplayBuffer, replay_buffer_kwargs=dict(n_sampled_goal=4))
+    return DQN("MultiInputPolicy", env, **HER_HP, **extra)
+
+
+def her_worker(spec: dict[str, Any]) -> list[dict[str, Any]]:
+    """Mode ``her``: every (library, buffer) model in this process, warmed up, then alternating timed chunks; the time
+    per gradient step (each comes with one vec-env step of the ``n_envs`` envs: collection included)."""
+    models, out = [], []
+    for member in spec["members"]:
+        record = _record_base({**spec, **member})
+        record["buffer"] = HER_BUFFERS[member["buffer"]]
+        try:
+            model = _her_model(member["lib"], member["buffer"], member["device"], spec["n_envs"], spec["threads"])
+            record["versions"] = _versions(member["lib"])
+            record["backend"] = backend_info(member["lib"], member["device"])
+            t0 = time.perf_counter()
+            model.learn(HER_WARMUP_STEPS)
+            _sync(model, member["lib"])
+            warmup_s = time.perf_counter() - t0
+        except ImportError as e:
+            out.append({**record, "status": "skipped", "reason": f"{type(e).__name__}: {e}"})
+            continue
+        except Exception as e:  # noqa: BLE001
+            out.append(_failed(record, e))
+            continue
+        models.append((member, model, record, warmup_s))
+    seconds = alternate_chunks([(model, member["lib"]) for member, model, _, _ in models], spec["chunks"], spec["chunk_steps"])
+    n_grad = spec["chunk_steps"] // spec["n_envs"] * HER_HP["gradient_steps"]  # gradient steps per chunk
+    for (_, _, record, warmup_s), times in zip(models, seconds, strict=True):
+        per_step = [t / n_grad for t in times]
+        metrics = dict(s_per_grad_step=statistics.median(per_step), chunk_s_per_grad_step=per_step, warmup_s=warmup_s)
+        metrics.update(steady_grad_steps_per_s=1.0 / metrics["s_per_grad_step"], chunk_steps=spec["chunk_steps"])
+        out.append({**record, "status": "ok", "metrics": metrics, "loadavg_end": os.getloadavg()[0]})
+    return out
+
+
+def _oscillators_host(trials: int) -> list[dict[str, Any]]:
+    """The host form: Optuna's CmaEsSampler, one CPU MuJoCo episode of the trotting quadruped per trial."""
+    import gymnasium as gym
+
+    import sbx_fast.envs  # noqa: F401
+    from sbx_fast.oscillators import TaskSpaceOscillator
+
+    env = gym.make("sbx_fast/ElasticQuadruped-v0")
+    oscillator = TaskSpaceOscillator()
+    device = f"cpu ({platform.processor() or platform.machine()}, 1 process)"
+    try:
+        from sbx_fast.optimize.host import optimize_host
+
+        result = optimize_host(env, oscillator, n_trials=trials, top_k=1, n_final_episodes=1)
+        seconds, form = result.seconds, "host"
+    except ImportError:  # no Optuna (a bare GPU image): the episodes alone, which are nearly all of a trial's time
+        import numpy as np
+
+        from sbx_fast.optimize.objective import run_episode
+        from sbx_fast.optimize.result import denormalize
+        from sbx_fast.oscillators import OscillatorPolicy
+
+        rng = np.random.default_rng(0)
+        start = time.perf_counter()
+        for i in range(trials):
+            params = denormalize(oscillator, rng.uniform(0.2, 0.8, oscillator.n_params))
+            run_episode(env, OscillatorPolicy(oscillator, params), seed=i)
+        seconds, form = time.perf_counter() - start, "host (episodes only, no Optuna)"
+    return [dict(form=form, population=1, trials=trials, trials_per_second=trials / seconds, seconds=seconds, device=device)]
+
+
+def _oscillators_batched(populations: list[int], calls: int) -> list[dict[str, Any]]:
+    """The batched form: a whole population in one compiled, vmapped MJX rollout; per population the compile, the
+    median of ``calls`` timed calls and ``cmaes``'s own ask and tell for a generation of that size."""
+    import jax
+    import numpy as np
+
+    from sbx_fast.envs.quadruped.mjx_env import ElasticQuadrupedMJX
+    from sbx_fast.optimize.batched import make_batch_evaluator
+    from sbx_fast.optimize.result import denormalize
+    from sbx_fast.oscillators import TaskSpaceOscillator
+
+    device = jax.devices()[0]
+    oscillator = TaskSpaceOscillator()
+    env = ElasticQuadrupedMJX()
+    rows = []
+    for size in populations:
+        evaluate = make_batch_evaluator(env, oscillator)
+        rng = np.random.default_rng(size)
+        population = denormalize(oscillator, rng.uniform(0.2, 0.8, (size, oscillator.n_params)))
+        start = time.perf_counter()
+        jax.block_until_ready(evaluate(population, jax.random.key(0)))
+        compile_s = time.perf_counter() - start
+        times = []
+        for i in range(calls):
+            start = time.perf_counter()
+            jax.block_until_ready(evaluate(population, jax.random.key(i + 1)))
+            times.append(time.perf_counter() - start)
+        call_s = statistics.median(times)
+        rows.append(
+            dict(form="batched", population=size, trials_per_second=size / call_s, call_seconds=call_s,
+                 compile_seconds=compile_s, cmaes_ask_tell_seconds=_cma_overhead(oscillator.n_params, size),
+                 device=f"{device.platform} ({device.device_kind})")
+        )  # fmt: skip
+    return rows
+
+
+def _cma_overhead(n_params: int, size: int) -> float | None:
+    """Median seconds of one generation of ``cmaes``'s ask and tell (no evaluation); None without ``cmaes``."""
+    try:
+        import numpy as np
+        from cmaes import CMA
+    except ImportError:
+        return None
+    cma = CMA(mean=np.full(n_params, 0.5), sigma=1 / 6, bounds=np.tile([0.0, 1.0], (n_params, 1)), population_size=size)
+    rng = np.random.default_rng(0)
+    times = []
+    for _ in range(20):
+        start = time.perf_counter()
+        cma.tell([(cma.ask(), float(v)) for v in rng.standard_normal(size)])
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def oscillators_worker(spec: dict[str, Any]) -> list[dict[str, Any]]:
+    """Mode ``oscillators``: one form of the oscillators' CMA-ES (``label`` host or batched); a record per row."""
+    record = _record_base(spec)
+    record["versions"] = _versions("sbx_fast")
+    try:
+        if spec["label"] == "host":
+            rows = _oscillators_host(spec["host_trials"])
+        else:
+            rows = _oscillators_batched(spec["populations"], spec["calls"])
+    except Exception as e:  # noqa: BLE001
+        return [_failed(record, e)]
+    return [{**record, "status": "ok", "metrics": row, "loadavg_end": os.getloadavg()[0]} for row in rows]
+
+
+WORKERS = {
+    "run": run_worker,
+    "interleaved": interleaved_worker,
+    "device": device_worker,
+    "her": her_worker,
+    "oscillators": oscillators_worker,
+}
+
+
 # ----------------------------------------------------------------------------- parent: planning and running
 
 
@@ -894,8 +1099,8 @@ def configs(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any], in
 
 def plan(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Every run's spec, in order: seed, env, algo (so a budget cut leaves whole seeds); the runners rotate by seed."""
-    if args.mode == "device":
-        return plan_device(args)
+    if args.mode in ("device", "her", "oscillators"):
+        return {"device": plan_device, "her": plan_her, "oscillators": plan_oscillators}[args.mode](args)
     common = dict(
         threads=args.threads,
         eval_freq=args.eval_freq,
@@ -934,6 +1139,40 @@ def plan(args: argparse.Namespace) -> list[dict[str, Any]]:
                 )
                 spec["skip"] = max(args.skip // hp.get("gradient_steps", 1), 5)
                 specs.append(spec)
+    return specs
+
+
+def plan_her(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Mode ``her``: one process holding, for sbx_fast and SB3 (SBX has no HER), DQN with and without HER."""
+    members = []
+    for r in runners(args):
+        if r["lib"] == "sbx" or r["compile"] or (r["lib"] != "sb3" and r["device"] != args.jax_platform[0]):
+            continue
+        for buffer, name in HER_BUFFERS.items():
+            members.append(dict(runner=r["name"], lib=r["lib"], device=r["device"], buffer=buffer, label=f"dqn, {name}"))
+    if "sbx" in args.libs:
+        args.notes.append("SBX left out of the HER cost: it has no HerReplayBuffer of its own")
+    if not members:
+        return []
+    spec = dict(mode="her", algo="dqn", env=HER_ENV, seed=0, label="dqn, HER", n_envs=args.n_envs[0], hp=HER_HP)
+    spec.update(threads=args.threads, chunks=args.chunks, chunk_steps=args.chunk_steps or 1000, members=members)
+    spec["compile"] = False
+    spec.update(runner="+".join(dict.fromkeys(m["runner"] for m in members)), device=args.jax_platform[0])
+    spec.update(lib="+".join(dict.fromkeys(m["lib"] for m in members)))
+    spec["pool"] = "gpu" if any(uses_gpu(m) for m in members) else "cpu"
+    return [spec]
+
+
+def plan_oscillators(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Mode ``oscillators``: the host form (CPU MuJoCo), then the batched form (MJX on JAX's first platform)."""
+    specs = []
+    for part in args.parts:
+        device = "cpu" if part == "host" else args.jax_platform[0]
+        spec = dict(mode="oscillators", algo="oscillators", env="sbx_fast/ElasticQuadruped-v0", seed=0, label=part)
+        spec.update(runner="sbx_fast", lib="sbx_fast", device=device, compile=False, threads=args.threads)
+        spec.update(host_trials=args.host_trials, populations=args.populations, calls=args.calls)
+        spec["pool"] = "gpu" if uses_gpu(spec) else "cpu"
+        specs.append(spec)
     return specs
 
 
@@ -1010,7 +1249,7 @@ def spawn(args: argparse.Namespace, spec: dict[str, Any], timeout: float) -> lis
     base = [
         {
             **{k: spec.get(k) for k in ("mode", "algo", "env", "seed", "label")},
-            **{k: m[k] for k in ("runner", "lib", "device")},
+            **{k: m[k] for k in ("runner", "lib", "device", "label") if k in m},
         }
         for m in members
     ]
@@ -1053,6 +1292,27 @@ def _key(r: dict[str, Any]) -> tuple[Any, ...]:
     return (mode, r["runner"], r["algo"], r["env"], r["seed"], label, r.get("n_envs") or 1, r.get("n_seeds") or 1)
 
 
+def progress_line(rec: dict[str, Any]) -> str:
+    """One record as the line the parent prints when it comes in."""
+    m = rec.get("metrics", {})
+    mode = rec.get("mode")
+    if rec.get("status") != "ok":
+        msg = f"{rec.get('status')}: {rec.get('reason')}"
+    elif mode == "her":
+        msg = f"{m['s_per_grad_step'] * 1e3:.3f} ms per gradient step"
+    elif mode == "oscillators":
+        msg = f"population {m['population']}: {m['trials_per_second']:.2f} trials/s on {m['device']}"
+    else:
+        msg = f"{fmt(m.get('steady_env_steps_per_s'))} env steps/s, "
+        msg += f"{fmt(m.get('steady_grad_steps_per_s'))} grad steps/s"
+        if "final_return" in m:
+            msg += f", first update {fmt(m.get('time_to_first_update_s'))} s, return {fmt(m.get('final_return'))}"
+    what = rec.get("label") or rec["algo"]
+    if mode == "device":
+        what = f"{rec.get('driver')} n_envs {rec.get('n_envs')} seeds {rec.get('n_seeds')}"
+    return f"{rec['env']} {what} {rec['runner']} seed {rec['seed']}: {msg}"
+
+
 def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
     specs = plan(args)
     if any(s["lib"] != "sb3" for s in specs):
@@ -1085,7 +1345,7 @@ def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
             with lock:
                 for m in members:
                     rec = {**{k: spec.get(k) for k in ("mode", "algo", "env", "seed", "label")}, "status": "not run"}
-                    rec.update(runner=m["runner"], lib=m["lib"], device=m["device"])
+                    rec.update({k: m[k] for k in ("runner", "lib", "device", "label") if k in m})
                     rec["reason"] = f"budget: {elapsed:.0f} s of {args.budget_s:.0f} s used"
                     results.append(rec)
             return
@@ -1105,19 +1365,8 @@ def run_suite(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
             for rec in recs:
                 rec["suite"] = suite_info
                 results.append(rec)
-                m = rec.get("metrics", {})
-                if rec.get("status") == "ok":
-                    msg = f"{fmt(m.get('steady_env_steps_per_s'))} env steps/s, "
-                    msg += f"{fmt(m.get('steady_grad_steps_per_s'))} grad steps/s"
-                    if "final_return" in m:
-                        msg += f", first update {fmt(m.get('time_to_first_update_s'))} s, return {fmt(m.get('final_return'))}"
-                else:
-                    msg = f"{rec.get('status')}: {rec.get('reason')}"
-                what = rec.get("label") or rec["algo"]
-                if rec.get("mode") == "device":
-                    what = f"{rec.get('driver')} n_envs {rec.get('n_envs')} seeds {rec.get('n_seeds')}"
                 at = f"[{time.perf_counter() - t_begin:6.0f} s]"
-                print(f"{at} {rec['env']} {what} {rec['runner']} seed {rec['seed']}: {msg}", flush=True)
+                print(f"{at} {progress_line(rec)}", flush=True)
             write_outputs(args, machine, command, results, plots=False)
 
     pools = {}
@@ -1184,7 +1433,7 @@ def _label_order(labels: set[str]) -> list[str]:
 def group_records(results: list[dict[str, Any]]) -> dict[tuple[str, str, str], list[dict[str, Any]]]:
     out: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for r in results:
-        if r.get("status") == "ok" and "metrics" in r and r.get("mode") != "device":
+        if r.get("status") == "ok" and "metrics" in r and (r.get("mode") or "run") in ("run", "interleaved"):
             out.setdefault((r["env"], _label(r), r["runner"]), []).append(r)
     return out
 
@@ -1364,28 +1613,40 @@ def device_table(results: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def header(args: argparse.Namespace, machine: dict[str, Any], command: str, results: list[dict[str, Any]]) -> str:
-    ok = [r for r in results if r.get("status") == "ok"]
-    lines = [f"# Benchmark suite ({args.name}): sbx_fast vs SB3 / sb3-contrib (PyTorch) vs SBX (sbx-rl)", ""]
+def _preamble(title: str, machine: dict[str, Any], command: str) -> list[str]:
+    """The first lines of every report: title, date, command, machine."""
+    lines = [f"# {title}", ""]
     lines.append(f"- date: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     lines.append(f"- command: `{command}`")
     lines.append(
         f"- machine: {machine['cpu']}, {machine['logical_cores']} logical cores ({machine['usable_cores']} usable), "
         f"Python {machine['python']}, {machine['platform']}; GPU: {'; '.join(machine.get('gpus', [])) or 'none (nvidia-smi)'}"
     )
-    kinds = sorted({r["backend"].get("jax_device_kind", "") for r in ok if r.get("backend", {}).get("jax_device_kind")})
-    lines.append(
-        f"- mode `{getattr(args, 'mode', 'run')}`; JAX platforms for sbx_fast and SBX: `{','.join(args.jax_platform)}` (the "
-        "first one's runs are the columns `sbx_fast` / `SBX` that ratios are taken of; others are labelled with their "
-        f"platform; device kinds seen: {', '.join(kinds) or '-'}); torch devices for SB3: {', '.join(args.torch_device)}"
-    )
-    lines.append("- versions (as imported by the workers):")
+    return lines
+
+
+def _versions_lines(ok: list[dict[str, Any]]) -> list[str]:
+    lines = ["- versions (as imported by the workers):"]
     seen = set()
     for r in ok:
         if r["runner"] in seen:
             continue
         seen.add(r["runner"])
         lines.append(f"  - {runner_label(r['runner'])}: " + ", ".join(f"{k} {v}" for k, v in r.get("versions", {}).items()))
+    return lines
+
+
+def header(args: argparse.Namespace, machine: dict[str, Any], command: str, results: list[dict[str, Any]]) -> str:
+    ok = [r for r in results if r.get("status") == "ok"]
+    title = f"Benchmark suite ({args.name}): sbx_fast vs SB3 / sb3-contrib (PyTorch) vs SBX (sbx-rl)"
+    lines = _preamble(title, machine, command)
+    kinds = sorted({r["backend"].get("jax_device_kind", "") for r in ok if r.get("backend", {}).get("jax_device_kind")})
+    lines.append(
+        f"- mode `{getattr(args, 'mode', 'run')}`; JAX platforms for sbx_fast and SBX: `{','.join(args.jax_platform)}` (the "
+        "first one's runs are the columns `sbx_fast` / `SBX` that ratios are taken of; others are labelled with their "
+        f"platform; device kinds seen: {', '.join(kinds) or '-'}); torch devices for SB3: {', '.join(args.torch_device)}"
+    )
+    lines += _versions_lines(ok)
     lines.append("- hygiene:")
     if getattr(args, "mode", "run") == "interleaved":
         lines.append(
@@ -1486,7 +1747,96 @@ def failures_text(results: list[dict[str, Any]]) -> str:
     return "\n".join(dict.fromkeys(lines))
 
 
+def her_table(results: list[dict[str, Any]]) -> str:
+    """Mode ``her``: the time per gradient step of each library with and without HER, and HER's extra cost."""
+    rows = [r for r in results if r.get("mode") == "her" and r.get("status") == "ok"]
+    lines = ["| library | buffer | ms per gradient step (with its env step) | HER's extra cost per gradient step |"]
+    lines.append("|---|---|---|---|")
+    for runner in runner_order({r["runner"] for r in rows}):
+        per_step = {r["buffer"]: r["metrics"]["s_per_grad_step"] for r in rows if r["runner"] == runner}
+        her, plain = per_step.get(HER_BUFFERS["her"]), per_step.get(HER_BUFFERS["plain"])
+        extra = f"{(her - plain) * 1e6:.0f} us" if her is not None and plain is not None else "-"
+        for buffer, value, cost in ((HER_BUFFERS["her"], her, extra), (HER_BUFFERS["plain"], plain, "")):
+            if value is not None:
+                lines.append(f"| {runner_label(runner)} | {buffer} | {value * 1e3:.3f} | {cost} |")
+    return "\n".join(lines)
+
+
+def oscillators_table(results: list[dict[str, Any]]) -> str:
+    """Mode ``oscillators``: trials/s of each form and population, the compile, and cmaes's ask/tell per generation."""
+    rows = [r["metrics"] for r in results if r.get("mode") == "oscillators" and r.get("status") == "ok"]
+    lines = ["| form | population | trials/s | seconds (host: all trials; batched: one call) | compile (s) | "
+             "cmaes ask+tell per generation (s) | device |", "|---|---:|---:|---:|---:|---:|---|"]  # fmt: skip
+    for m in rows:
+        seconds = m.get("seconds", m.get("call_seconds"))
+        cells = [m["form"], str(m["population"]), fmt(m["trials_per_second"]), fmt(seconds)]
+        cells += [fmt(m.get("compile_seconds")), fmt(m.get("cmaes_ask_tell_seconds")), m["device"]]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def her_protocol(args: argparse.Namespace) -> str:
+    return (
+        f"DQN on {HER_ENV} with {args.n_envs[0]} envs (2: SB3's HER performance test), {HER_HP}; for each library "
+        "the same model with HerReplayBuffer (n_sampled_goal=4, 'future') and with the plain Dict replay buffer. Every "
+        f"model is built and warmed up first ({HER_WARMUP_STEPS} env steps: buffer filled, everything compiled), then "
+        f"{args.chunks} rounds of timed learn({args.chunk_steps or 1000}) chunks alternate between them, the order "
+        "flipping every round, so a load change on a shared machine hits all alike. Cells: the median time per "
+        "gradient step (each comes with one vec-env step of the envs: collection included), and HER's extra cost per "
+        "gradient step (HER's time minus the plain buffer's)."
+    )
+
+
+def oscillators_protocol(args: argparse.Namespace) -> str:
+    return (
+        "A trial is one 5 s episode (300 control steps of 8 physics steps) of sbx_fast/ElasticQuadruped-v0 trotting "
+        "with the task-space oscillators. Host: Optuna's CmaEsSampler, one gymnasium episode of CPU MuJoCo per trial, "
+        "as on the robot (without Optuna, the episodes alone). Batched: a whole population in one compiled, vmapped "
+        f"MJX rollout: the first call's time (the compile), the median of {args.calls} timed calls, and the median "
+        "time of one generation of cmaes's own ask and tell (why cmaes on the host is enough). The thesis's budgets: "
+        "250 trials for trot, 160 for pronk (45 and 25 minutes on the robot, about 10 s a trial with resets)."
+    )
+
+
+# Modes whose report is one table of their own: (title, how it was measured, the table).
+OWN_TABLE_MODES: dict[str, tuple[str, Any, Any]] = {
+    "her": (
+        "what Hindsight Experience Replay costs per gradient step, sbx_fast's HerReplayBuffer against SB3's",
+        her_protocol,
+        her_table,
+    ),
+    "oscillators": (
+        "trials per second of the oscillators' CMA-ES, host form against batched form",
+        oscillators_protocol,
+        oscillators_table,
+    ),
+}
+
+
+def own_table_report(args: argparse.Namespace, machine: dict[str, Any], command: str, results: list[dict[str, Any]]) -> str:
+    """The report of a mode of ``OWN_TABLE_MODES``: preamble, versions, threads, what was measured, the table."""
+    title, protocol, table = OWN_TABLE_MODES[args.mode]
+    lines = _preamble(f"Benchmark suite ({args.name}): {title}", machine, command)
+    lines += _versions_lines([r for r in results if r.get("status") == "ok"])
+    lines.append(f"- {args.threads} thread(s) for every library (pinned to its own cores where there are enough)")
+    return "\n".join(lines) + "\n\n" + protocol(args) + "\n\n" + table(results) + "\n"
+
+
 def report_text(args: argparse.Namespace, machine: dict[str, Any], command: str, results: list[dict[str, Any]]) -> str:
+    if getattr(args, "mode", "run") in OWN_TABLE_MODES:
+        text = own_table_report(args, machine, command, results)
+    else:
+        text = rl_report(args, machine, command, results)
+    notes = failures_text(results)
+    if notes:
+        text += "\n## Runs skipped, failed or not run\n\n" + notes + "\n"
+    if getattr(args, "notes", None):
+        text += "\n" + "\n".join(f"- {n}" for n in args.notes) + "\n"
+    return text
+
+
+def rl_report(args: argparse.Namespace, machine: dict[str, Any], command: str, results: list[dict[str, Any]]) -> str:
+    """The report of modes run, interleaved and device: header, device table, headline, per-configuration tables."""
     text = header(args, machine, command, results)
     dev = device_table(results)
     if dev:
@@ -1494,13 +1844,7 @@ def report_text(args: argparse.Namespace, machine: dict[str, Any], command: str,
     head = headline_table(results)
     if head:
         text += "\n\n## Headline: steady env steps/s (median over seeds)\n\n" + head
-    text += "\n\n" + results_tables(results)
-    notes = failures_text(results)
-    if notes:
-        text += "\n## Runs skipped, failed or not run\n\n" + notes + "\n"
-    if getattr(args, "notes", None):
-        text += "\n" + "\n".join(f"- {n}" for n in args.notes) + "\n"
-    return text
+    return text + "\n\n" + results_tables(results)
 
 
 def plot_speed(results: list[dict[str, Any]], path: str) -> str | None:
@@ -1629,7 +1973,11 @@ def _ints(text: Any) -> list[int]:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", choices=sorted(PRESETS), default="smoke", help="base settings (default smoke)")
-    p.add_argument("--mode", choices=MODES, help="run (fresh process per run), interleaved (one process, chunks), device")
+    p.add_argument(
+        "--mode",
+        choices=MODES,
+        help="run (fresh process per run), interleaved (one process, chunks), device, her, oscillators (their presets)",
+    )
     p.add_argument("--envs", help=f"comma-separated env ids (of {', '.join(ENVS)}, CartPole-v1, ...)")
     p.add_argument("--algos", help=f"comma-separated subset of {','.join(ALGOS)}")
     p.add_argument("--libs", help="comma-separated subset of sbx_fast,sbx,sb3")
@@ -1649,13 +1997,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--predict-calls", type=int, help="timed predict() calls (0: none)")
     p.add_argument("--predict-warmup", type=int, help="untimed predict() calls first")
     p.add_argument("--skip", type=int, help="learning env steps (times the UTD) left out of the steady state")
-    p.add_argument("--chunks", type=int, help="interleaved: timed chunks per model (default 7)")
-    p.add_argument("--chunk-steps", type=int, help="interleaved: env steps per chunk (default 300 / UTD, >= 15)")
+    p.add_argument("--chunks", type=int, help="interleaved, her: timed chunks per model (default 7; her_cost 5)")
+    p.add_argument(
+        "--chunk-steps",
+        type=int,
+        help="interleaved, her: env steps per chunk (default 300 / UTD, >= 15; her: of all envs, default 1000)",
+    )
     p.add_argument("--device-seeds", help="device: seeds per program (1: one model; more: train_seeds)")
     p.add_argument("--vec-steps", type=int, help="device: timed vec-env steps per configuration")
     p.add_argument("--device-chunk", type=int, help="device: vec-env steps per compiled chunk")
     p.add_argument("--host-steps", type=int, help="device: timed env steps of each host driver")
     p.add_argument("--utd-matched", action="store_true", help="device: gradient_steps = n_envs (UTD 1 everywhere)")
+    p.add_argument("--parts", help="oscillators: host, batched or both (default host,batched)")
+    p.add_argument("--host-trials", type=int, help="oscillators: trials of the host form (default 10)")
+    p.add_argument("--populations", help="oscillators: comma-separated population sizes of the batched form (default 8,32)")
+    p.add_argument("--calls", type=int, help="oscillators: timed calls per population, the median kept (default 3)")
     p.add_argument("--threads", type=int, help="CPU threads of every library")
     p.add_argument("--cpu-jobs", type=int, help="CPU-only runs at a time, each on its own cores")
     p.add_argument("--gpu-jobs", type=int, help="runs using the GPU at a time")
@@ -1704,6 +2060,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.utds = [args.gradient_steps] if args.gradient_steps else _ints(args.utds)
     args.n_envs = _ints(args.n_envs) or [1]
     args.device_seeds = _ints(args.device_seeds) or [1]
+    args.populations = _ints(args.populations)
+    args.parts = [part.strip() for part in args.parts.split(",") if part.strip()]
+    for part in args.parts:
+        if part not in ("host", "batched"):
+            p.error(f"unknown --parts entry {part!r}; choose host, batched or both")
     args.torch_device = [d.strip() for d in args.torch_device.split(",") if d.strip()]
     args.jax_platform = [d.strip() for d in args.jax_platform.split(",") if d.strip()]
     for a in args.algos:
@@ -1723,12 +2084,8 @@ def main(argv: list[str] | None = None) -> int:
         spec = json.loads(argv[1])
         if spec.get("cores"):
             os.sched_setaffinity(0, spec["cores"])
-        mode = spec.get("mode", "run")
-        if mode == "interleaved":
-            records = interleaved_worker(spec)
-        else:
-            records = [(device_worker if mode == "device" else run_worker)(spec)]
-        for record in records:
+        records = WORKERS[spec.get("mode", "run")](spec)
+        for record in records if isinstance(records, list) else [records]:
             print(TAG + json.dumps(record), flush=True)
         return 0
     args = parse_args(argv)

@@ -100,6 +100,57 @@ def test_plan_alternates_and_leaves_out_what_a_library_lacks():
     ]
 
 
+def test_her_and_oscillator_presets_plan_what_the_old_scripts_ran():
+    """her_cost (bench/her_cost.py before) and oscillators (bench/oscillators.py before) as presets of the suite."""
+    args = suite.parse_args(["--preset", "her_cost"])
+    (spec,) = suite.plan(args)
+    assert spec["mode"] == "her" and spec["n_envs"] == 2 and spec["chunks"] == 5 and spec["chunk_steps"] == 1000
+    members = [(m["runner"], m["buffer"]) for m in spec["members"]]
+    assert members == [("sbx_fast", "her"), ("sbx_fast", "plain"), ("sb3-cpu", "her"), ("sb3-cpu", "plain")]
+    assert len({suite._key({**spec, **m}) for m in spec["members"]}) == 4  # --append tells the models apart
+    (only_ours,) = suite.plan(suite.parse_args(["--preset", "her_cost", "--libs", "sbx_fast", "--chunk-steps", "400"]))
+    assert {m["runner"] for m in only_ours["members"]} == {"sbx_fast"} and only_ours["chunk_steps"] == 400
+    args = suite.parse_args(["--preset", "oscillators", "--populations", "64,512", "--jax-platform", "cuda"])
+    host, batched = suite.plan(args)
+    assert (host["label"], host["device"], host["pool"], host["host_trials"]) == ("host", "cpu", "cpu", 10)
+    assert (batched["label"], batched["device"], batched["pool"]) == ("batched", "cuda", "gpu")
+    assert batched["populations"] == [64, 512]
+    assert [s["label"] for s in suite.plan(suite.parse_args(["--preset", "oscillators", "--parts", "batched"]))] == ["batched"]
+    with pytest.raises(SystemExit), contextlib.redirect_stderr(io.StringIO()):
+        suite.parse_args(["--preset", "oscillators", "--parts", "robot"])
+
+
+def test_her_and_oscillator_reports_on_synthetic_records(tmp_path):
+    base = dict(env=suite.HER_ENV, algo="dqn", seed=0, mode="her", status="ok", versions={}, device="cpu")
+    per_step = {("sbx_fast", "HerReplayBuffer"): 2.5e-3, ("sbx_fast", "DictReplayBuffer"): 2.0e-3,
+                ("sb3-cpu", "HerReplayBuffer"): 9.0e-3, ("sb3-cpu", "DictReplayBuffer"): 8.0e-3}  # fmt: skip
+    results = [
+        dict(base, runner=runner, lib=runner.split("-")[0], buffer=buffer, label=f"dqn, {buffer}",
+             metrics=dict(s_per_grad_step=t))
+        for (runner, buffer), t in per_step.items()
+    ]  # fmt: skip
+    args = suite.parse_args(["--preset", "her_cost", "--out-dir", str(tmp_path)])
+    suite.write_outputs(args, suite.machine_info(), "python bench/suite.py --preset her_cost", results, plots=True)
+    text = (tmp_path / "suite_her_cost.md").read_text()
+    assert "| sbx_fast | HerReplayBuffer | 2.500 | 500 us |" in text and "| SB3 (cpu) | DictReplayBuffer | 8.000 |  |" in text
+    assert "| SB3 (cpu) | HerReplayBuffer | 9.000 | 1000 us |" in text and "Hyperparameters" not in text
+    osc = dict(env="sbx_fast/ElasticQuadruped-v0", algo="oscillators", seed=0, mode="oscillators", status="ok",
+               runner="sbx_fast", lib="sbx_fast", device="cpu", versions={})  # fmt: skip
+    results = [
+        dict(osc, label="host", metrics=dict(form="host", population=1, trials=10, trials_per_second=1.1, seconds=9.0,
+                                             device="cpu (x86_64, 1 process)")),
+        dict(osc, label="batched", metrics=dict(form="batched", population=32, trials_per_second=2.2, call_seconds=14.5,
+                                                compile_seconds=117.0, cmaes_ask_tell_seconds=0.0056, device="cpu (cpu)")),
+    ]  # fmt: skip
+    args = suite.parse_args(["--preset", "oscillators", "--out-dir", str(tmp_path)])
+    suite.write_outputs(args, suite.machine_info(), "python bench/suite.py --preset oscillators", results, plots=True)
+    text = (tmp_path / "suite_oscillators.md").read_text()
+    assert "| host | 1 | 1.10 | 9.00 | - | - | cpu (x86_64, 1 process) |" in text
+    assert "| batched | 32 | 2.20 | 14.5 | 117 | 0.006 | cpu (cpu) |" in text
+    lines = (tmp_path / "suite_oscillators.jsonl").read_text().splitlines()
+    assert json.loads(lines[1])["metrics"]["cmaes_ask_tell_seconds"] == 0.0056  # the old records' fields, kept
+
+
 def test_core_slots_are_disjoint(monkeypatch):
     monkeypatch.setattr(suite, "usable_cores", lambda: list(range(16)))
     args = suite.parse_args(["--preset", "gpu"])

@@ -329,4 +329,4 @@ def test_feedforward_alone_reaches_some_targets_and_is_the_zero_residual():
             np.testing.assert_allclose(r_info["forces"], info["forces"])
             done = terminated or truncated
         successes += int(info["is_success"])
-    assert successes >= 2  # about 60% of the targets on 200 episodes (bench/neck_estimator.py)
+    assert successes >= 2  # about 60% of the targets on 200 episodes (bench/neck.py estimator)

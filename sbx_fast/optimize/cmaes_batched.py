@@ -1,11 +1,12 @@
 """CMA-ES over a whole population per compiled call: the ``cmaes`` package asks for a generation, one jitted
 call evaluates it on the MJX env (``batched.make_batch_evaluator``), and ``cmaes`` is told the values.
 
-Why ``cmaes`` driving a jitted evaluation rather than a JAX CMA-ES (evosax): measured (bench/oscillators.py,
-bench/results/oscillators_*.jsonl), a generation's ask and tell over the 5 parameters take 0.6 ms for 8 candidates
-and 0.25 s for 16384, against 5 s (CPU, 8 candidates) and 8 s (H100, 16384) for evaluating them: a device-side
-update could save at most 0.01% to 3% of a generation. And ``cmaes`` is the library Optuna's sampler is built on,
-so both forms run the same algorithm in the same normalized search space ([0, 1] per parameter, sigma 1/6).
+Why ``cmaes`` driving a jitted evaluation rather than a JAX CMA-ES (evosax): measured (``bench/suite.py --preset
+oscillators``, bench/results/oscillators_*.jsonl), a generation's ask and tell over the 5 parameters take 0.6 ms for
+8 candidates and 0.25 s for 16384, against 5 s (CPU, 8 candidates) and 8 s (H100, 16384) for evaluating them: a
+device-side update could save at most 0.01% to 3% of a generation. And ``cmaes`` is the library Optuna's sampler is
+built on, so both forms run the same algorithm in the same normalized search space ([0, 1] per parameter, sigma
+1/6).
 """
 
 from __future__ import annotations

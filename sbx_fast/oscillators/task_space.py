@@ -34,7 +34,7 @@ ALPHA = ("dx_len", "dz_clear", "dz_pen", "omega_swing", "omega_stance")
 ALPHA_BOUNDS = ((0.0, 0.06), (0.0, 0.05), (0.0, 0.03), (2.0, 40.0), (2.0, 40.0))
 
 # Hand-tuned on ElasticQuadruped-v0 (trot) and ...Pronk-v0 (pronk), as a person would: a few minutes of
-# trying values, within the motors' 4 rad/s cap (bench/oscillators.py measures them).
+# trying values, within the motors' 4 rad/s cap (bench/locomotion.py trot measures them).
 HAND_TUNED = {
     "trot": (0.03, 0.02, 0.01, 14.0, 14.0),
     "pronk": (0.0, 0.03, 0.02, 16.0, 16.0),
