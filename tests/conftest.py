@@ -10,10 +10,12 @@ imports this file.
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import gymnasium as gym
@@ -229,3 +231,37 @@ def seeded_eval_env() -> Callable[..., gym.Env]:
         return env
 
     return _make
+
+
+# JAX's monitoring event for every XLA compilation request (persistent-cache hits included, so it counts what a
+# cold process would compile); ``fun_name`` names the jitted function.
+COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
+
+
+@contextlib.contextmanager
+def _count_compiles() -> Iterator[collections.Counter]:
+    from sbx_fast.common.buffers import _COMPILER as background_compiler
+
+    # The replay buffer compiles its insert on a background thread when it is made; waiting for that thread's one
+    # worker first keeps a compile submitted before the block out of the count.
+    background_compiler.submit(lambda: None).result()
+    counter: collections.Counter = collections.Counter()
+
+    def listener(event: str, duration: float, **kwargs: Any) -> None:
+        if event == COMPILE_EVENT:
+            counter[kwargs.get("fun_name", "?")] += 1
+
+    import jax
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        yield counter
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+
+
+@pytest.fixture
+def count_compiles() -> Callable[[], contextlib.AbstractContextManager[collections.Counter]]:
+    """``with count_compiles() as counter:``: a Counter of the XLA compilations requested while the block runs, by
+    function name (``counter["jit(train)"]``); ``sum(counter.values()) == 0`` means nothing compiled."""
+    return _count_compiles

@@ -9,39 +9,13 @@ so it counts what a cold process would compile).
 
 from __future__ import annotations
 
-import collections
-import contextlib
-
 import jax
 import numpy as np
 import pytest
 
 from sbx_fast import SAC
-from sbx_fast.common.buffers import _COMPILER as _BACKGROUND_COMPILER
 from sbx_fast.common.env_util import make_vec_env
 from sbx_fast.common.vec_env import VecNormalize
-
-COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
-
-
-@contextlib.contextmanager
-def count_compiles():
-    """Yields a Counter of compiled function names, filled while the block runs.
-
-    The replay buffer compiles its insert on a background thread when it is made; that compile is waited
-    for first, so that it cannot land inside the counted block."""
-    _BACKGROUND_COMPILER.submit(lambda: None).result()  # one worker: every compile submitted before has finished
-    counter: collections.Counter = collections.Counter()
-
-    def listener(event: str, duration: float, **kwargs) -> None:
-        if event == COMPILE_EVENT:
-            counter[kwargs.get("fun_name", "?")] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
-        yield counter
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
 
 
 def cache_size(fn) -> int:
@@ -51,7 +25,7 @@ def cache_size(fn) -> int:
     return size()
 
 
-def test_counter_sees_compilations():
+def test_counter_sees_compilations(count_compiles):
     """The event listener works on this JAX version (otherwise the zero counts below would prove nothing)."""
     with count_compiles() as counter:
         jax.jit(lambda x: x * 3.0 + 1.0)(np.arange(7.0))
@@ -59,7 +33,7 @@ def test_counter_sees_compilations():
 
 
 @pytest.mark.parametrize("deterministic", [True, False])
-def test_predict_compiles_once_per_shape(make_env, tiny_kwargs, deterministic):
+def test_predict_compiles_once_per_shape(make_env, tiny_kwargs, deterministic, count_compiles):
     env = make_env("float64")  # float64 observations: cast once on the host, never a new compile
     model = SAC("MlpPolicy", env, seed=0, **tiny_kwargs)
     act = model._driver.jit_act_deterministic if deterministic else model._driver.jit_act_stochastic
@@ -87,7 +61,7 @@ def test_predict_compiles_once_per_shape(make_env, tiny_kwargs, deterministic):
     assert cache_size(act) == 2
 
 
-def test_predict_multi_input_compiles_once(make_env, tiny_kwargs):
+def test_predict_multi_input_compiles_once(make_env, tiny_kwargs, count_compiles):
     env = make_env("dict")
     model = SAC("MultiInputPolicy", env, seed=0, **tiny_kwargs)
     model.predict(env.observation_space.sample(), deterministic=True)
@@ -98,7 +72,7 @@ def test_predict_multi_input_compiles_once(make_env, tiny_kwargs):
     assert cache_size(model._driver.jit_act_deterministic) == 1
 
 
-def test_schedule_and_varying_gradient_steps_do_not_recompile(make_env, tiny_kwargs):
+def test_schedule_and_varying_gradient_steps_do_not_recompile(make_env, tiny_kwargs, count_compiles):
     """gradient_steps=-1 with episodic training on episodes of random length (3..15 steps): every training
     phase has another number of steps and another learning rate, and the training call compiles once."""
     tiny_kwargs["learning_starts"] = 0
@@ -131,7 +105,7 @@ def test_schedule_and_varying_gradient_steps_do_not_recompile(make_env, tiny_kwa
     assert len({lr for _, lr in phases}) >= 5
 
 
-def test_manual_train_calls_do_not_recompile(make_env, tiny_kwargs):
+def test_manual_train_calls_do_not_recompile(make_env, tiny_kwargs, count_compiles):
     model = SAC("MlpPolicy", make_env("box"), seed=0, **tiny_kwargs).learn(total_timesteps=40)
     size = cache_size(model._driver.jit_train)
     with count_compiles() as counter:
@@ -141,7 +115,7 @@ def test_manual_train_calls_do_not_recompile(make_env, tiny_kwargs):
     assert cache_size(model._driver.jit_train) == size == 1
 
 
-def test_vec_normalize_statistics_do_not_recompile(make_env, tiny_kwargs):
+def test_vec_normalize_statistics_do_not_recompile(make_env, tiny_kwargs, count_compiles):
     env = VecNormalize(make_vec_env(lambda: make_env("counter"), n_envs=1), gamma=0.99)
     model = SAC("MlpPolicy", env, seed=0, **tiny_kwargs).learn(total_timesteps=30)
     with count_compiles() as counter:
@@ -150,7 +124,7 @@ def test_vec_normalize_statistics_do_not_recompile(make_env, tiny_kwargs):
     assert cache_size(model._driver.jit_train) == 1
 
 
-def test_n_envs_and_step_train_freq_steady_state(tiny_kwargs):
+def test_n_envs_and_step_train_freq_steady_state(tiny_kwargs, count_compiles):
     """Several envs, train_freq in steps, gradient_steps=-1: the steady state compiles nothing."""
     env = make_vec_env("Pendulum-v1", n_envs=2, seed=0)
     model = SAC("MlpPolicy", env, gradient_steps=-1, seed=0, **tiny_kwargs).learn(total_timesteps=40)
@@ -159,7 +133,7 @@ def test_n_envs_and_step_train_freq_steady_state(tiny_kwargs):
     assert sum(counter.values()) == 0, dict(counter)
 
 
-def test_replay_buffer_compiles_its_insert_ahead():
+def test_replay_buffer_compiles_its_insert_ahead(count_compiles):
     """The chunk insert is compiled on a background thread when the buffer is made, so the first flush of the
     warm-up (random actions, no training call yet) does not stall an env step on a compile."""
     import gymnasium as gym

@@ -4,8 +4,6 @@ Pendulum-v1 at UTD 1."""
 
 from __future__ import annotations
 
-import collections
-import contextlib
 import warnings
 
 import jax
@@ -144,25 +142,7 @@ def test_without_batch_renorm(make_env, policy_kwargs):
     assert (model.state.critic_batch_stats == {}) == (not policy_kwargs.get("batch_norm", True))
 
 
-COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
-
-
-@contextlib.contextmanager
-def count_compiles():
-    counter: collections.Counter = collections.Counter()
-
-    def listener(event: str, duration: float, **kwargs) -> None:
-        if event == COMPILE_EVENT:
-            counter[kwargs.get("fun_name", "?")] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
-        yield counter
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-
-
-def test_compiles_once_for_every_policy_delay_phase(make_env):
+def test_compiles_once_for_every_policy_delay_phase(make_env, count_compiles):
     """Training phases that start at every phase of the delay (and have any length) run one compiled program."""
     model = small_model(make_env("box")).learn(total_timesteps=12)  # 2 updates: the first compilation
     with count_compiles() as counter:

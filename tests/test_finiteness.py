@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from sbx_fast import PPO, SAC
+from sbx_fast import PPO, SAC, CrossQ
 from sbx_fast.common.errors import SbxFastNonFiniteError
 from sbx_fast.common.finite import nonfinite_code
 from sbx_fast.common.utils import set_nonfinite_policy
 from sbx_fast.common.vec_env import DummyVecEnv, VecCheckNan
+from sbx_fast.drivers.train_call import PARAMETER_CHECK_EVERY
 
 
 class BadEnv(gym.Env):
@@ -76,6 +77,29 @@ def test_nan_parameters_never_reach_env_step(tiny_kwargs):
     with pytest.raises(SbxFastNonFiniteError, match=r"action.*env.step"):
         model.learn(5)
     assert all(np.isfinite(a).all() for a in env.actions)
+
+
+def test_nan_in_statistics_no_loss_reads_is_found_by_the_periodic_parameter_check(tiny_kwargs):
+    """A NaN in CrossQ's critic running statistics: the critics train in training mode (on batch statistics during
+    the renormalization warm-up) and only the actor's step reads the running ones (through the critics in evaluation
+    mode); with no policy step in the test, no loss and no action reads them, and only the parameter check, every
+    PARAMETER_CHECK_EVERY gradient steps, can see the NaN."""
+    model = CrossQ("MlpPolicy", BadEnv(), seed=0, policy_delay=10_000, **tiny_kwargs)
+    # one update per env step after learning_starts: the last call ran a parameter check, the next is the farthest
+    model.learn(tiny_kwargs["learning_starts"] + PARAMETER_CHECK_EVERY)
+    n_before = int(model.state.n_updates)
+    assert n_before == PARAMETER_CHECK_EVERY
+
+    def poison(stats):
+        first = next(x for x in jax.tree_util.tree_leaves(stats) if jnp.issubdtype(x.dtype, jnp.floating))
+        one_nan = lambda x: x.ravel().at[0].set(jnp.nan).reshape(x.shape)  # noqa: E731
+        return jax.tree_util.tree_map(lambda x: one_nan(x) if x is first else x, stats)
+
+    model.state = model.state.replace(critic_batch_stats=poison(model.state.critic_batch_stats))
+    with pytest.raises(SbxFastNonFiniteError, match=r"Non-finite values in the parameters after the update") as caught:
+        model.learn(2 * PARAMETER_CHECK_EVERY, reset_num_timesteps=False)
+    n_found = int(str(caught.value).split("n_updates=")[1].split(" ")[0])
+    assert n_before < n_found <= n_before + PARAMETER_CHECK_EVERY, (n_before, n_found)
 
 
 def test_warn_policy_warns_once_and_goes_on(tiny_kwargs, restore_policy):

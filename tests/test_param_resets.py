@@ -8,9 +8,6 @@ train_seeds. ``qf_learning_rate`` reaches the critics' optimizer and nothing els
 
 from __future__ import annotations
 
-import collections
-import contextlib
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -22,23 +19,6 @@ from sbx_fast.drivers.train_call import reset_due, reset_due_traced
 
 TINY = dict(learning_starts=10, batch_size=16, buffer_size=200, policy_kwargs=dict(net_arch=[16]))
 RESETS = [30, 40]
-COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
-
-
-@contextlib.contextmanager
-def count_compiles():
-    """A Counter of the XLA compilations requested while the block runs (as tests/test_compile_count.py counts)."""
-    counter: collections.Counter = collections.Counter()
-
-    def listener(event: str, duration: float, **kwargs) -> None:
-        if event == COMPILE_EVENT:
-            counter[kwargs.get("fun_name", "?")] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
-        yield counter
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
 
 
 def adam_count(trainable) -> int:
@@ -116,7 +96,7 @@ def _check_counts(model) -> None:
     assert adam_count(model.state.log_ent_coef) == 60
 
 
-def test_host_driver_resets_inside_the_training_call_without_recompiling(make_env):
+def test_host_driver_resets_inside_the_training_call_without_recompiling(make_env, count_compiles):
     model = SAC("MlpPolicy", make_env("box"), seed=0, param_resets=RESETS, **TINY)
     model.learn(20)  # compiles the training call (no reset due yet)
     assert model.reset_idx == 0 and adam_count(model.state.actor) == 10
@@ -127,7 +107,7 @@ def test_host_driver_resets_inside_the_training_call_without_recompiling(make_en
     _check_counts(model)
 
 
-def test_device_driver_resets_at_the_same_steps():
+def test_device_driver_resets_at_the_same_steps(count_compiles):
     from sbx_fast.envs.pendulum import Pendulum
 
     model = SAC("MlpPolicy", Pendulum(), n_envs=1, seed=0, param_resets=RESETS, **TINY)
