@@ -29,7 +29,11 @@ _ALGORITHMS = {
 }
 
 # Public functions -> their module (imported on first access too).
-_FUNCTIONS = {"train_seeds": "sbx_fast.drivers.seeds", "get_system_info": "sbx_fast.common.utils"}
+_FUNCTIONS = {
+    "train_seeds": "sbx_fast.drivers.seeds",
+    "train_population": "sbx_fast.drivers.population",
+    "get_system_info": "sbx_fast.common.utils",
+}
 # SB3's top-level classes that are not algorithms (imported on first access too).
 _CLASSES = {"HerReplayBuffer": "sbx_fast.her.her_replay_buffer"}
 

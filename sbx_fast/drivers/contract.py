@@ -9,7 +9,7 @@ has to inherit from it.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
@@ -17,7 +17,7 @@ import jax
 
 from sbx_fast.common.buffers import Transitions
 
-__all__ = ["LearnCall", "MetricSpec", "OffPolicyCore", "OnPolicyCore"]
+__all__ = ["LearnCall", "MetricSpec", "OffPolicyCore", "OnPolicyCore", "PopulationCore"]
 
 
 class LearnCall(NamedTuple):
@@ -106,6 +106,28 @@ class OffPolicyCore(Protocol):
     def reset_networks(self, state: Any) -> Any:
         """``param_resets`` only (the model's attribute): the state with re-initialised networks, same structure
         (traced inside the training call, under a ``lax.cond`` on the reset flag)."""
+        ...
+
+
+@runtime_checkable
+class PopulationCore(Protocol):
+    """What an off-policy core offers to be trained as a population (:mod:`sbx_fast.drivers.population`): members
+    of one vmapped program, each with its own values of some continuous hyperparameters. Optional: without it only
+    the learning rate, gamma and what the state holds may differ between the members of one program."""
+
+    #: constructor arguments that enter only the initial state (each member's own state holds its value)
+    STATE_HYPERPARAMETERS: tuple[str, ...]
+
+    def traceable_hyperparameters(self) -> dict[str, float]:
+        """Name (a constructor argument's) -> value of the update's hyperparameters that may be traced."""
+        ...
+
+    def with_hyperparameters(self, values: Mapping[str, Any]) -> Any:
+        """The same functions with these values (traced scalars inside the population's program)."""
+        ...
+
+    def static_hyperparameters(self) -> Hashable:
+        """What members must share to run as one program (the rest of the static configuration)."""
         ...
 
 

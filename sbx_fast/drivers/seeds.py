@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
@@ -30,7 +31,7 @@ from sbx_fast.drivers.device_off_policy import (
 from sbx_fast.drivers.schedule import learning_rates_after
 from sbx_fast.envs.batched import BatchedJaxEnv
 
-__all__ = ["SeedsResult", "stack_seeds", "train_seeds", "unstack_seed"]
+__all__ = ["SeedsResult", "StackedRun", "check_prng", "stack_seeds", "train_seeds", "train_stacked", "unstack_seed"]
 
 
 @dataclass
@@ -138,27 +139,70 @@ def train_seeds(
         raise SbxFastInputError("train_seeds needs at least one seed")
     if "seed" in kwargs:
         raise SbxFastInputError("pass the seeds as seeds=..., not seed=")
+    check_prng()
+    models = [algorithm(policy, env, n_envs=n_envs, seed=seed, **kwargs) for seed in seeds]
+    run = train_stacked(models, env, total_timesteps, chunk_steps, shard)
+    return SeedsResult(
+        models, seeds, run.curves, time.time() - start_time, chunk_seconds=run.chunk_seconds, chunk_steps=run.chunk_steps
+    )
+
+
+def check_prng() -> None:
+    """Refuse a PRNG whose streams under vmap are not those of each key alone (only threefry's are)."""
     if jax.config.jax_default_prng_impl not in ("threefry2x32", "threefry"):
         raise SbxFastInputError(
             f"train_seeds needs the threefry PRNG (jax_default_prng_impl={jax.config.jax_default_prng_impl!r}): "
             "other implementations do not give each seed its own stream under vmap"
         )
-    models = [algorithm(policy, env, n_envs=n_envs, seed=seed, **kwargs) for seed in seeds]
+
+
+@dataclass
+class StackedRun:
+    """What :func:`train_stacked` returns (the models themselves are updated in place).
+
+    :param curves: per model, its finished episodes (as :attr:`SeedsResult.curves`).
+    :param chunk_seconds: wall time of each compiled chunk, its records fetched (the first includes compilation).
+    :param chunk_steps: vec-env steps of each chunk.
+    """
+
+    curves: list[dict[str, np.ndarray]]
+    chunk_seconds: list[float]
+    chunk_steps: list[int]
+
+
+def train_stacked(
+    models: list[Any],
+    env: Any,
+    total_timesteps: int,
+    chunk_steps: int | None = None,
+    shard: bool = True,
+    population: tuple[Callable[[Any, Any], Any], Any] | None = None,
+) -> StackedRun:
+    """Train ``models`` (fresh, each with its own seed, all compiling the same program) as one vmapped program.
+
+    :param models: the models, built on ``env`` with the same structural hyperparameters.
+    :param env: their JAX env (unbatched).
+    :param total_timesteps: env steps per model.
+    :param chunk_steps: vec-env steps per compiled chunk (default: as ``learn()`` chooses).
+    :param shard: split the models across the devices when there are several.
+    :param population: None (seeds: one spec, the first model's learning rates for all), or
+        ``(member_spec, values)``: ``member_spec(spec, member_values) -> spec`` gives a member's spec from the shared
+        one and its values (a pytree of arrays with a leading member axis, traced inside the program); each model
+        then also follows its own learning-rate schedule.
+    :return: the curves and the chunk timings; each model is left as if trained alone.
+    """
     first = models[0]
     spec = make_spec(first)
     batched: BatchedJaxEnv = first.env
-    env_keys = jnp.stack([jax.random.fold_in(jax.random.PRNGKey(seed), 1) for seed in seeds])
+    env_keys = jnp.stack([jax.random.fold_in(jax.random.PRNGKey(m.seed), 1) for m in models])
     env_states = jax.jit(jax.vmap(batched.reset_fn))(env_keys)
     carries = []
-    for i, (model, seed) in enumerate(zip(models, seeds, strict=True)):
+    for i, model in enumerate(models):
         model.device_chunk_steps = chunk_steps
         model._total_timesteps = int(total_timesteps)
         model.start_time = time.time_ns()
-        carries.append(
-            fresh_carry(
-                model, jax.tree_util.tree_map(lambda x, i=i: x[i], env_states), jax.random.fold_in(jax.random.PRNGKey(seed), 2)
-            )
-        )
+        own_env = jax.tree_util.tree_map(lambda x, i=i: x[i], env_states)
+        carries.append(fresh_carry(model, own_env, jax.random.fold_in(jax.random.PRNGKey(model.seed), 2)))
         model.replay_buffer.data = None  # the stacked copy is the only one during training
     axes = shared_axes(carries[0])
     carry = stack_seeds(axes, carries)
@@ -171,65 +215,85 @@ def train_seeds(
         prefetched=jnp.bool_(False),
         resets_done=jnp.int32(0) if spec.param_resets else None,
     )
-    shardings = _seed_sharding(axes, carry, len(seeds)) if shard else None
+    shardings = _seed_sharding(axes, carry, len(models)) if shard else None
     if shardings is not None:
         carry = jax.device_put(carry, shardings[0])
         clock = jax.device_put(clock, shardings[1])
-    chunk = jax.jit(
-        jax.vmap(partial(off_policy_chunk, spec), in_axes=(axes, None, None, None), out_axes=(axes, None, 0, None)),
-        donate_argnums=(0,),
-    )
+    if population is None:
+        chunk = jax.jit(
+            jax.vmap(partial(off_policy_chunk, spec), in_axes=(axes, None, None, None), out_axes=(axes, None, 0, None)),
+            donate_argnums=(0,),
+        )
+    else:
+        member_spec, values = population
+
+        def member_chunk(values: Any, carry: Any, clock: Clock, lrs: jax.Array, n_active: jax.Array) -> Any:
+            return off_policy_chunk(member_spec(spec, values), carry, clock, lrs, n_active)
+
+        vmapped = jax.vmap(member_chunk, in_axes=(0, axes, None, 0, None), out_axes=(axes, None, 0, None))
+        compiled = jax.jit(vmapped, donate_argnums=(1,))  # the values are an argument, not constants of the program
+        chunk = partial(compiled, values)
     n_envs = batched.num_envs
     k = chunk_steps_for(first, -(-int(total_timesteps) // n_envs))
     done_steps = 0
-    episodes: list[list[np.ndarray]] = [[] for _ in seeds]
+    episodes: list[list[np.ndarray]] = [[] for _ in models]
     n_phases = 0
     chunk_seconds: list[float] = []
     chunk_sizes: list[int] = []
     while done_steps * n_envs < total_timesteps:
         n_active = min(k, -(-(int(total_timesteps) - done_steps * n_envs) // n_envs))
-        lrs = learning_rates_after(first, done_steps * n_envs, n_envs, k)
+        if population is None:
+            lrs = learning_rates_after(first, done_steps * n_envs, n_envs, k)
+        else:  # (models, K): each member's own schedule
+            lrs = np.stack([learning_rates_after(m, done_steps * n_envs, n_envs, k) for m in models])
         chunk_start = time.perf_counter()
         carry, clock, records, trained = chunk(carry, clock, lrs, np.int32(n_active))
         n_phases += int(np.asarray(trained).sum())
-        dones = np.asarray(records.dones) > 0  # (seeds, K, n_envs)
+        dones = np.asarray(records.dones) > 0  # (models, K, n_envs)
         returns, lengths = np.asarray(records.ep_returns), np.asarray(records.ep_lengths)
         chunk_seconds.append(time.perf_counter() - chunk_start)
         chunk_sizes.append(n_active)
-        for s in range(len(seeds)):
+        for s in range(len(models)):
             step, world = np.nonzero(dones[s])
             timesteps = (done_steps + step + 1) * n_envs
             episodes[s].append(np.stack([timesteps, returns[s, step, world], lengths[s, step, world]], axis=1))
         done_steps += n_active
-    curves = []
-    for i, model in enumerate(models):
-        own = unstack_seed(axes, carry, i)
-        model.state = own.algo
-        model.replay_buffer.data = own.data
-        model.replay_buffer.pos, model.replay_buffer.full = int(clock.pos), bool(clock.full)
-        model.num_timesteps = done_steps * n_envs
-        model._n_updates = n_phases * spec.gradient_steps
-        if clock.resets_done is not None:
-            model.reset_idx = int(clock.resets_done)
-        model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
-        model.env = BatchedJaxEnv(env, n_envs)
-        model.env.states = own.env
-        model._last_obs = np.asarray(own.env.obs)
-        table = np.concatenate(episodes[i]) if episodes[i] else np.zeros((0, 3))
-        curve = {
-            "timesteps": table[:, 0].astype(np.int64),
-            "ep_returns": table[:, 1],
-            "ep_lengths": table[:, 2].astype(np.int64),
-        }
-        curves.append(curve)
-        model.ep_info_buffer = deque(maxlen=model._stats_window_size)
-        model.ep_success_buffer = deque(maxlen=model._stats_window_size)
-        model.ep_info_buffer.extend(
-            {"r": float(r), "l": int(n), "t": 0.0} for r, n in zip(curve["ep_returns"], curve["ep_lengths"], strict=True)
-        )
-        model._episode_num = len(curve["ep_returns"])
-        model._jit_device = None
-        run = run_for(model)
-        run.carry, run.clock = own, clock
-    wall_time = time.time() - start_time
-    return SeedsResult(models, seeds, curves, wall_time, chunk_seconds=chunk_seconds, chunk_steps=chunk_sizes)
+    curves = [
+        _finish(model, env, unstack_seed(axes, carry, i), clock, episodes[i], done_steps * n_envs, n_phases, spec)
+        for i, model in enumerate(models)
+    ]
+    return StackedRun(curves, chunk_seconds, chunk_sizes)
+
+
+def _finish(
+    model: Any, env: Any, own: Any, clock: Clock, episodes: list[np.ndarray], num_timesteps: int, n_phases: int, spec: Any
+) -> dict[str, np.ndarray]:
+    """Leave ``model`` as if it had trained alone (state, buffer, counters, env, episode statistics); its curve."""
+    n_envs = model.env.num_envs
+    model.state = own.algo
+    model.replay_buffer.data = own.data
+    model.replay_buffer.pos, model.replay_buffer.full = int(clock.pos), bool(clock.full)
+    model.num_timesteps = num_timesteps
+    model._n_updates = n_phases * spec.gradient_steps
+    if clock.resets_done is not None:
+        model.reset_idx = int(clock.resets_done)
+    model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
+    model.env = BatchedJaxEnv(env, n_envs)
+    model.env.states = own.env
+    model._last_obs = np.asarray(own.env.obs)
+    table = np.concatenate(episodes) if episodes else np.zeros((0, 3))
+    curve = {
+        "timesteps": table[:, 0].astype(np.int64),
+        "ep_returns": table[:, 1],
+        "ep_lengths": table[:, 2].astype(np.int64),
+    }
+    model.ep_info_buffer = deque(maxlen=model._stats_window_size)
+    model.ep_success_buffer = deque(maxlen=model._stats_window_size)
+    model.ep_info_buffer.extend(
+        {"r": float(r), "l": int(n), "t": 0.0} for r, n in zip(curve["ep_returns"], curve["ep_lengths"], strict=True)
+    )
+    model._episode_num = len(curve["ep_returns"])
+    model._jit_device = None
+    run = run_for(model)
+    run.carry, run.clock = own, clock
+    return curve

@@ -14,9 +14,10 @@ The ``SAC`` class at the bottom is the SB3-shaped shell.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import dataclasses
+from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -291,6 +292,11 @@ class SACFunctions(ObservationFeatures):
     init_log_ent_coef: float
     sde: GSDEConfig | None = None
 
+    #: Constructor arguments whose value enters only the initial state (the coefficient's initial or fixed value;
+    #: whether it is learned is in the config): members of one population (:mod:`sbx_fast.drivers.population`) may
+    #: each have their own.
+    STATE_HYPERPARAMETERS: ClassVar[tuple[str, ...]] = ("ent_coef",)
+
     @property
     def metrics(self) -> MetricSpec:
         """The losses and the coefficient, as SB3's SAC logs them (the temperature's loss only when it is learned)."""
@@ -392,6 +398,35 @@ class SACFunctions(ObservationFeatures):
         :return: the actor's flax variables.
         """
         return state.actor.params
+
+    # -- populations: one compiled program, each member its own continuous hyperparameters ----------
+    def traceable_hyperparameters(self) -> dict[str, float]:
+        """The update's continuous hyperparameters that may be traced values (one per member of a vmapped population)
+        instead of constants: tau, target_entropy, and qf_learning_rate when it is set (None: the critics follow the
+        learning-rate schedule, another program).
+
+        :return: name (the constructor argument's) -> value here.
+        """
+        cfg = self.config
+        values = {"tau": cfg.tau, "target_entropy": cfg.target_entropy}
+        if cfg.qf_learning_rate is not None:
+            values["qf_learning_rate"] = cfg.qf_learning_rate
+        return values
+
+    def with_hyperparameters(self, values: Mapping[str, Any]) -> SACFunctions:
+        """These functions with some of :meth:`traceable_hyperparameters` replaced, e.g. by traced scalars inside a
+        population's program (they enter the update only through arithmetic, so a tracer works where a float did).
+
+        :param values: name -> value.
+        :return: the functions.
+        """
+        return dataclasses.replace(self, config=dataclasses.replace(self.config, **values))
+
+    def static_hyperparameters(self) -> Hashable:
+        """What members of one population must share: the config without the traceable values (equal ones compile
+        the same update once those are traced)."""
+        names = tuple(sorted(self.traceable_hyperparameters()))
+        return names, dataclasses.replace(self.config, **dict.fromkeys(names))
 
     # -- what DroQ, TQC, ... replace ----------------------------------------------------------
     def critic_values(self, critic_params: Any, obs: jax.Array, actions: jax.Array, key: jax.Array) -> jax.Array:
