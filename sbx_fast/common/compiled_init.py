@@ -7,10 +7,16 @@ persistent compilation cache, so every later model with the same networks reads 
 
 The program runs once per model, so it is compiled at LLVM optimization level 1: about half the compile time of
 the default level 3, and the same bits (tests/test_compiled_init.py checks the state against the eager init).
+
+Models of the same networks lower to the same program text (the seed's key is an argument, not a constant): the
+compiled program is kept in memory under that text, so the other members of a population or the other seeds of
+``train_seeds`` only trace it (about a tenth of the time; the same executable, so the same bits).
 """
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
 
@@ -18,6 +24,9 @@ import jax
 
 # Level 0 is faster still but changes the parameters' last bits (no fused multiply-add in the initializers' scaling).
 _INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
+# Compiled init programs by the sha256 of their StableHLO text (every constant printed in full), newest last.
+_COMPILED: OrderedDict[str, Any] = OrderedDict()
+_KEEP = 16
 
 
 def compiled_init(init: Callable[..., Any], *args: Any, static_argnums: tuple[int, ...] = ()) -> Any:
@@ -28,4 +37,12 @@ def compiled_init(init: Callable[..., Any], *args: Any, static_argnums: tuple[in
     :param static_argnums: the positions of the arguments that are Python values (shapes, counts), not arrays.
     :return: what ``init(*args)`` returns, bit for bit.
     """
-    return jax.jit(init, static_argnums=static_argnums, compiler_options=_INIT_COMPILER_OPTIONS)(*args)
+    lowered = jax.jit(init, static_argnums=static_argnums, compiler_options=_INIT_COMPILER_OPTIONS).lower(*args)
+    key = hashlib.sha256(lowered.as_text().encode()).hexdigest()
+    compiled = _COMPILED.pop(key, None)
+    if compiled is None:
+        compiled = lowered.compile()
+    _COMPILED[key] = compiled
+    while len(_COMPILED) > _KEEP:
+        _COMPILED.popitem(last=False)
+    return compiled(*(a for i, a in enumerate(args) if i not in static_argnums))

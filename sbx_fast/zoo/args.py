@@ -100,6 +100,14 @@ def add_tune_arguments(p: argparse.ArgumentParser) -> None:
         help="Optuna storage URL: sqlite:///FILE (default: LOG_FOLDER/ALGO/ENV_tune.db), "
         "postgresql://USER@HOST/DB to share a study between machines, or FILE.log (journal)",
     )
+    g.add_argument(
+        "--vectorized",
+        type=int,
+        default=None,
+        metavar="K",
+        help="envs with a JAX form (Pendulum-v1, the MJX quadruped): ask K trials at a time and train them as one "
+        "population, one compiled program per group of equal structural hyperparameters (no pruning)",
+    )
     g.add_argument("--study-name", default=None, help="the study (default: ALGO_ENV)")
     g.add_argument("--no-optim-plots", action="store_true", help="do not save Optuna's plots")
     g.add_argument(

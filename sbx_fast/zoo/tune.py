@@ -7,7 +7,8 @@ SQLite file ``LOG_FOLDER/ALGO/ENV_tune.db`` (no set-up); a PostgreSQL URL (``pos
 processes on many machines share one study (each takes the next trial from the database; give each its own
 ``--seed`` so their random start-up trials differ). The results go to ``LOG_FOLDER/ALGO/tune_ENV_STUDY/``:
 ``best_hyperparams.yml`` (a hyperparameter file for ``sbx-fast train --conf-file``), ``trials.csv``, and
-Optuna's plots ``history.png`` and ``importances.png``.
+Optuna's plots ``history.png`` and ``importances.png``. ``--vectorized K`` (envs with a JAX form) trains K trials at
+a time in one compiled program (:mod:`sbx_fast.zoo.tune_population`).
 """
 
 from __future__ import annotations
@@ -174,9 +175,10 @@ def tune(args: argparse.Namespace, algo_cls: type) -> int:
     :param algo_cls: the algorithm class.
     :return: the exit status.
     """
-    for option in ("n_trials", "n_jobs", "eval_episodes", "n_eval_envs"):
-        if getattr(args, option) < 1:
-            raise CliError(f"--{option.replace('_', '-')} must be >= 1, got {getattr(args, option)}")
+    for option in ("n_trials", "n_jobs", "eval_episodes", "n_eval_envs", "vectorized"):
+        value = getattr(args, option, None)  # vectorized: None unless given
+        if value is not None and value < 1:
+            raise CliError(f"--{option.replace('_', '-')} must be >= 1, got {value}")
     try:
         import optuna
     except ImportError:
@@ -204,7 +206,11 @@ def tune(args: argparse.Namespace, algo_cls: type) -> int:
     objective = _objective(args, algo_cls, base, space, n_timesteps, n_evaluations)
     counted = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.PRUNED)
     try:
-        if args.max_total_trials is not None:
+        if getattr(args, "vectorized", None) is not None:  # K trials at a time, one population (its own module)
+            from sbx_fast.zoo.tune_population import optimize_population
+
+            optimize_population(args, algo_cls, study, settings, base, space, n_timesteps)
+        elif args.max_total_trials is not None:
             if len(study.get_trials(states=counted)) < args.max_total_trials:
                 study.optimize(objective, n_jobs=args.n_jobs, gc_after_trial=True,
                                callbacks=[optuna.study.MaxTrialsCallback(args.max_total_trials, states=counted)])  # fmt: skip
