@@ -91,6 +91,25 @@ def test_tune_in_sqlite_writes_a_ready_hyperparameter_file(tmp_path, tiny):
     assert len(optuna.load_study(study_name="sac_Pendulum-v1", storage=f"sqlite:///{db}").trials) == 3
 
 
+def test_vectorized_tune_trains_each_generation_as_one_population(tmp_path, tiny):
+    out = io.StringIO()
+    vectorized = ["--vectorized", "4", "--n-trials", "4", "--verbose", "1", "--env-kwargs", "max_episode_steps:50"]
+    with contextlib.redirect_stdout(out):  # the JAX Pendulum (50-step episodes): 4 trials, one compiled program
+        assert main(["tune", *tiny, *vectorized]) == 0
+    assert "4 trials in" in out.getvalue() and "1 program(s)" in out.getvalue()
+    assert "4 trials (4 complete, 0 pruned)" in out.getvalue()
+    db = tmp_path / "sac" / "Pendulum-v1_tune.db"
+    study = optuna.load_study(study_name="sac_Pendulum-v1", storage=f"sqlite:///{db}")
+    assert {t.user_attrs["generation"] for t in study.trials} == {0}
+    folder = tmp_path / "sac" / "tune_Pendulum-v1_sac_Pendulum-v1"
+    best, _ = read_hyperparameters(str(folder / "best_hyperparams.yml"), "Pendulum-v1")
+    assert best["tau"] == study.best_trial.params["tau"] and best["n_timesteps"] == 100
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(["tune", *tiny, "--env", "CartPole-v1", "--vectorized", "2"]) == 2
+    assert "needs an env with a JAX form" in err.getvalue()
+
+
 def _postgres_bin() -> str | None:
     found = shutil.which("initdb")
     if found:
