@@ -25,6 +25,16 @@ per env with the mean and min-max band over seeds against env steps and against 
 Runs that reuse results: ``--append`` keeps the lines already in ``--out`` and runs only the missing
 (config, env, seed) triples. JAX_PLATFORMS chooses the device (cpu unless set). Needs only sbx_fast
 (+ matplotlib for the plot, + gymnasium[mujoco] for the MuJoCo envs).
+
+Subcommand ``population``: trials per hour of ``sbx_fast.train_population`` (K SAC configurations in one compiled
+program on the JAX Pendulum, differing in learning_rate, gamma and tau, the continuous parameters of the RL Zoo's
+SAC search space) against the same configurations trained one after the other with ``learn()`` (what a tuner
+running trial after trial gets), every wall time counting the models' construction and compilation; then whether
+each member's learning curve (its training episodes' returns) and final parameters match its run alone (same
+seed). No Optuna needed. ``--budget-s`` stops the sequential runs early (trials per hour from those done)::
+
+    python bench/sample_efficiency.py population --k 4 --steps 400 --learning-starts 100 --net 32,32 --batch 32
+    python bench/sample_efficiency.py population --k 16 --steps 6000    # the GPU measurement
 """
 
 from __future__ import annotations
@@ -234,7 +244,157 @@ def machine_header(args: argparse.Namespace) -> str:
     )
 
 
+# ----------------------------------------------------------------------------- subcommand population
+
+
+def population_configs(k: int, seed: int) -> list[dict[str, float]]:
+    """K SAC configurations: the RL Zoo's Pendulum values first, then log-uniform draws of learning_rate, gamma
+    (as 1 - gamma) and tau over the RL Zoo's SAC search space (zoo/search_spaces.yml)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    configs = [dict(learning_rate=1e-3, gamma=0.99, tau=0.005)]
+    while len(configs) < k:
+        lr, one_minus_gamma, tau = np.exp(rng.uniform(np.log([1e-4, 1e-4, 1e-3]), np.log([2e-3, 0.03, 0.08])))
+        configs.append(dict(learning_rate=float(lr), gamma=float(1.0 - one_minus_gamma), tau=float(tau)))
+    return configs[:k]
+
+
+def _flat_state(model: Any) -> Any:
+    import jax
+    import numpy as np
+
+    leaves = [np.asarray(x) for x in jax.tree_util.tree_leaves(model.state)]  # parameters, optimizer moments
+    return np.concatenate([x.astype(np.float64).ravel() for x in leaves if np.issubdtype(x.dtype, np.floating)])
+
+
+def curve_agreement(together: Any, alone: Any, rtol: float = 1e-3) -> dict[str, float]:
+    """How closely a member's episode returns follow its run alone: episodes equal (``rtol``) from the first on,
+    the largest relative difference, and each one's mean over its last 10 episodes.
+
+    :param together: the member's returns.
+    :param alone: the run alone's returns.
+    :param rtol: the relative tolerance of "equal".
+    """
+    import numpy as np
+
+    n = min(len(together), len(alone))
+    a, b = np.asarray(together[:n], np.float64), np.asarray(alone[:n], np.float64)
+    rel = np.abs(a - b) / np.maximum(np.abs(b), 1e-6)
+    differ = np.flatnonzero(rel > rtol)
+    return dict(
+        episodes=n,
+        equal_from_start=int(differ[0]) if len(differ) else n,
+        max_rel_diff=float(rel.max()) if n else 0.0,
+        last10_together=float(a[-10:].mean()) if n else float("nan"),
+        last10_alone=float(b[-10:].mean()) if n else float("nan"),
+    )
+
+
+def population_main(argv: list[str]) -> int:
+    """``population``: trials per hour of one population against sequential runs, and the members' agreement."""
+    p = argparse.ArgumentParser(prog="sample_efficiency.py population", description=population_main.__doc__)
+    p.add_argument("--k", type=int, default=16, help="configurations (default 16)")
+    p.add_argument("--steps", type=int, default=6000, help="env steps per configuration (default 6000)")
+    p.add_argument("--learning-starts", type=int, default=LEARNING_STARTS, help=f"(default {LEARNING_STARTS})")
+    p.add_argument("--net", default=",".join(map(str, NET_ARCH)), help="net_arch of actor and critic (default 256,256)")
+    p.add_argument("--batch", type=int, default=256, help="batch_size (default 256)")
+    p.add_argument("--n-envs", type=int, default=1, help="worlds per configuration (default 1)")
+    p.add_argument("--chunk", type=int, default=500, help="vec-env steps per compiled chunk (default 500)")
+    p.add_argument("--seed", type=int, default=0, help="every member's seed, and the draw of the configurations")
+    p.add_argument("--sequential", type=int, default=None, help="configurations also run alone (default: all K)")
+    p.add_argument("--budget-s", type=float, default=0.0, help="start no sequential run after this many seconds (0: none)")
+    p.add_argument("--out", default=None, help="JSON file of the results (default bench/results/population_<platform>.json)")
+    args = p.parse_args(argv)
+    import jax
+    import numpy as np
+
+    from sbx_fast import SAC, train_population, train_seeds
+    from sbx_fast.envs.pendulum import Pendulum
+
+    t_start = time.perf_counter()
+    configs = population_configs(args.k, args.seed)
+    shared = dict(
+        learning_starts=args.learning_starts, batch_size=args.batch, train_freq=1, gradient_steps=1,
+        buffer_size=args.steps, policy_kwargs=dict(net_arch=[int(n) for n in args.net.split(",")]),
+    )  # fmt: skip
+    device = f"{jax.default_backend()}: {jax.devices()[0].device_kind}"
+    print(f"population of {args.k} SAC configurations on the JAX Pendulum, {args.steps} steps each, {device}", flush=True)
+    start = time.perf_counter()
+    result = train_population(
+        SAC, Pendulum(), configs, args.steps, seed=args.seed, n_envs=args.n_envs, chunk_steps=args.chunk, **shared
+    )  # fmt: skip
+    jax.block_until_ready([m.state for m in result.models])
+    together_s = time.perf_counter() - start
+    chunks = result.chunk_seconds[0]
+    print(f"  together: {together_s:.1f} s ({len(result.groups)} program(s), traced {result.traced[0]}; models "
+          f"{result.wall_time - sum(result.group_seconds):.1f} s, first chunk {chunks[0]:.1f} s, "
+          f"the other {len(chunks) - 1} {sum(chunks[1:]):.1f} s)", flush=True)  # fmt: skip
+    # The noise floor: train_seeds (K copies of configuration 0, one seed) vmaps the same update; its member 0 drifts
+    # from a run alone as member 0 of the population does when the traced hyperparameters add no error of their own.
+    start = time.perf_counter()
+    seeds = train_seeds(
+        SAC, Pendulum(), [args.seed] * args.k, args.steps, n_envs=args.n_envs, chunk_steps=args.chunk, **shared,
+        **configs[0],
+    )  # fmt: skip
+    floor_s = time.perf_counter() - start
+    vs_seeds = float(np.max(np.abs(_flat_state(seeds.models[0]) - _flat_state(result.models[0]))))
+    print(f"  train_seeds, {args.k} x configuration 0: {floor_s:.1f} s; its member 0 vs the population's: largest "
+          f"parameter difference {vs_seeds:.3g} (0: bitwise equal)", flush=True)  # fmt: skip
+    n_alone = args.k if args.sequential is None else min(args.sequential, args.k)
+    alone_s, agreement = [], []
+    seq_start = time.perf_counter()
+    for i in range(n_alone):
+        spent = time.perf_counter() - seq_start
+        if args.budget_s and alone_s and spent + spent / len(alone_s) > args.budget_s:
+            print(f"  budget: {len(alone_s)} of {n_alone} sequential runs done", flush=True)
+            break
+        start = time.perf_counter()
+        model = SAC(
+            "MlpPolicy", Pendulum(), n_envs=args.n_envs, seed=args.seed, stats_window_size=args.steps, **shared,
+            **configs[i],
+        )  # fmt: skip
+        model.device_chunk_steps = args.chunk
+        model.learn(args.steps)
+        jax.block_until_ready(model.state)
+        alone_s.append(time.perf_counter() - start)
+        member = result.models[i]
+        together_params, alone_params = _flat_state(member), _flat_state(model)
+        rel_norm = np.linalg.norm(together_params - alone_params) / np.linalg.norm(alone_params)
+        agree = curve_agreement(result.curves[i]["ep_returns"], [e["r"] for e in model.ep_info_buffer])
+        agree.update(config=i, params_rel_norm_diff=float(rel_norm))
+        agreement.append(agree)
+        print(f"  alone {i:2d}: {alone_s[-1]:5.1f} s; episodes equal from the start {agree['equal_from_start']}/"
+              f"{agree['episodes']}, last 10 mean {agree['last10_together']:8.1f} together vs "
+              f"{agree['last10_alone']:8.1f} alone; parameters differ by {rel_norm:.1e} (relative norm)",
+              flush=True)  # fmt: skip
+    per_hour_together = args.k / together_s * 3600
+    per_hour_alone = len(alone_s) / sum(alone_s) * 3600 if alone_s else float("nan")
+    summary = dict(
+        device=device, k=args.k, steps=args.steps, shared={**shared, "n_envs": args.n_envs, "chunk": args.chunk},
+        configs=configs, together_s=together_s, alone_s=alone_s, trials_per_hour_together=per_hour_together,
+        trials_per_hour_alone=per_hour_alone, speedup=per_hour_together / per_hour_alone, agreement=agreement,
+        final_returns=result.final_returns(10), train_seeds_s=floor_s, member0_vs_train_seeds=vs_seeds,
+        command=" ".join(["python bench/sample_efficiency.py population", *argv]),
+        total_s=time.perf_counter() - t_start,
+    )  # fmt: skip
+    out = args.out or os.path.join("bench", "results", f"population_{jax.default_backend()}.json")
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    with open(out, "w") as f:
+        json.dump(summary, f, indent=1)
+    print(f"\n| {device} | trials/hour | seconds per trial |\n| --- | --- | --- |\n"
+          f"| {args.k} together (one program) | {per_hour_together:,.0f} | {together_s / args.k:.2f} |\n"
+          f"| alone, one after the other ({len(alone_s)} run) | {per_hour_alone:,.0f} | "
+          f"{sum(alone_s) / max(len(alone_s), 1):.2f} |\n\nspeedup {summary['speedup']:.2f}x; "
+          f"members equal to their run alone for {min((a['equal_from_start'] for a in agreement), default=0)}+ episodes "
+          f"(all {len(agreement)} compared); results in {out} ({summary['total_s']:.0f} s in all)")  # fmt: skip
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["population"]:
+        return population_main(argv[1:])
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--configs", default=",".join(CONFIGS), help=f"subset of {','.join(CONFIGS)}")
     p.add_argument("--envs", default="Pendulum-v1", help="comma-separated gymnasium ids (default Pendulum-v1)")
