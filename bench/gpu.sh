@@ -13,10 +13,11 @@
 #   ppo_mjx  PPO on the MJX quadruped vs Brax, CHUNK iterations per call (15)    mjx_training.py --parts ppo PPO_MJX_S=240
 #   neck     the neck experiment on the MJX neck (device driver), NECK_ARGS choose  neck.py experiment        NECK_S=560
 #   equiv    the bench equivalence tests, on the CPU (needs pytest in .whl/)     pytest -m bench               EQUIV_S=240
+#   population  16 SAC configurations in one program vs one after the other   sample_efficiency.py population  POPULATION_S=470
 #   short    = sac family device profile;   all = sac family mjx
 # Knobs: CB=1 runs everything with XLA's command buffers extended to loops and conditionals (XLA_FLAGS=$CB_EXT, for
 # every library alike; the outputs' names end in _cbext); SAC_ARGS, FAMILY_ARGS, DEVICE_ARGS, PROFILE_ARGS,
-# SUITE_ARGS, MJX_ARGS go to that part's command (e.g. SUITE_ARGS="--append bench/results/suite_gpu.jsonl"
+# SUITE_ARGS, MJX_ARGS, POPULATION_ARGS go to that part's command (e.g. SUITE_ARGS="--append bench/results/suite_gpu.jsonl"
 # continues a suite cut by its budget); SKIP_INSTALL=1 when the wheels are installed already (a second invocation
 # in the same call, or a machine with network and the packages).
 #
@@ -78,9 +79,12 @@ part() {
            ${NECK_ARGS:-} ;;
     equiv) step equiv "${EQUIV_S:-240}" env JAX_PLATFORMS=cpu python3 -m pytest -m bench -q -p no:cacheprovider \
            tests/test_sb3_equivalence.py tests/test_ppo_equivalence.py ;;
+    population) step population "${POPULATION_S:-470}" env JAX_PLATFORMS=cuda python3 bench/sample_efficiency.py population \
+           --k 16 --steps 6000 --budget-s $(( ${POPULATION_S:-470} - 170 )) --out "$WORK/population_cuda$SUFFIX.json" \
+           ${POPULATION_ARGS:-} ;;
     short) part sac; part family; part device; part profile ;;
     all) part sac; part family; part mjx ;;
-    *) echo "unknown part $1 (sac family device profile suite mjx ppo_mjx neck equiv short all)"; return 1 ;;
+    *) echo "unknown part $1 (sac family device profile suite mjx ppo_mjx neck equiv population short all)"; return 1 ;;
   esac
 }
 
