@@ -175,11 +175,12 @@ CLI_TRAIN = [
 ]  # fmt: skip
 
 
-def _cli_stress(tmp_path, n: int) -> tuple[int, int]:
+def _cli_stress(tmp_path, n: int, seed: int = 1) -> tuple[int, int, list[str]]:
     """``sbx-fast train`` (through ``cli.main``, in this process) cut ``n`` times by one SIGINT at a random moment,
     from argument parsing to well into ``learn()`` (up to twice the time a warm run takes to reach its first
     checkpoint); return (runs after which every model file left (final model, checkpoints, best model) loads and
-    predicts finite actions, runs that left a model file)."""
+    predicts finite actions, runs that left a model file, runs that ended before their SIGINT with what they
+    returned: each would be a run that failed on its own)."""
     import contextlib
     import glob
     import io
@@ -191,20 +192,25 @@ def _cli_stress(tmp_path, n: int) -> tuple[int, int]:
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         main([*CLI_TRAIN[:6], "300", *CLI_TRAIN[7:], "--log-folder", str(tmp_path / "warm")])
     max_delay = 2 * (time.perf_counter() - start)
-    rng = random.Random(1)
+    rng = random.Random(seed)
     saved = 0
     obs = np.zeros(3, np.float32)
     usable = 0
+    early: list[str] = []
     for i in range(n):
         folder = tmp_path / f"run{i}"
         timer = threading.Timer(rng.uniform(0.0, max_delay), _sigint)
+        errors = io.StringIO()
         try:
-            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(errors):
                 timer.start()
-                main([*CLI_TRAIN, "--log-folder", str(folder)])
+                returned = main([*CLI_TRAIN, "--log-folder", str(folder)])
         except KeyboardInterrupt:
-            pass  # the signal landed outside learn() (parsing, building the env or model): nothing saved yet
+            returned = None  # the signal landed outside learn() (parsing, building the env or model): nothing saved yet
         finally:
+            if timer.is_alive():  # the run ended before its signal: no stray SIGINT may hit the next line
+                timer.cancel()
+                early.append(f"run {i}: returned {returned!r} before its SIGINT; stderr: {errors.getvalue()[-300:]!r}")
             timer.join()
         files = [f for f in glob.glob(str(folder / "**" / "*.zip"), recursive=True) if "vecnormalize" not in f]
         saved += bool(files)
@@ -213,12 +219,13 @@ def _cli_stress(tmp_path, n: int) -> tuple[int, int]:
             action, _ = SAC.load(file).predict(obs, deterministic=True)
             good &= bool(np.all(np.isfinite(action)))
         usable += good
-    return usable, saved
+    return usable, saved, early
 
 
 @pytest.mark.expensive
 def test_random_interrupts_of_the_cli_leave_usable_models(tmp_path):
     """200 of 200: whenever Ctrl-C lands in ``sbx-fast train``, every model file it leaves loads and predicts (and a
     fair share of the interrupts land after a model was saved, so that the check is not empty)."""
-    usable, saved = _cli_stress(tmp_path, 200)
+    usable, saved, early = _cli_stress(tmp_path, 200)
+    assert not early, early
     assert usable == 200 and saved >= 50, (usable, saved)
