@@ -24,16 +24,7 @@ import numpy as np
 
 from sbx_fast.common import save_codec
 from sbx_fast.common.errors import SaveFileError
-from sbx_fast.common.save_util import (
-    FORMAT_FILE,
-    FORMAT_VERSION,
-    PICKLE_HELP,
-    VERSION_FILE,
-    atomic_writer,
-    check_file_version,
-    decode_entries,
-)
-from sbx_fast.version import __version__
+from sbx_fast.common.save_util import PICKLE_HELP, atomic_writer, decode_entries, read_data_archive, write_versions
 
 METADATA_FILE = "metadata.json"
 _FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
@@ -93,8 +84,7 @@ def save_buffer(buffer: Any, path: str | pathlib.Path | io.BufferedIOBase) -> No
                 with archive.open(member, "w", force_zip64=True) as f:
                     np.lib.format.write_array(f, np.ascontiguousarray(array), allow_pickle=False)
             archive.writestr(METADATA_FILE, json.dumps(metadata, indent=1, allow_nan=True))
-            archive.writestr(VERSION_FILE, __version__)
-            archive.writestr(FORMAT_FILE, FORMAT_VERSION)
+            write_versions(archive)
 
     if isinstance(path, (str, pathlib.Path)):
         with atomic_writer(_with_pkl_suffix(path)) as f:
@@ -155,23 +145,12 @@ def _load(file: Any, name: str, allow_pickle: bool, candidates: list[type]) -> A
             return cloudpickle.load(file)
         except Exception as e:
             raise SaveFileError(f"{name} is damaged (truncated or corrupt pickle): {type(e).__name__}: {e}") from None
-    try:
-        with zipfile.ZipFile(file) as archive:
-            names = set(archive.namelist())
-            if METADATA_FILE not in names:
-                raise SaveFileError(f"{name} is not an sbx_fast replay buffer file (no {METADATA_FILE})")
-            format_version = archive.read(FORMAT_FILE).decode() if FORMAT_FILE in names else None
-            version = archive.read(VERSION_FILE).decode() if VERSION_FILE in names else None
-            check_file_version(format_version, version, name)
-            metadata = json.loads(archive.read(METADATA_FILE))
-            arrays = []
-            for entry in metadata["arrays"]:
-                with archive.open(str(entry["member"])) as f:
-                    arrays.append((entry["field"], entry["key"], np.lib.format.read_array(f, allow_pickle=False)))
-    except SaveFileError:
-        raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, TypeError) as e:
-        raise SaveFileError(f"{name} is damaged (truncated or corrupt): {type(e).__name__}: {e}") from None
+    with read_data_archive(file, name, METADATA_FILE, "replay buffer") as archive:
+        metadata = json.loads(archive.read(METADATA_FILE))
+        arrays = []
+        for entry in metadata["arrays"]:
+            with archive.open(str(entry["member"])) as f:
+                arrays.append((entry["field"], entry["key"], np.lib.format.read_array(f, allow_pickle=False)))
     return _build(metadata, arrays, name, candidates)
 
 

@@ -101,31 +101,29 @@ def _schedule_value(key: str, value: Any, progress_remaining: float) -> float | 
 
 
 def json_to_data(
-    text: str,
-    custom_objects: dict[str, Any] | None = None,
-    allow_pickle: bool = False,
-    keys: Collection[str] | None = None,
-    required: Collection[str] = (),
-    source: str = "the file",
+    text: str, custom_objects: dict[str, Any] | None = None, allow_pickle: bool = False, **options: Any
 ) -> dict[str, Any]:
     """Decode :func:`data_to_json` (and the data of sbx_fast 0.1's files, whose entries may be cloudpickled).
 
     :param text: the JSON text.
     :param custom_objects: attribute name -> value used instead of the stored one, which is not decoded.
     :param allow_pickle: decode pickled entries (this runs code stored in the file: trusted files only).
-    :param keys: the attributes to decode (None: all); the others are ignored, not decoded.
-    :param required: attributes without which the file is unusable: an entry that cannot be decoded is an error
-        (for the others, a warning, and the attribute keeps its default).
-    :param source: the file's name, for the messages.
+    :param options: ``keys``, ``required`` and ``source`` of :func:`decode_entries`.
     :return: attribute name -> value.
     """
+    source = options.get("source", "the file")
+    return decode_entries(_json_object(text, source), custom_objects, allow_pickle, **options)
+
+
+def _json_object(text: str | bytes, source: str) -> dict[str, Any]:
+    """The JSON object of a data entry, with a clear error for a damaged one."""
     try:
         raw = json.loads(text)
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise SaveFileError(f"The data entry of {source} is damaged (not JSON): {e}") from None
     if not isinstance(raw, dict):
         raise SaveFileError(f"The data entry of {source} is damaged (not a JSON object)")
-    return decode_entries(raw, custom_objects, allow_pickle, keys, required, source)
+    return raw
 
 
 def decode_entries(
@@ -136,7 +134,17 @@ def decode_entries(
     required: Collection[str] = (),
     source: str = "the file",
 ) -> dict[str, Any]:
-    """:func:`json_to_data` on parsed JSON."""
+    """Decode the parsed JSON of :func:`data_to_json` (see :func:`json_to_data`).
+
+    :param raw: the JSON object.
+    :param custom_objects: attribute name -> value used instead of the stored one, which is not decoded.
+    :param allow_pickle: decode pickled entries (this runs code stored in the file: trusted files only).
+    :param keys: the attributes to decode (None: all); the others are ignored, not decoded.
+    :param required: attributes without which the file is unusable: an entry that cannot be decoded is an error
+        (for the others, a warning, and the attribute keeps its default).
+    :param source: the file's name, for the messages.
+    :return: attribute name -> value.
+    """
     custom_objects = custom_objects or {}
     wanted = [key for key in raw if keys is None or key in keys or key in required]
     pickled = [key for key in wanted if key not in custom_objects and _holds_pickle(raw[key])]
@@ -292,8 +300,7 @@ def save_to_zip_file(
     with zipfile.ZipFile(buffer, mode="w", compression=zipfile.ZIP_DEFLATED) as archive:
         archive.writestr(DATA_FILE, data_to_json(data, progress_remaining))
         archive.writestr(STATE_FILE, state_bytes)
-        archive.writestr(VERSION_FILE, __version__)
-        archive.writestr(FORMAT_FILE, FORMAT_VERSION)
+        write_versions(archive)
         archive.writestr(SYSTEM_INFO_FILE, _system_info())
     if isinstance(save_path, (str, pathlib.Path)):
         atomic_write_bytes(_with_zip_suffix(save_path), buffer.getvalue())
@@ -326,6 +333,42 @@ def check_file_version(format_version: str | None, writer_version: str | None, s
             f"{source} was written by sbx_fast {writer_version}, a newer major version than this one ({__version__}): "
             "upgrade sbx_fast to load it"
         )
+
+
+def write_versions(archive: zipfile.ZipFile) -> None:
+    """Write the members that date a data file: this sbx_fast's version and :data:`FORMAT_VERSION`.
+
+    :param archive: the zip being written.
+    """
+    archive.writestr(VERSION_FILE, __version__)
+    archive.writestr(FORMAT_FILE, FORMAT_VERSION)
+
+
+@contextlib.contextmanager
+def read_data_archive(file: IO[bytes], source: str, required: str, what: str) -> Iterator[zipfile.ZipFile]:
+    """Open a zip that sbx_fast wrote (a replay buffer or a VecNormalize file) and check its versions; whatever goes
+    wrong while it is read, here or in the caller's block (a damaged, truncated or foreign file), is a
+    :class:`SaveFileError` that names ``source``.
+
+    :param file: the open binary file.
+    :param source: its name, for the messages.
+    :param required: the member without which it is not such a file.
+    :param what: what the file holds ("replay buffer"), for the message.
+    :return: the open archive.
+    """
+    try:
+        with zipfile.ZipFile(file) as archive:
+            names = set(archive.namelist())
+            if required not in names:
+                raise SaveFileError(f"{source} is not an sbx_fast {what} file (no {required})")
+            format_version = archive.read(FORMAT_FILE).decode() if FORMAT_FILE in names else None
+            version = archive.read(VERSION_FILE).decode() if VERSION_FILE in names else None
+            check_file_version(format_version, version, source)
+            yield archive
+    except SaveFileError:
+        raise
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, TypeError) as e:
+        raise SaveFileError(f"{source} is damaged (truncated or corrupt): {type(e).__name__}: {e}") from None
 
 
 @dataclass
@@ -393,13 +436,7 @@ def read_model_file(load_path: str | pathlib.Path | io.BufferedIOBase) -> ModelF
     except OSError as e:  # a zip member that does not decompress (zlib.error is not an OSError, BadZipFile covers it)
         raise SaveFileError(f"{name} is damaged: {e}") from None
     check_file_version(format_version, version, name)
-    try:
-        raw = json.loads(text)
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise SaveFileError(f"The data entry of {name} is damaged (not JSON): {e}") from None
-    if not isinstance(raw, dict):
-        raise SaveFileError(f"The data entry of {name} is damaged (not a JSON object)")
-    return ModelFile(raw, state_bytes, version, format_version, name)
+    return ModelFile(_json_object(text, name), state_bytes, version, format_version, name)
 
 
 def load_from_zip_file(

@@ -21,16 +21,7 @@ import numpy as np
 from sbx_fast.common import save_codec
 from sbx_fast.common.errors import SaveFileError
 from sbx_fast.common.running_mean_std import RunningMeanStd
-from sbx_fast.common.save_util import (
-    FORMAT_FILE,
-    FORMAT_VERSION,
-    PICKLE_HELP,
-    VERSION_FILE,
-    atomic_writer,
-    check_file_version,
-    decode_entries,
-)
-from sbx_fast.version import __version__
+from sbx_fast.common.save_util import PICKLE_HELP, atomic_writer, decode_entries, read_data_archive, write_versions
 
 STATS_FILE = "vec_normalize.json"
 SETTINGS = ("training", "norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon", "norm_obs_keys")
@@ -70,8 +61,7 @@ def save_vec_normalize(vec_normalize: Any, save_path: str | os.PathLike | io.Buf
     def write(file: Any) -> None:
         with zipfile.ZipFile(file, mode="w", compression=zipfile.ZIP_DEFLATED) as archive:
             archive.writestr(STATS_FILE, text)
-            archive.writestr(VERSION_FILE, __version__)
-            archive.writestr(FORMAT_FILE, FORMAT_VERSION)
+            write_versions(archive)
 
     if isinstance(save_path, (str, os.PathLike)):
         with atomic_writer(os.fspath(save_path)) as f:
@@ -108,19 +98,8 @@ def load_vec_normalize(file: Any, source: str, venv: Any, cls: type, check_shape
     :param check_shape: raises unless two observation spaces have the same keys and shapes.
     :return: the VecNormalize, with the saved settings and statistics.
     """
-    try:
-        with zipfile.ZipFile(file) as archive:
-            names = set(archive.namelist())
-            if STATS_FILE not in names:
-                raise SaveFileError(f"{source} is not an sbx_fast VecNormalize file (no {STATS_FILE})")
-            format_version = archive.read(FORMAT_FILE).decode() if FORMAT_FILE in names else None
-            version = archive.read(VERSION_FILE).decode() if VERSION_FILE in names else None
-            check_file_version(format_version, version, source)
-            raw = json.loads(archive.read(STATS_FILE))
-    except SaveFileError:
-        raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
-        raise SaveFileError(f"{source} is damaged (truncated or corrupt): {type(e).__name__}: {e}") from None
+    with read_data_archive(file, source, STATS_FILE, "VecNormalize") as archive:
+        raw = json.loads(archive.read(STATS_FILE))
     if not isinstance(raw, dict):
         raise SaveFileError(f"{source} is damaged (its statistics are not a JSON object)")
     required = (*SETTINGS, "observation_space", "ret_rms")
