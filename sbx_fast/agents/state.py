@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from sbx_fast.common.preprocessing import obs_storage_spec, preprocess_obs
+from sbx_fast.common.preprocessing import preprocess_obs, zero_observations
 from sbx_fast.nets.policies import set_learning_rate
 
 
@@ -83,14 +83,7 @@ class ObservationFeatures:
 
         :return: an array of shape (1, *obs_shape), or a dict of them for Dict spaces.
         """
-
-        def zeros(spec: Any) -> Any:
-            if isinstance(spec, dict):
-                return {key: zeros(sub) for key, sub in spec.items()}
-            shape, dtype = spec
-            return jnp.zeros((1, *shape), dtype)
-
-        return zeros(obs_storage_spec(self.observation_space))
+        return zero_observations(self.observation_space, jnp.zeros)
 
     def init_actor_critic(self, key: jax.Array, sample_obs: Any, n_actions: int) -> tuple[jax.Array, Any, Any]:
         """An actor's and a critic's initial flax variables (the subclass's fields ``actor`` and

@@ -26,7 +26,7 @@ from gymnasium import spaces
 from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.continuity import ContinuityTracker, make_tracker
 from sbx_fast.common.env_inspect import find_vec_normalize, is_monitored
-from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError, check
+from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError, check, is_int
 from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.model_file import load_model, read_parameters
 from sbx_fast.common.parameter_tree import check_same_structure, merge_parameters
@@ -76,6 +76,7 @@ class BaseAlgorithm(ABC):
         policy: str | type,
         env: GymEnv | str | None,
         learning_rate: float | Schedule,
+        *,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -123,7 +124,7 @@ class BaseAlgorithm(ABC):
         self.observation_space: gym.Space | None = None
         self.action_space: gym.Space | None = None
         self.n_envs = 1
-        if not isinstance(sde_sample_freq, (int, np.integer)) or isinstance(sde_sample_freq, bool):
+        if not is_int(sde_sample_freq):
             raise SbxFastInputError(
                 f"sde_sample_freq must be an int (-1: resample only at rollout start), got {sde_sample_freq!r}"
             )

@@ -6,6 +6,12 @@ Stable-Baselines3 signals most bad input with ``assert`` (an ``AssertionError``)
 says what was wrong and how to fix it.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
 
 class SbxFastInputError(AssertionError, ValueError):
     """A user-supplied argument, space or environment is not supported or not valid."""
@@ -28,6 +34,14 @@ def check(condition: bool, message: str, error: type[Exception] = SbxFastInputEr
     """Raise ``error(message)`` unless ``condition`` holds (an ``assert`` that survives ``python -O``)."""
     if not condition:
         raise error(message)
+
+
+def is_int(value: Any) -> bool:
+    """Whether a count-like hyperparameter is an int (Python's or NumPy's), not a bool.
+
+    :param value: the value.
+    """
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 class CliError(Exception):

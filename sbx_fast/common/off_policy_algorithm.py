@@ -29,13 +29,13 @@ from sbx_fast.common.buffers import (
     ReplayBuffer,
 )
 from sbx_fast.common.compiled_init import compiled_init
-from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.errors import SbxFastInputError, check, is_int
 from sbx_fast.common.finite import check_host_values
 from sbx_fast.common.flat_state import StateHolder
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
-from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
-from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq, TrainFrequencyUnit
+from sbx_fast.common.preprocessing import action_dim, obs_storage_spec, zero_observations
+from sbx_fast.common.signature import extends, keep_arguments
+from sbx_fast.common.type_aliases import RolloutReturn, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
 from sbx_fast.drivers import select_driver
 
@@ -67,9 +67,6 @@ class OffPolicyAlgorithm(BaseAlgorithm):
     @extends(BaseAlgorithm.__init__)
     def __init__(
         self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule,
         *,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -88,27 +85,11 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         supported_action_spaces: tuple[type[spaces.Space], ...] = (spaces.Box,),
         **kwargs: Any,
     ) -> None:
-        super().__init__(
-            policy,
-            env,
-            learning_rate,
-            support_multi_env=support_multi_env,
-            supported_action_spaces=supported_action_spaces,
-            **kwargs,
-        )
-        self.buffer_size = buffer_size
-        self.batch_size = batch_size
-        self.learning_starts = learning_starts
-        self.tau = tau
-        self.gamma = gamma
-        self.gradient_steps = gradient_steps
-        self.action_noise = action_noise
-        self.optimize_memory_usage = optimize_memory_usage
-        self.replay_buffer_class = replay_buffer_class
+        arguments = dict(locals())
+        super().__init__(support_multi_env=support_multi_env, supported_action_spaces=supported_action_spaces, **kwargs)
+        keep_arguments(self, arguments, "support_multi_env", "supported_action_spaces", "replay_buffer_kwargs", "train_freq")
         self.replay_buffer_kwargs = dict(replay_buffer_kwargs or {})
-        self.n_steps = n_steps
         self.train_freq = convert_train_freq(train_freq)
-        self.use_sde_at_warmup = use_sde_at_warmup
         self.replay_buffer: ReplayBuffer | None = None
         self._prefetched_action: tuple[Any, jax.Array] | None = None
         # gSDE's exploration matrices (n_envs, latent_dim, action_dim), drawn from state.key at resample points:
@@ -121,9 +102,6 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self._check_n_envs(self.n_envs)
 
     def _check_hyperparameters(self) -> None:
-        def is_int(value: Any) -> bool:
-            return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
         check(is_int(self.buffer_size) and self.buffer_size >= 1, f"buffer_size must be an int >= 1, got {self.buffer_size!r}")
         check(is_int(self.batch_size) and self.batch_size >= 1, f"batch_size must be an int >= 1, got {self.batch_size!r}")
         check(
@@ -203,17 +181,6 @@ class OffPolicyAlgorithm(BaseAlgorithm):
             rows = max(rows, self.train_freq.frequency)
         return rows
 
-    def _sample_observation(self) -> Any:
-        spec = obs_storage_spec(self.observation_space)
-
-        def zeros(s: Any) -> Any:
-            if isinstance(s, dict):
-                return {key: zeros(sub) for key, sub in s.items()}
-            shape, dtype = s
-            return np.zeros((1, *shape), dtype)
-
-        return zeros(spec)
-
     def _setup_model(self) -> None:
         check(  # SB3 fails with an AttributeError here
             self.observation_space is not None and self.action_space is not None,
@@ -231,7 +198,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         discrete = isinstance(self.action_space, spaces.Discrete)
         n_actions = int(self.action_space.n) if discrete else action_dim(self.action_space)
         self.state = compiled_init(
-            self._fns.init, self._key_from_seed(), self._sample_observation(), n_actions, static_argnums=(2,)
+            self._fns.init, self._key_from_seed(), zero_observations(self.observation_space), n_actions, static_argnums=(2,)
         )
         self.policy = Policy(self)
         self._create_aliases()
@@ -414,20 +381,14 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         self.logger.record("time/episodes", self._episode_num, exclude="tensorboard")
         self._record_rollout_and_time()
 
-    def _setup_learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        reset_num_timesteps: bool = True,
-        tb_log_name: str = "run",
-        progress_bar: bool = False,
-    ) -> tuple[int, Any]:
+    def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> tuple[int, Any]:
+        """The action noise and gSDE's matrices for the current envs, then the base class's setup (same arguments)."""
         if self.action_noise is not None and self.n_envs > 1 and not isinstance(self.action_noise, VectorizedActionNoise):
             self.action_noise = VectorizedActionNoise(self.action_noise, self.n_envs)
         self._prefetched_action = None
         if self.use_sde and (self._sde_noise is None or self._sde_noise.shape[0] != self.n_envs):
             self._reset_sde_noise()  # set_env changed the number of envs
-        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        return super()._setup_learn(total_timesteps, *args, **kwargs)
 
     # -- replay buffer files -------------------------------------------------------------------
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:

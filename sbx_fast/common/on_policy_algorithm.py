@@ -16,12 +16,11 @@ from gymnasium import spaces
 from sbx_fast.common.base_class import BaseAlgorithm
 from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.compiled_init import compiled_init
-from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.errors import SbxFastInputError, check, is_int
 from sbx_fast.common.finite import check_host_values
-from sbx_fast.common.preprocessing import batch_observation, obs_storage_spec
+from sbx_fast.common.preprocessing import batch_observation, zero_observations
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
-from sbx_fast.common.signature import extends
-from sbx_fast.common.type_aliases import GymEnv, Schedule
+from sbx_fast.common.signature import extends, keep_arguments
 from sbx_fast.drivers import select_driver
 
 
@@ -60,9 +59,6 @@ class OnPolicyAlgorithm(BaseAlgorithm):
     @extends(BaseAlgorithm.__init__, hide=("support_multi_env",))
     def __init__(
         self,
-        policy: str | type,
-        env: GymEnv | str | None,
-        learning_rate: float | Schedule,
         *,
         n_steps: int = 2048,
         gamma: float = 0.99,
@@ -75,17 +71,18 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         rollout_buffer_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
-        super().__init__(policy, env, learning_rate, support_multi_env=True, **kwargs)
-        self.use_sde = use_sde  # gSDE is wired here, in the on-policy functions, not in the shell
-        self.n_steps = n_steps
-        self.gamma = gamma
-        self.gae_lambda = gae_lambda
-        self.ent_coef = ent_coef
-        self.vf_coef = vf_coef
-        self.max_grad_norm = max_grad_norm
-        self.rollout_buffer_class = rollout_buffer_class
+        arguments = dict(locals())
+        super().__init__(support_multi_env=True, **kwargs)
+        keep_arguments(self, arguments, "rollout_buffer_kwargs")  # use_sde too: gSDE is wired in the on-policy functions
         self.rollout_buffer_kwargs = dict(rollout_buffer_kwargs or {})
         self.rollout_buffer: RolloutBuffer | None = None
+
+    def _check_hyperparameters(self) -> None:
+        """Refuse bad arguments of the on-policy loop (an algorithm adds its own checks)."""
+        check(is_int(self.n_steps) and self.n_steps >= 1, f"n_steps must be an int >= 1, got {self.n_steps!r}")
+        check(0.0 <= float(self.gamma) <= 1.0, f"gamma must be in [0, 1], got {self.gamma!r}")
+        check(0.0 <= float(self.gae_lambda) <= 1.0, f"gae_lambda must be in [0, 1], got {self.gae_lambda!r}")
+        check(float(self.max_grad_norm) > 0, f"max_grad_norm must be > 0, got {self.max_grad_norm!r}")
 
     # -- hooks -----------------------------------------------------------------------------------
     def _build_functions(self) -> Any:
@@ -115,15 +112,6 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         self._driver.on_rollout_start(self)
 
     # -- setup -----------------------------------------------------------------------------------
-    def _sample_observation(self) -> Any:
-        def zeros(s: Any) -> Any:
-            if isinstance(s, dict):
-                return {key: zeros(sub) for key, sub in s.items()}
-            shape, dtype = s
-            return np.zeros((1, *shape), dtype)
-
-        return zeros(obs_storage_spec(self.observation_space))
-
     def _make_rollout_buffer(self) -> RolloutBuffer:
         buffer_class = self.rollout_buffer_class
         if buffer_class is None:
@@ -153,7 +141,7 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self._fns = self._build_functions()
-        self.state = compiled_init(self._fns.init, self._key_from_seed(), self._sample_observation())
+        self.state = compiled_init(self._fns.init, self._key_from_seed(), zero_observations(self.observation_space))
         self.rollout_buffer = self._make_rollout_buffer()
         self.policy = OnPolicyPolicy(self)
         self._compile()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -132,6 +133,23 @@ def obs_storage_spec(space: gym.Space) -> Any:
     if isinstance(space, spaces.Dict):
         return {key: obs_storage_spec(sub) for key, sub in space.spaces.items()}
     return _single_shape(space), _storage_dtype(space)
+
+
+def zero_observations(space: gym.Space, zeros: Callable[..., Any] = np.zeros) -> Any:
+    """A batch of one zero observation as the buffers store it (what a model's networks are shaped with).
+
+    :param space: the observation space.
+    :param zeros: the array constructor, ``zeros(shape, dtype)`` (``jax.numpy.zeros`` inside compiled code).
+    :return: an array of shape (1, *obs_shape), or a dict of them for Dict spaces.
+    """
+
+    def make(spec: Any) -> Any:
+        if isinstance(spec, dict):
+            return {key: make(sub) for key, sub in spec.items()}
+        shape, dtype = spec
+        return zeros((1, *shape), dtype)
+
+    return make(obs_storage_spec(space))
 
 
 def _check_discrete_values(arr: np.ndarray, space: gym.Space, where: str) -> None:

@@ -5,7 +5,8 @@ SB3's algorithms repeat their base class's twenty-odd arguments in every constru
 ``**kwargs`` and passes them on; :func:`extends` then gives it the complete signature (for ``help()``,
 ``inspect.signature``, IDEs that read it, and the CLI's hyperparameter check), so users see exactly the
 arguments and defaults SB3 documents, and holds every call to it. ``tests/test_signatures.py`` compares them
-with SB3's, sb3-contrib's and SBX's.
+with SB3's, sb3-contrib's and SBX's. :func:`keep_arguments` keeps the arguments an ``__init__`` declares as the
+attributes of the same names that SB3's models have.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import inspect
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-__all__ = ["extends"]
+__all__ = ["extends", "keep_arguments"]
 
 F = TypeVar("F", bound=Callable)
 _VARIADIC = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
@@ -72,3 +73,18 @@ def extends(parent: Callable, hide: tuple[str, ...] = ()) -> Callable[[F], F]:
         return bound_init  # type: ignore[return-value]
 
     return decorate
+
+
+def keep_arguments(obj: Any, arguments: dict[str, Any], *skip: str) -> None:
+    """Set each argument of an ``__init__`` as the attribute of the same name (``model.gamma``, as in SB3).
+
+    :param obj: the object being constructed.
+    :param arguments: a copy of the ``__init__``'s ``locals()`` (``dict(locals())``: Python before 3.13 refreshes the
+        dict ``locals()`` returns), taken before it assigns any local variable; ``self``,
+        ``kwargs`` (passed on to the parent), ``__class__`` (the cell ``super()`` reads) and private arguments
+        (``_init_setup_model``) are never kept.
+    :param skip: arguments the ``__init__`` keeps otherwise (converted or checked first) or not at all.
+    """
+    for name, value in arguments.items():
+        if not name.startswith("_") and name not in ("self", "kwargs", *skip):
+            setattr(obj, name, value)

@@ -20,7 +20,6 @@ import optax
 
 from sbx_fast.agents.a2c.core import A2CConfig, A2CFunctions, A2CHyperparams, A2CState, torch_rmsprop_kwargs
 from sbx_fast.agents.ppo.losses import make_ppo_optimizer
-from sbx_fast.common.errors import check
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
 from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import Schedule
@@ -28,10 +27,6 @@ from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
 
 __all__ = ["A2C"]
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 class A2C(OnPolicyAlgorithm):
@@ -108,12 +103,6 @@ class A2C(OnPolicyAlgorithm):
             self._check_hyperparameters()
         if _init_setup_model:
             self._setup_model()
-
-    def _check_hyperparameters(self) -> None:
-        check(_is_int(self.n_steps) and self.n_steps >= 1, f"n_steps must be an int >= 1, got {self.n_steps!r}")
-        check(0.0 <= float(self.gamma) <= 1.0, f"gamma must be in [0, 1], got {self.gamma!r}")
-        check(0.0 <= float(self.gae_lambda) <= 1.0, f"gae_lambda must be in [0, 1], got {self.gae_lambda!r}")
-        check(float(self.max_grad_norm) > 0, f"max_grad_norm must be > 0, got {self.max_grad_norm!r}")
 
     # -- setup -----------------------------------------------------------------------------------
     def _build_functions(self) -> A2CFunctions:

@@ -18,10 +18,10 @@ from gymnasium import spaces
 
 from sbx_fast.agents.dqn.core import DQNConfig, DQNFunctions, DQNState
 from sbx_fast.common.bound_networks import BoundNetwork, Policy
-from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.errors import SbxFastInputError, check, is_int
 from sbx_fast.common.flat_state import flatten, unflatten
 from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
-from sbx_fast.common.signature import extends
+from sbx_fast.common.signature import extends, keep_arguments
 from sbx_fast.common.type_aliases import GymEnv, Schedule
 from sbx_fast.common.utils import LinearSchedule
 from sbx_fast.common.vec_env.vec_transpose import maybe_transpose_env
@@ -153,19 +153,10 @@ class DQN(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
-        super().__init__(
-            learning_rate=learning_rate,
-            batch_size=batch_size,
-            tau=tau,
-            train_freq=train_freq,
-            supported_action_spaces=(spaces.Discrete,),
-            **kwargs,
-        )
-        self.exploration_initial_eps = exploration_initial_eps
-        self.exploration_final_eps = exploration_final_eps
-        self.exploration_fraction = exploration_fraction
-        self.target_update_interval = target_update_interval
-        self.max_grad_norm = max_grad_norm
+        arguments = dict(locals())
+        inherited = dict(learning_rate=learning_rate, batch_size=batch_size, tau=tau, train_freq=train_freq)
+        super().__init__(supported_action_spaces=(spaces.Discrete,), **inherited, **kwargs)
+        keep_arguments(self, arguments, *inherited)
         # Vec-env steps so far, for the target update's clock (SB3's name).
         self._n_calls = 0
         # "epsilon" of the epsilon-greedy exploration, set by each _on_step.
@@ -177,7 +168,7 @@ class DQN(OffPolicyAlgorithm):
     def _check_dqn_hyperparameters(self) -> None:
         interval = self.target_update_interval
         check(
-            isinstance(interval, (int, np.integer)) and not isinstance(interval, bool) and interval >= 1,
+            is_int(interval) and interval >= 1,
             f"target_update_interval must be an int >= 1 (env steps), got {interval!r}",
         )
         for name in ("exploration_initial_eps", "exploration_final_eps"):

@@ -33,20 +33,16 @@ import numpy as np
 
 from sbx_fast.agents.ppo.core import PPOBatch, PPOConfig, PPOFunctions, PPOHyperparams, PPOState
 from sbx_fast.agents.ppo.losses import bootstrap_timeouts, compute_gae, make_ppo_optimizer
-from sbx_fast.common.errors import SbxFastInputError, check
+from sbx_fast.common.errors import SbxFastInputError, check, is_int
 from sbx_fast.common.host_transfer import compute_platform
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
-from sbx_fast.common.signature import extends
+from sbx_fast.common.signature import extends, keep_arguments
 from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.common.utils import as_schedule, check_schedule
 from sbx_fast.drivers.train_log import record_train_metrics
 from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
 
 __all__ = ["PPO", "PPOBatch", "PPOFunctions", "PPOHyperparams", "PPOState", "bootstrap_timeouts", "compute_gae"]
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 class PPO(OnPolicyAlgorithm):
@@ -109,25 +105,18 @@ class PPO(OnPolicyAlgorithm):
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
+        arguments = dict(locals())
         super().__init__(learning_rate=learning_rate, supported_action_spaces=self.actor_critic_spaces, **kwargs)
-        self.batch_size = batch_size
-        self.n_epochs = n_epochs
-        self.clip_range = clip_range
-        self.clip_range_vf = clip_range_vf
-        self.normalize_advantage = normalize_advantage
-        self.target_kl = target_kl
+        keep_arguments(self, arguments, "learning_rate")
         if self.env is not None:  # loading checks nothing: the saved model passed these checks
             self._check_hyperparameters()
         if _init_setup_model:
             self._setup_model()
 
     def _check_hyperparameters(self) -> None:
-        check(_is_int(self.n_steps) and self.n_steps >= 1, f"n_steps must be an int >= 1, got {self.n_steps!r}")
-        check(_is_int(self.batch_size) and self.batch_size >= 1, f"batch_size must be an int >= 1, got {self.batch_size!r}")
-        check(_is_int(self.n_epochs) and self.n_epochs >= 1, f"n_epochs must be an int >= 1, got {self.n_epochs!r}")
-        check(0.0 <= float(self.gamma) <= 1.0, f"gamma must be in [0, 1], got {self.gamma!r}")
-        check(0.0 <= float(self.gae_lambda) <= 1.0, f"gae_lambda must be in [0, 1], got {self.gae_lambda!r}")
-        check(float(self.max_grad_norm) > 0, f"max_grad_norm must be > 0, got {self.max_grad_norm!r}")
+        super()._check_hyperparameters()
+        check(is_int(self.batch_size) and self.batch_size >= 1, f"batch_size must be an int >= 1, got {self.batch_size!r}")
+        check(is_int(self.n_epochs) and self.n_epochs >= 1, f"n_epochs must be an int >= 1, got {self.n_epochs!r}")
         if self.target_kl is not None:
             check(float(self.target_kl) > 0, f"target_kl must be > 0 or None, got {self.target_kl!r}")
         # Sanity check, otherwise advantage normalization gives noisy gradients and NaN (SB3 issue #440).

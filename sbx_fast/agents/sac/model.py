@@ -12,10 +12,10 @@ from sbx_fast.agents.sac.core import (
     SACFunctions,
     SACState,
 )
-from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.errors import SbxFastInputError, is_int
 from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
 from sbx_fast.common.preprocessing import action_dim
-from sbx_fast.common.signature import extends
+from sbx_fast.common.signature import extends, keep_arguments
 from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.nets.gsde import GSDEConfig
 from sbx_fast.nets.mlp import QEnsemble
@@ -92,7 +92,7 @@ def check_param_resets(param_resets: Any) -> list[int] | None:
             f"param_resets must be a list of env step counts (e.g. [50_000, 100_000]) or None, got {param_resets!r}"
         )
     steps = list(param_resets)
-    if not all(isinstance(t, (int, np.integer)) and not isinstance(t, bool) and 0 <= t < 2**31 for t in steps):
+    if not all(is_int(t) and 0 <= t < 2**31 for t in steps):
         raise SbxFastInputError(f"param_resets must hold ints in [0, 2**31), got {steps!r}")
     if any(b <= a for a, b in zip(steps[:-1], steps[1:], strict=True)):
         raise SbxFastInputError(f"param_resets must be in increasing order (each step once), got {steps!r}")
@@ -189,17 +189,15 @@ class SAC(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
+        arguments = dict(locals())
         super().__init__(learning_rate=learning_rate, train_freq=train_freq, **kwargs)
-        self.ent_coef = ent_coef
-        self.target_entropy = target_entropy
-        self.target_update_interval = target_update_interval
-        self.policy_delay = policy_delay
+        keep_arguments(self, arguments, "learning_rate", "train_freq", "qf_learning_rate", "param_resets")
         self.qf_learning_rate = check_qf_learning_rate(qf_learning_rate)
         self.param_resets = check_param_resets(param_resets)
         self.reset_idx = 0  # resets done (SBX's name): the next one is param_resets[reset_idx]
         if not isinstance(target_update_interval, (int, np.integer)) or target_update_interval < 1:
             raise SbxFastInputError(f"target_update_interval must be an int >= 1, got {target_update_interval!r}")
-        if not isinstance(policy_delay, (int, np.integer)) or isinstance(policy_delay, bool) or policy_delay < 1:
+        if not is_int(policy_delay) or policy_delay < 1:
             raise SbxFastInputError(f"policy_delay must be an int >= 1, got {policy_delay!r}")
         parse_ent_coef(ent_coef)
         if _init_setup_model:

@@ -8,10 +8,10 @@ import numpy as np
 
 from sbx_fast.agents.td3.core import TD3Config, TD3Functions, TD3State
 from sbx_fast.common.bound_networks import BoundNetwork
-from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.errors import SbxFastInputError, is_int
 from sbx_fast.common.off_policy_algorithm import OffPolicyAlgorithm
 from sbx_fast.common.preprocessing import action_dim
-from sbx_fast.common.signature import extends
+from sbx_fast.common.signature import extends, keep_arguments
 from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.nets.mlp import QEnsemble
 from sbx_fast.nets.policies import DeterministicActor, OffPolicyNetSpec, make_optimizer, parse_off_policy_kwargs
@@ -90,17 +90,16 @@ class TD3(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
+        arguments = dict(locals())
         super().__init__(learning_rate=learning_rate, train_freq=train_freq, **kwargs)
-        self.policy_delay = policy_delay
-        self.target_noise_clip = target_noise_clip
-        self.target_policy_noise = target_policy_noise
+        keep_arguments(self, arguments, "learning_rate", "train_freq")
         self._check_td3_hyperparameters()
         if _init_setup_model:
             self._setup_model()
 
     def _check_td3_hyperparameters(self) -> None:
         delay = self.policy_delay
-        if not isinstance(delay, (int, np.integer)) or isinstance(delay, bool) or delay < 1:
+        if not is_int(delay) or delay < 1:
             raise SbxFastInputError(f"policy_delay must be an int >= 1, got {delay!r}")
         for name in ("target_policy_noise", "target_noise_clip"):
             value = getattr(self, name)

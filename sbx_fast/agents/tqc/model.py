@@ -4,13 +4,11 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-import numpy as np
-
 from sbx_fast.agents.sac.model import SAC
 from sbx_fast.agents.tqc.core import (
     TQCFunctions,
 )
-from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.errors import SbxFastInputError, is_int
 from sbx_fast.common.signature import extends
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
 
@@ -45,10 +43,10 @@ class TQC(SAC):
 
     def _build_functions(self, spec: OffPolicyNetSpec) -> TQCFunctions:
         n_quantiles = spec.extra.get("n_quantiles", 25)
-        if not isinstance(n_quantiles, (int, np.integer)) or isinstance(n_quantiles, bool) or n_quantiles < 1:
+        if not is_int(n_quantiles) or n_quantiles < 1:
             raise SbxFastInputError(f"policy_kwargs n_quantiles must be an int >= 1, got {n_quantiles!r}")
         drop = self.top_quantiles_to_drop_per_net
-        if not isinstance(drop, (int, np.integer)) or isinstance(drop, bool) or not 0 <= drop < n_quantiles:
+        if not is_int(drop) or not 0 <= drop < n_quantiles:
             raise SbxFastInputError(
                 f"top_quantiles_to_drop_per_net must be an int in [0, n_quantiles) = [0, {n_quantiles}), got {drop!r}: "
                 "at least one target quantile per critic must remain"
