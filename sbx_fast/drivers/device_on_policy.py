@@ -39,6 +39,7 @@ from flax import struct
 from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.finite import check_device_code, get_nonfinite_policy, nonfinite_code
 from sbx_fast.common.rollout_buffer import RolloutData
+from sbx_fast.drivers.base import begin_learn
 from sbx_fast.drivers.contract import LearnCall
 from sbx_fast.drivers.device_replay import ChunkRecord, replay_chunk
 from sbx_fast.drivers.host_on_policy import HostOnPolicyDriver
@@ -209,13 +210,10 @@ def learn_on_policy(model: Any, call: LearnCall) -> Any:
 
     :return: the model.
     """
-    total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
     run = _compiled_run(model)
-    fresh_env = reset_num_timesteps or model._last_obs is None
-    get_nonfinite_policy(model)  # a bad model.nonfinite_policy fails now, not at the first NaN
-    total_timesteps, callback = model._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+    total_timesteps, callback, fresh_env = begin_learn(model, call)
     env: BatchedJaxEnv = model.env
-    n_envs = env.num_envs
+    n_envs, log_interval = env.num_envs, call.log_interval
     if fresh_env or run["carry"] is None:
         run["carry"] = OnPolicyCarry(
             algo=model.state,

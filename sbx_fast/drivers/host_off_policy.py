@@ -15,18 +15,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from sbx_fast.common.buffers import norm_stats_from_env
-from sbx_fast.common.finite import NonFiniteMonitor, get_nonfinite_policy
 from sbx_fast.common.flat_state import FlatSpec, flatten, unflatten
-from sbx_fast.common.host_transfer import compute_platform, host_result_sharding, pack, start_host_copy, to_host_result
+from sbx_fast.common.host_transfer import compute_platform, pack, start_host_copy, to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.type_aliases import TrainFrequencyUnit
+from sbx_fast.drivers.base import BaseDriver, begin_learn
 from sbx_fast.drivers.contract import LearnCall
 from sbx_fast.drivers.schedule import current_learning_rate
 from sbx_fast.drivers.train_call import (
     NONFINITE,
     act_after_updates,
-    compile_acting,
     matrices_for_batch,
     policy_steps_in,
     reset_due,
@@ -40,18 +39,12 @@ OffPolicyAlgorithm = Any
 __all__ = ["HostOffPolicyDriver"]
 
 
-class HostOffPolicyDriver:
-    """The compiled calls of one off-policy model and the loop that uses them.
-
-    :param model: the model (its algorithm core ``model._fns`` must follow
-        :class:`~sbx_fast.drivers.contract.OffPolicyCore`).
-    """
-
-    on_device = False
+class HostOffPolicyDriver(BaseDriver):
+    """The host driver of a replay-buffer model (see :class:`~sbx_fast.drivers.base.BaseDriver`)."""
 
     def __init__(self, model: OffPolicyAlgorithm) -> None:
-        fns = model._fns
-        host = host_result_sharding()  # actions leave each call in host memory on a GPU (see host_transfer)
+        super().__init__(model)
+        fns, host = model._fns, self.host
 
         def act_sde(
             actor_params: Any, obs: Any, key: jax.Array, sde_noise: jax.Array, resample: jax.Array
@@ -90,7 +83,6 @@ class HostOffPolicyDriver:
             return to_host_result(actions, host)
 
         self.jit_act_ahead = jax.jit(act_ahead, static_argnums=0)
-        self.jit_act_deterministic, self.jit_act_stochastic = compile_acting(fns, host)
         self.jit_act_sde = jax.jit(act_sde)
         self.jit_train = jax.jit(train, static_argnums=(0, 1, 2), donate_argnums=(3, 4))
         self.static_steps = static_loop_length(model)
@@ -98,7 +90,6 @@ class HostOffPolicyDriver:
         # between two training calls is a sizeable part of an env step at UTD 1; with gSDE the phase also draws
         # the next rollout's exploration matrices, so it keeps the action drawn at its end.
         self.act_ahead = compute_platform() == "cpu" and not model.use_sde
-        self.nonfinite = NonFiniteMonitor()  # each training call's NaN/inf flag, read once computed
 
     # -- acting --------------------------------------------------------------------------------
     def predict_scaled(self, model: OffPolicyAlgorithm, obs: Any, deterministic: bool) -> np.ndarray:
@@ -173,11 +164,7 @@ class HostOffPolicyDriver:
 
     def learn(self, model: OffPolicyAlgorithm, call: LearnCall) -> OffPolicyAlgorithm:
         """SB3's off-policy loop: collect a rollout of ``train_freq``, then train (arguments as ``model.learn``)."""
-        total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
-        get_nonfinite_policy(model)  # a bad model.nonfinite_policy fails now, not at the first NaN
-        total_timesteps, callback = model._setup_learn(
-            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
-        )
+        total_timesteps, callback, _ = begin_learn(model, call)
         callback.on_training_start(locals(), globals())
         while model.num_timesteps < total_timesteps:
             rollout = model.collect_rollouts(
@@ -187,7 +174,7 @@ class HostOffPolicyDriver:
                 callback=callback,
                 learning_starts=model.learning_starts,
                 replay_buffer=model.replay_buffer,
-                log_interval=log_interval,
+                log_interval=call.log_interval,
             )
             if not rollout.continue_training:
                 break

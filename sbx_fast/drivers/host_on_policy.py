@@ -12,12 +12,12 @@ from typing import Any
 import jax
 import numpy as np
 
-from sbx_fast.common.finite import NonFiniteMonitor, get_nonfinite_policy, nonfinite_code
-from sbx_fast.common.host_transfer import host_result_sharding, to_host_result
+from sbx_fast.common.finite import nonfinite_code
+from sbx_fast.common.host_transfer import to_host_result
 from sbx_fast.common.interrupts import critical_section, guarded_section
 from sbx_fast.common.preprocessing import batch_observation
+from sbx_fast.drivers.base import BaseDriver, begin_learn
 from sbx_fast.drivers.contract import LearnCall
-from sbx_fast.drivers.train_call import compile_acting
 
 # The model: a sbx_fast.common.on_policy_algorithm.OnPolicyAlgorithm (drivers sit below the SB3 classes: never imported).
 OnPolicyAlgorithm = Any
@@ -25,18 +25,12 @@ OnPolicyAlgorithm = Any
 __all__ = ["HostOnPolicyDriver"]
 
 
-class HostOnPolicyDriver:
-    """The compiled calls of one on-policy model and the loop that uses them.
-
-    :param model: the model (its algorithm core ``model._fns`` must follow
-        :class:`~sbx_fast.drivers.contract.OnPolicyCore`).
-    """
-
-    on_device = False
+class HostOnPolicyDriver(BaseDriver):
+    """The host driver of a rollout model (see :class:`~sbx_fast.drivers.base.BaseDriver`)."""
 
     def __init__(self, model: OnPolicyAlgorithm) -> None:
-        fns = model._fns
-        host = host_result_sharding()  # predict()'s actions leave the call in host memory on a GPU
+        super().__init__(model)
+        fns, host = model._fns, self.host
 
         def collect(params: Any, obs: Any, rollout_key: jax.Array, step: jax.Array, noise_index: jax.Array) -> jax.Array:
             step_key, sde_key = jax.random.split(rollout_key)
@@ -47,7 +41,6 @@ class HostOnPolicyDriver:
                 mats = fns.exploration_matrices(params, jax.random.fold_in(sde_key, noise_index), n_envs)
             return to_host_result(fns.act(params, obs, jax.random.fold_in(step_key, step), False, mats), host)
 
-        self.jit_act_deterministic, self.jit_act_stochastic = compile_acting(fns, host)
         self.jit_collect = jax.jit(collect)
 
         def train(state: Any, rollout: Any, last_obs: Any, last_dones: jax.Array, hp: Any) -> tuple[Any, dict]:
@@ -56,7 +49,6 @@ class HostOnPolicyDriver:
             return state, {**metrics, "nonfinite": nonfinite_code(metrics, state)}
 
         self.jit_train = jax.jit(train, donate_argnums=(0,))
-        self.nonfinite = NonFiniteMonitor()
         model._rollout_key = None
 
     # -- acting ----------------------------------------------------------------------------------
@@ -98,12 +90,8 @@ class HostOnPolicyDriver:
 
     def learn(self, model: OnPolicyAlgorithm, call: LearnCall) -> OnPolicyAlgorithm:
         """SB3's on-policy loop: a rollout of ``n_steps``, then an update (arguments as ``model.learn``)."""
-        total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar = call
-        iteration = 0
-        get_nonfinite_policy(model)  # a bad model.nonfinite_policy fails now, not at the first NaN
-        total_timesteps, callback = model._setup_learn(
-            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
-        )
+        total_timesteps, callback, _ = begin_learn(model, call)
+        log_interval, iteration = call.log_interval, 0
         callback.on_training_start(locals(), globals())
         while model.num_timesteps < total_timesteps:
             if not model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps):
