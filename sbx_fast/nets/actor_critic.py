@@ -33,7 +33,7 @@ from sbx_fast.common.preprocessing import flat_obs_dim
 from sbx_fast.nets.distributions import gaussian_entropy, gaussian_log_prob
 from sbx_fast.nets.gsde import GSDEConfig
 from sbx_fast.nets.mlp import Linear
-from sbx_fast.nets.policies import resolve_activation
+from sbx_fast.nets.policies import pop_common_kwargs, resolve_activation, split_net_arch
 
 # ---------------------------------------------------------------------------------------------
 # Action distributions
@@ -237,8 +237,6 @@ class ActorCritic(nn.Module):
 # policy_kwargs
 # ---------------------------------------------------------------------------------------------
 
-_DTYPES = {None: None, "float32": None, "bfloat16": jnp.bfloat16, "bf16": jnp.bfloat16}
-_IGNORED_SB3_KEYS = ("share_features_extractor", "features_extractor_kwargs")
 _GSDE_KEYS = ("full_std", "use_expln", "squash_output")
 
 
@@ -289,46 +287,24 @@ def parse_on_policy_kwargs(policy_kwargs: dict[str, Any] | None) -> OnPolicyNetS
     net_arch = kwargs.pop("net_arch", None)
     if isinstance(net_arch, list) and net_arch and isinstance(net_arch[0], dict):
         net_arch = net_arch[0]  # SB3 < 1.8 style [dict(pi=..., vf=...)]
-    if net_arch is None:
-        pi_arch = vf_arch = (64, 64)
-    elif isinstance(net_arch, dict):
-        unknown = set(net_arch) - {"pi", "vf"}
-        if unknown:
-            raise SbxFastInputError(f"net_arch dict keys must be 'pi' and 'vf', got unknown keys {sorted(unknown)}")
-        pi_arch, vf_arch = tuple(net_arch.get("pi", ())), tuple(net_arch.get("vf", ()))
-    elif isinstance(net_arch, (list, tuple)):
-        pi_arch = vf_arch = tuple(net_arch)
-    else:
-        raise SbxFastInputError(f"net_arch must be a list of layer sizes or dict(pi=[...], vf=[...]), got {net_arch!r}")
-    for arch in (pi_arch, vf_arch):
-        if not all(isinstance(n, (int, np.integer)) and n > 0 for n in arch):
-            raise SbxFastInputError(f"net_arch layer sizes must be positive ints, got {list(arch)}")
-    extractor = kwargs.pop("features_extractor_class", None)
-    if extractor is not None and getattr(extractor, "__name__", "") not in ("FlattenExtractor", "CombinedExtractor"):
-        raise SbxFastInputError(
-            f"features_extractor_class={extractor!r} is not supported: sbx_fast's MLP policies flatten observations"
-        )
-    for key in _IGNORED_SB3_KEYS:
-        kwargs.pop(key, None)
+    pi_arch, vf_arch = split_net_arch(net_arch, "vf", (64, 64), ())
+    dtype = pop_common_kwargs(kwargs)
     gsde = {key: kwargs.pop(key) for key in _GSDE_KEYS if key in kwargs}
-    dtype_name = kwargs.pop("dtype", None)
-    if dtype_name not in _DTYPES:
-        raise SbxFastInputError(f"policy_kwargs dtype must be one of {[k for k in _DTYPES if k]}, got {dtype_name!r}")
     optimizer_class = kwargs.pop("optimizer_class", optax.adam)
     optimizer_kwargs = kwargs.pop("optimizer_kwargs", None)
     if optimizer_kwargs is None:
         # SB3: "Small values to avoid NaN in Adam optimizer".
         optimizer_kwargs = {"eps": 1e-5} if _is_adam(optimizer_class) else {}
     spec = OnPolicyNetSpec(
-        pi_arch=tuple(int(n) for n in pi_arch),
-        vf_arch=tuple(int(n) for n in vf_arch),
+        pi_arch=pi_arch,
+        vf_arch=vf_arch,
         activation_fn=resolve_activation(kwargs.pop("activation_fn", nn.tanh)),
         ortho_init=bool(kwargs.pop("ortho_init", True)),
         log_std_init=float(kwargs.pop("log_std_init", 0.0)),
         normalize_images=bool(kwargs.pop("normalize_images", True)),
         optimizer_class=optimizer_class,
         optimizer_kwargs=dict(optimizer_kwargs),
-        dtype=_DTYPES[dtype_name],
+        dtype=dtype,
         gsde=gsde,
     )
     kwargs.pop("use_sde", None)  # the algorithm's own argument decides

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from sbx_fast.common.errors import SbxFastInputError
+from sbx_fast.common.errors import SbxFastInputError, is_int
 from sbx_fast.nets.distributions import LOG_STD_MAX, LOG_STD_MIN
 from sbx_fast.nets.gsde import init_log_std
 from sbx_fast.nets.mlp import MLP, Linear
@@ -266,7 +266,56 @@ class OffPolicyNetSpec:
         return dict(use_sde=self.use_sde, log_std_init=self.log_std_init, full_std=self.full_std, clip_mean=self.clip_mean)
 
 
-_IGNORED_SB3_KEYS = {"share_features_extractor", "features_extractor_kwargs"}
+_IGNORED_SB3_KEYS = ("share_features_extractor", "features_extractor_kwargs")
+
+
+def split_net_arch(
+    net_arch: Any, other: str, default: tuple[int, ...], missing: tuple[int, ...]
+) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The actor's and the other network's hidden layers from SB3's ``net_arch``: one list for both, or
+    ``dict(pi=[...], <other>=[...])``.
+
+    :param net_arch: the user's value (None: ``default`` for both).
+    :param other: the dict key of the other network ("qf" or "vf").
+    :param default: the layers of both networks without a ``net_arch``.
+    :param missing: the layers of a network the dict leaves out.
+    :return: (the actor's layers, the other network's layers), positive ints.
+    """
+    if net_arch is None:
+        archs = (default, default)
+    elif isinstance(net_arch, dict):
+        unknown = set(net_arch) - {"pi", other}
+        if unknown:
+            raise SbxFastInputError(f"net_arch dict keys must be 'pi' and '{other}', got unknown keys {sorted(unknown)}")
+        archs = (tuple(net_arch.get("pi", missing)), tuple(net_arch.get(other, missing)))
+    elif isinstance(net_arch, (list, tuple)):
+        archs = (tuple(net_arch), tuple(net_arch))
+    else:
+        raise SbxFastInputError(f"net_arch must be a list of layer sizes or dict(pi=[...], {other}=[...]), got {net_arch!r}")
+    for arch in archs:
+        if not all(is_int(n) and n > 0 for n in arch):
+            raise SbxFastInputError(f"net_arch layer sizes must be positive ints, got {list(arch)}")
+    return tuple(int(n) for n in archs[0]), tuple(int(n) for n in archs[1])
+
+
+def pop_common_kwargs(kwargs: dict[str, Any]) -> Any:
+    """Take what every algorithm reads alike from ``policy_kwargs``: ``features_extractor_class`` (SB3's flattening
+    extractors only), the SB3 keys that change nothing here, and ``dtype``.
+
+    :param kwargs: a copy of the user's dict, from which those keys are removed.
+    :return: the matmul dtype (None: float32).
+    """
+    extractor = kwargs.pop("features_extractor_class", None)
+    if extractor is not None and getattr(extractor, "__name__", "") not in ("FlattenExtractor", "CombinedExtractor"):
+        raise SbxFastInputError(
+            f"features_extractor_class={extractor!r} is not supported: sbx_fast's MLP policies flatten observations"
+        )
+    for key in _IGNORED_SB3_KEYS:
+        kwargs.pop(key, None)
+    dtype_name = kwargs.pop("dtype", None)
+    if dtype_name not in _DTYPES:
+        raise SbxFastInputError(f"policy_kwargs dtype must be one of {[k for k in _DTYPES if k]}, got {dtype_name!r}")
+    return _DTYPES[dtype_name]
 
 
 def parse_off_policy_kwargs(
@@ -283,34 +332,11 @@ def parse_off_policy_kwargs(
     :return: the parsed specification.
     """
     kwargs = dict(policy_kwargs or {})
-    net_arch = kwargs.pop("net_arch", None)
-    if net_arch is None:
-        pi_arch = qf_arch = (256, 256)
-    elif isinstance(net_arch, dict):
-        unknown = set(net_arch) - {"pi", "qf"}
-        if unknown:
-            raise SbxFastInputError(f"net_arch dict keys must be 'pi' and 'qf', got unknown keys {sorted(unknown)}")
-        pi_arch, qf_arch = tuple(net_arch.get("pi", (256, 256))), tuple(net_arch.get("qf", (256, 256)))
-    elif isinstance(net_arch, (list, tuple)):
-        pi_arch = qf_arch = tuple(net_arch)
-    else:
-        raise SbxFastInputError(f"net_arch must be a list of layer sizes or dict(pi=[...], qf=[...]), got {net_arch!r}")
-    for arch in (pi_arch, qf_arch):
-        if not all(isinstance(n, int) and n > 0 for n in arch):
-            raise SbxFastInputError(f"net_arch layer sizes must be positive ints, got {list(arch)}")
-    extractor = kwargs.pop("features_extractor_class", None)
-    if extractor is not None and getattr(extractor, "__name__", "") not in ("FlattenExtractor", "CombinedExtractor"):
-        raise SbxFastInputError(
-            f"features_extractor_class={extractor!r} is not supported: sbx_fast's MLP policies flatten observations"
-        )
-    for key in _IGNORED_SB3_KEYS:
-        kwargs.pop(key, None)
+    pi_arch, qf_arch = split_net_arch(kwargs.pop("net_arch", None), "qf", (256, 256), (256, 256))
+    dtype = pop_common_kwargs(kwargs)
     kwargs.pop("use_sde", None)
     if "sde_net_arch" in kwargs:
         raise SbxFastInputError("policy_kwargs sde_net_arch is not supported (SB3 removed it): gSDE uses the actor's features")
-    dtype_name = kwargs.pop("dtype", None)
-    if dtype_name not in _DTYPES:
-        raise SbxFastInputError(f"policy_kwargs dtype must be one of {[k for k in _DTYPES if k]}, got {dtype_name!r}")
     extra = {key: kwargs.pop(key) for key in extra_keys if key in kwargs}
     spec = OffPolicyNetSpec(
         pi_arch=pi_arch,
@@ -321,7 +347,7 @@ def parse_off_policy_kwargs(
         optimizer_class=kwargs.pop("optimizer_class", optax.adam),
         optimizer_kwargs=dict(kwargs.pop("optimizer_kwargs", None) or {}),
         log_std_init=float(kwargs.pop("log_std_init", -3.0)),
-        dtype=_DTYPES[dtype_name],
+        dtype=dtype,
         extra=extra,
         use_sde=bool(use_sde),
         use_expln=bool(kwargs.pop("use_expln", False)),
