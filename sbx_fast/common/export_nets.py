@@ -135,9 +135,9 @@ def _crossq_actor(table: ArrayTable, module: BRNSquashedGaussianActor, variables
 
     def brn() -> None:
         nonlocal n_brn
-        if module.batch_norm:
+        if module.brn is not None:
             name = f"BatchRenorm_{n_brn}"
-            layers.append(_brn_affine(table, params[name], stats[name], module.epsilon))
+            layers.append(_brn_affine(table, params[name], stats[name], module.brn.epsilon))
             n_brn += 1
 
     for i in range(len(module.net_arch)):

@@ -22,15 +22,15 @@ call 1 - momentum their momentum (0.01). The running statistics (``mean``, ``var
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import partial
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from sbx_fast.nets.distributions import LOG_STD_MAX, LOG_STD_MIN
-from sbx_fast.nets.mlp import Activation, Linear
-from sbx_fast.nets.policies import GSDEHead
+from sbx_fast.nets.mlp import Activation, Linear, critic_ensemble
+from sbx_fast.nets.policies import SquashedGaussianFields
 
 # The smallest variance whose square root is differentiated: a feature constant over the batch (a dead
 # ReLU unit) has variance 0, where d sqrt / d var is infinite.
@@ -231,32 +231,53 @@ class BatchRenorm(nn.Module):
         return y
 
 
-def _maybe_brn(enabled: bool, momentum: float, epsilon: float, warmup_steps: int, x: jax.Array, train: bool) -> jax.Array:
-    if not enabled:
-        return x
-    return BatchRenorm(momentum=momentum, epsilon=epsilon, warmup_steps=warmup_steps)(x, use_running_average=not train)
+@dataclass(frozen=True)
+class BRNOptions:
+    """The options of the BatchRenorm layers of CrossQ's networks (sb3-contrib's ``batch_norm_momentum``,
+    ``batch_norm_eps``, ``renorm_warmup_steps``).
+
+    :param momentum: decay of the running averages (flax's convention, 0.99).
+    :param epsilon: added to the variances.
+    :param warmup_steps: training forwards normalized with the batch statistics before renormalizing.
+    """
+
+    momentum: float = 0.99
+    epsilon: float = 0.001
+    warmup_steps: int = 100_000
+
+    def normalize(self, x: jax.Array, train: bool) -> jax.Array:
+        """``x`` through a :class:`BatchRenorm` layer with these options, made in the calling module's compact method.
+
+        :param x: inputs, shape (batch, features).
+        :param train: training mode (batch statistics; updates "batch_stats"), else evaluation mode.
+        :return: the normalized inputs.
+        """
+        renorm = BatchRenorm(momentum=self.momentum, epsilon=self.epsilon, warmup_steps=self.warmup_steps)
+        return renorm(x, use_running_average=not train)
 
 
-class BRNQNetwork(nn.Module):
-    """CrossQ's Q(s, a), laid out as sb3-contrib's ``create_mlp`` with BatchRenorm as a pre-linear module:
-    BRN -> Linear -> act for each hidden layer, then BRN -> Linear(1).
+def _maybe_brn(brn: BRNOptions | None, x: jax.Array, train: bool) -> jax.Array:
+    return x if brn is None else brn.normalize(x, train)
+
+
+class BRNQFields(nn.Module):
+    """The configuration of one of CrossQ's critics, shared by :class:`BRNQNetwork` and :class:`BRNQEnsemble`.
 
     :param net_arch: hidden layer sizes.
     :param activation_fn: activation after each hidden layer.
-    :param batch_norm: whether to use BatchRenorm layers.
-    :param momentum: BatchRenorm's decay of its running averages.
-    :param epsilon: BatchRenorm's epsilon.
-    :param warmup_steps: BatchRenorm's warm-up.
+    :param brn: the BatchRenorm layers' options; None: no BatchRenorm layers (CrossQ's ``batch_norm=False``).
     :param dtype: computation dtype of the matmuls.
     """
 
     net_arch: Sequence[int]
     activation_fn: Activation = nn.relu
-    batch_norm: bool = True
-    momentum: float = 0.99
-    epsilon: float = 0.001
-    warmup_steps: int = 100_000
+    brn: BRNOptions | None = BRNOptions()
     dtype: jnp.dtype | None = None
+
+
+class BRNQNetwork(BRNQFields):
+    """CrossQ's Q(s, a), laid out as sb3-contrib's ``create_mlp`` with BatchRenorm as a pre-linear module:
+    BRN -> Linear -> act for each hidden layer, then BRN -> Linear(1); the fields are :class:`BRNQFields`'."""
 
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array, train: bool = False) -> jax.Array:
@@ -264,94 +285,41 @@ class BRNQNetwork(nn.Module):
 
         :param features: observations' features, shape (batch, n_features).
         :param action: actions, shape (batch, action_dim).
-        :param train: training mode of the BatchRenorm layers.
+        :param train: training mode of the BatchRenorm layers (batch statistics; updates "batch_stats").
         :return: shape (batch,).
         """
         x = jnp.concatenate([features, action], axis=-1)
-        norm = (self.batch_norm, self.momentum, self.epsilon, self.warmup_steps)
         for size in self.net_arch:
-            x = _maybe_brn(*norm, x, train)
+            x = _maybe_brn(self.brn, x, train)
             x = self.activation_fn(Linear(size, dtype=self.dtype)(x))
-        x = _maybe_brn(*norm, x, train)
+        x = _maybe_brn(self.brn, x, train)
         return Linear(1, dtype=self.dtype)(x)[..., 0]
 
 
-class BRNQEnsemble(nn.Module):
-    """``n_critics`` BatchRenorm Q-networks as one vmapped module, each with its own running statistics.
+class BRNQEnsemble(BRNQFields):
+    """``n_critics`` :class:`BRNQNetwork` critics as one vmapped module, each with its own running statistics.
     Output shape (n_critics, batch).
 
-    :param net_arch: hidden layer sizes of each critic.
-    :param n_critics: number of critics.
-    :param activation_fn: activation after each hidden layer.
-    :param batch_norm: whether to use BatchRenorm layers.
-    :param momentum: BatchRenorm's decay of its running averages.
-    :param epsilon: BatchRenorm's epsilon.
-    :param warmup_steps: BatchRenorm's warm-up.
-    :param dtype: computation dtype of the matmuls.
+    :param n_critics: number of critics (the other fields, each critic's, are :class:`BRNQFields`').
     """
 
-    net_arch: Sequence[int]
     n_critics: int = 2
-    activation_fn: Activation = nn.relu
-    batch_norm: bool = True
-    momentum: float = 0.99
-    epsilon: float = 0.001
-    warmup_steps: int = 100_000
-    dtype: jnp.dtype | None = None
 
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array, train: bool = False) -> jax.Array:
-        """Q-values of every critic.
-
-        :param features: observations' features, shape (batch, n_features).
-        :param action: actions, shape (batch, action_dim).
-        :param train: training mode of the BatchRenorm layers (batch statistics; updates "batch_stats").
-        :return: shape (n_critics, batch).
-        """
-        ensemble = nn.vmap(
-            BRNQNetwork,
-            variable_axes={"params": 0, "batch_stats": 0},
-            split_rngs={"params": True},
-            in_axes=None,
-            out_axes=0,
-            axis_size=self.n_critics,
-        )
-        critic = ensemble(
-            self.net_arch, self.activation_fn, self.batch_norm, self.momentum, self.epsilon, self.warmup_steps, self.dtype
-        )
-        return critic(features, action, train)
+        """Every critic's :meth:`BRNQNetwork.__call__` on the same inputs."""
+        return critic_ensemble(self, BRNQNetwork, ("params", "batch_stats"), ("params",))(features, action, train)
 
 
-class BRNSquashedGaussianActor(nn.Module):
+class BRNSquashedGaussianActor(SquashedGaussianFields):
     """CrossQ's actor: BRN -> Linear -> act per hidden layer, one more BRN, then the Gaussian's mean and
-    (clipped) log standard deviation (sb3-contrib's ``crossq.policies.Actor``).
+    (clipped) log standard deviation (sb3-contrib's ``crossq.policies.Actor``), or gSDE's head.
 
-    :param net_arch: hidden layer sizes.
-    :param action_dim: number of action dimensions.
-    :param activation_fn: activation after each hidden layer.
-    :param batch_norm: whether to use BatchRenorm layers.
-    :param momentum: BatchRenorm's decay of its running averages.
-    :param epsilon: BatchRenorm's epsilon.
-    :param warmup_steps: BatchRenorm's warm-up.
-    :param dtype: computation dtype of the matmuls.
-    :param use_sde: return (mean, log_std, latent_sde) of gSDE instead of (mean, log_std) (see ``GSDEHead``).
-    :param log_std_init: gSDE's initial log_std.
-    :param full_std: gSDE's std per (feature, action) pair (True) or per feature.
-    :param clip_mean: gSDE's bound of the mean (0: none).
+    :param brn: the BatchRenorm layers' options; None: no BatchRenorm layers (the other fields are
+        :class:`~sbx_fast.nets.policies.SquashedGaussianFields`').
     """
 
-    net_arch: Sequence[int]
-    action_dim: int
-    activation_fn: Activation = nn.relu
-    batch_norm: bool = True
-    momentum: float = 0.99
-    epsilon: float = 0.001
-    warmup_steps: int = 100_000
-    dtype: jnp.dtype | None = None
-    use_sde: bool = False
-    log_std_init: float = -3.0
-    full_std: bool = True
-    clip_mean: float = 2.0
+    brn: BRNOptions | None = BRNOptions()
 
     @nn.compact
     def __call__(self, features: jax.Array, train: bool = False) -> tuple[jax.Array, ...]:
@@ -361,15 +329,10 @@ class BRNSquashedGaussianActor(nn.Module):
         :param train: training mode of the BatchRenorm layers.
         :return: (mean, log_std), each (batch, action_dim); with ``use_sde``, (mean, log_std, latent_sde).
         """
-        norm = (self.batch_norm, self.momentum, self.epsilon, self.warmup_steps)
         x = features
         for size in self.net_arch:
-            x = _maybe_brn(*norm, x, train)
+            x = _maybe_brn(self.brn, x, train)
             x = self.activation_fn(Linear(size, dtype=self.dtype)(x))
         if self.net_arch:
-            x = _maybe_brn(*norm, x, train)
-        if self.use_sde:
-            return GSDEHead(self.action_dim, self.log_std_init, self.full_std, self.clip_mean, self.dtype, name="gsde")(x)
-        mean = Linear(self.action_dim, dtype=self.dtype)(x)
-        log_std = Linear(self.action_dim, dtype=self.dtype)(x)
-        return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+            x = _maybe_brn(self.brn, x, train)
+        return self.gaussian_head(x)

@@ -7,7 +7,9 @@ curves are comparable.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import flax.linen as nn
 import jax
@@ -150,17 +152,15 @@ class MLP(nn.Module):
         return x
 
 
-class QNetwork(nn.Module):
-    """Q(s, a): an MLP on the concatenated features and action, then one linear output (or ``n_outputs``
-    of them: TQC's quantiles).
+class QNetworkFields(nn.Module):
+    """The configuration of one critic, shared by :class:`QNetwork` and every critic of :class:`QEnsemble`.
 
     :param net_arch: hidden layer sizes.
     :param activation_fn: activation after each hidden layer.
     :param use_layer_norm: layer normalisation in the hidden layers.
     :param dropout_rate: dropout probability in the hidden layers.
     :param dtype: computation dtype of the matmuls.
-    :param n_outputs: None for one scalar Q-value (output shape (batch,)); an int for that many
-        outputs (shape (batch, n_outputs)).
+    :param n_outputs: None for one scalar Q-value; an int for that many outputs (TQC's quantiles).
     :param dropout_rng: how dropout masks are drawn ("hash" or "threefry", see :class:`Dropout`).
     """
 
@@ -172,8 +172,14 @@ class QNetwork(nn.Module):
     n_outputs: int | None = None
     dropout_rng: str = "hash"
 
+
+class QNetwork(QNetworkFields):
+    """Q(s, a): an MLP on the concatenated features and action, then one linear output (or ``n_outputs``
+    of them); the fields are :class:`QNetworkFields`'."""
+
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array, deterministic: bool = True) -> jax.Array:
+        """Q(s, a), shape (batch,), or (batch, n_outputs) with ``n_outputs``; ``deterministic``: no dropout."""
         x = jnp.concatenate([features, action], axis=-1)
         mlp = MLP(self.net_arch, self.activation_fn, self.use_layer_norm, self.dropout_rate, self.dtype, self.dropout_rng)
         x = mlp(x, deterministic)
@@ -182,50 +188,52 @@ class QNetwork(nn.Module):
         return Linear(self.n_outputs, dtype=self.dtype)(x)
 
 
-class QEnsemble(nn.Module):
-    """``n_critics`` independent Q-networks evaluated as one vmapped module (one batched matmul per
-    layer, not a Python loop). Output shape: (n_critics, batch).
+def fields_of(module: nn.Module, fields: type[nn.Module]) -> dict[str, Any]:
+    """``module``'s values of the fields the module class ``fields`` declares (to configure a part of ``module``).
 
-    :param net_arch: hidden layer sizes of each critic.
-    :param n_critics: number of critics.
-    :param activation_fn: activation after each hidden layer.
-    :param use_layer_norm: layer normalisation in the hidden layers.
-    :param dropout_rate: dropout probability in the hidden layers.
-    :param dtype: computation dtype of the matmuls.
-    :param n_outputs: outputs per critic: None for a scalar Q-value (ensemble output (n_critics, batch)),
-        an int for a vector (output (n_critics, batch, n_outputs): TQC's quantiles).
-    :param dropout_rng: how dropout masks are drawn ("hash" or "threefry", see :class:`Dropout`).
+    :param module: a module that has every field of ``fields``.
+    :param fields: a module class.
+    :return: field name -> value (flax's ``parent`` and ``name`` left out).
+    """
+    return {f.name: getattr(module, f.name) for f in dataclasses.fields(fields) if f.name not in ("parent", "name")}
+
+
+def critic_ensemble(
+    ensemble: nn.Module, network: type[nn.Module], collections: Sequence[str], rngs: Sequence[str]
+) -> nn.Module:
+    """``ensemble.n_critics`` copies of ``network`` as one vmapped module (one batched matmul per layer, not a Python
+    loop), each configured with ``ensemble``'s values of ``network``'s fields; called in ``ensemble``'s compact method.
+
+    :param ensemble: the ensemble module (it has ``n_critics`` and every field of ``network``).
+    :param network: the critic's module class.
+    :param collections: the variable collections each critic has its own of ("params", "batch_stats").
+    :param rngs: the PRNG streams split between the critics ("params", "dropout").
+    :return: the vmapped critics, called with one critic's arguments; outputs stacked on a leading axis.
+    """
+    vmapped = nn.vmap(
+        network,
+        variable_axes=dict.fromkeys(collections, 0),
+        split_rngs=dict.fromkeys(rngs, True),
+        in_axes=None,
+        out_axes=0,
+        axis_size=ensemble.n_critics,
+    )
+    return vmapped(**fields_of(ensemble, network))
+
+
+class QEnsemble(QNetworkFields):
+    """``n_critics`` independent :class:`QNetwork` critics as one vmapped module. Output shape: (n_critics, batch),
+    or (n_critics, batch, n_outputs).
+
+    :param n_critics: number of critics (the other fields, each critic's, are :class:`QNetworkFields`').
     """
 
-    net_arch: Sequence[int]
     n_critics: int = 2
-    activation_fn: Activation = nn.relu
-    use_layer_norm: bool = False
-    dropout_rate: float = 0.0
-    dtype: jnp.dtype | None = None
-    n_outputs: int | None = None
-    dropout_rng: str = "hash"
 
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array, deterministic: bool = True) -> jax.Array:
-        ensemble = nn.vmap(
-            QNetwork,
-            variable_axes={"params": 0},
-            split_rngs={"params": True, "dropout": True},
-            in_axes=None,
-            out_axes=0,
-            axis_size=self.n_critics,
-        )
-        critic = ensemble(
-            self.net_arch,
-            self.activation_fn,
-            self.use_layer_norm,
-            self.dropout_rate,
-            self.dtype,
-            self.n_outputs,
-            self.dropout_rng,
-        )
-        return critic(features, action, deterministic)
+        """Every critic's :meth:`QNetwork.__call__` on the same inputs."""
+        return critic_ensemble(self, QNetwork, ("params",), ("params", "dropout"))(features, action, deterministic)
 
 
 class DiscreteQNetwork(nn.Module):

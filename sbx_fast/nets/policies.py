@@ -169,15 +169,15 @@ def gsde_log_std(actor_variables: Any) -> jax.Array:
     return actor_variables["params"]["gsde"]["log_std"]
 
 
-class SquashedGaussianActor(nn.Module):
-    """The SAC family's actor: an MLP, then the mean and the (clipped) log standard deviation of a
-    Gaussian that is squashed by tanh; with ``use_sde``, a :class:`GSDEHead` instead.
+class SquashedGaussianFields(nn.Module):
+    """The configuration of the SAC family's squashed-Gaussian actors (:class:`SquashedGaussianActor`, and SimBa's and
+    CrossQ's), and their output layers (:meth:`gaussian_head`).
 
-    :param net_arch: hidden layer sizes.
+    :param net_arch: hidden layer sizes (SimBa: one width per residual block).
     :param action_dim: number of action dimensions.
     :param activation_fn: activation after each hidden layer.
     :param dtype: computation dtype of the matmuls.
-    :param use_sde: return (mean, log_std, latent_sde) of gSDE instead of (mean, log_std).
+    :param use_sde: return (mean, log_std, latent_sde) of gSDE instead of (mean, log_std) (see :class:`GSDEHead`).
     :param log_std_init: gSDE's initial log_std.
     :param full_std: gSDE's std per (feature, action) pair (True) or per feature.
     :param clip_mean: gSDE's bound of the mean (0: none).
@@ -192,14 +192,30 @@ class SquashedGaussianActor(nn.Module):
     full_std: bool = True
     clip_mean: float = 2.0
 
-    @nn.compact
-    def __call__(self, features: jax.Array) -> tuple[jax.Array, ...]:
-        latent = MLP(self.net_arch, self.activation_fn, dtype=self.dtype)(features)
+    def gaussian_head(self, latent: jax.Array, dense: Callable[[str], nn.Module] | None = None) -> tuple[jax.Array, ...]:
+        """The actor's output on its last hidden layer, built in the actor's compact ``__call__``: with ``use_sde``
+        a :class:`GSDEHead` named "gsde", else the Gaussian's mean and its log standard deviation, clipped.
+
+        :param latent: the last hidden layer, shape (batch, latent_dim).
+        :param dense: the output layer of a name ("mean", "log_std"); None: :class:`Linear` layers named by flax.
+        :return: (mean, log_std), each (batch, action_dim); with ``use_sde``, (mean, log_std, latent_sde).
+        """
         if self.use_sde:
             return GSDEHead(self.action_dim, self.log_std_init, self.full_std, self.clip_mean, self.dtype, name="gsde")(latent)
-        mean = Linear(self.action_dim, dtype=self.dtype)(latent)
-        log_std = Linear(self.action_dim, dtype=self.dtype)(latent)
+        make = dense or (lambda _: Linear(self.action_dim, dtype=self.dtype))
+        mean = make("mean")(latent)
+        log_std = make("log_std")(latent)
         return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+
+
+class SquashedGaussianActor(SquashedGaussianFields):
+    """The SAC family's actor: an MLP, then the mean and the (clipped) log standard deviation of a Gaussian that is
+    squashed by tanh; with ``use_sde``, a :class:`GSDEHead` instead (the fields are :class:`SquashedGaussianFields`')."""
+
+    @nn.compact
+    def __call__(self, features: jax.Array) -> tuple[jax.Array, ...]:
+        """The Gaussian's parameters (see :meth:`SquashedGaussianFields.gaussian_head`) of a batch of features."""
+        return self.gaussian_head(MLP(self.net_arch, self.activation_fn, dtype=self.dtype)(features))
 
 
 class DeterministicActor(nn.Module):

@@ -17,7 +17,6 @@ Since every block adds to the same residual stream, all entries of a ``net_arch`
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import flax.linen as nn
@@ -26,27 +25,12 @@ import jax.numpy as jnp
 import optax
 
 from sbx_fast.common.errors import SbxFastInputError
-from sbx_fast.nets.batch_renorm import BatchRenorm
-from sbx_fast.nets.distributions import LOG_STD_MAX, LOG_STD_MIN
-from sbx_fast.nets.mlp import Activation, Dropout
-from sbx_fast.nets.policies import GSDEHead
+from sbx_fast.nets.batch_renorm import BRNOptions
+from sbx_fast.nets.mlp import Activation, Dropout, critic_ensemble, fields_of
+from sbx_fast.nets.policies import SquashedGaussianFields
 
 SIMBA_POLICY = "SimbaPolicy"
 SIMBA_SCALE_FACTOR = 4  # SBX's inverted bottleneck: the block's hidden layer is 4 times its width
-
-
-@dataclass(frozen=True)
-class BRNOptions:
-    """Batch Renormalization in place of layer normalisation (CrossQ's SimbaPolicy).
-
-    :param momentum: decay of the running averages (flax's convention, 0.99).
-    :param epsilon: added to the variances.
-    :param warmup_steps: training forwards normalized with the batch statistics before renormalizing.
-    """
-
-    momentum: float = 0.99
-    epsilon: float = 0.001
-    warmup_steps: int = 100_000
 
 
 def check_simba_arch(arch: Sequence[int], which: str) -> tuple[int, ...]:
@@ -112,9 +96,7 @@ class SimbaNorm(nn.Module):
         """Normalize ``x``; ``train`` is BatchRenorm's training mode (ignored by layer normalisation)."""
         if self.brn is None:
             return nn.LayerNorm(name="layer_norm")(x)
-        options = self.brn
-        renorm = BatchRenorm(momentum=options.momentum, epsilon=options.epsilon, warmup_steps=options.warmup_steps)
-        return renorm(x, use_running_average=not train)
+        return self.brn.normalize(x, train)
 
 
 class SimbaBlock(nn.Module):
@@ -141,8 +123,8 @@ class SimbaBlock(nn.Module):
         return x + SimbaDense(self.width, he, self.dtype, name="out")(h)
 
 
-class SimbaEncoder(nn.Module):
-    """The shared trunk: (Norm with BatchRenorm) -> Dense(net_arch[0]) -> blocks (each followed by dropout) -> Norm.
+class SimbaTrunkFields(nn.Module):
+    """The configuration of a SimBa trunk, shared by :class:`SimbaEncoder` and the critics that run one.
 
     :param net_arch: one width per residual block (all equal).
     :param activation_fn: activation inside the blocks.
@@ -159,6 +141,11 @@ class SimbaEncoder(nn.Module):
     dropout_rng: str = "hash"
     dtype: Any = None
 
+
+class SimbaEncoder(SimbaTrunkFields):
+    """The shared trunk: (Norm with BatchRenorm) -> Dense(net_arch[0]) -> blocks (each followed by dropout) -> Norm;
+    the fields are :class:`SimbaTrunkFields`'."""
+
     @nn.compact
     def __call__(self, x: jax.Array, train: bool = False, deterministic: bool = True) -> jax.Array:
         if self.brn is not None:
@@ -171,111 +158,57 @@ class SimbaEncoder(nn.Module):
         return SimbaNorm(self.brn, name="final_norm")(x, train)
 
 
-class SimbaActor(nn.Module):
+class SimbaActor(SquashedGaussianFields):
     """The SAC family's squashed-Gaussian actor on a SimBa trunk (SBX's ``SimbaSquashedGaussianActor``, and CrossQ's
     ``SimbaActor`` with ``brn``): the mean and the clipped log standard deviation from the normalized trunk; with
     ``use_sde``, a :class:`sbx_fast.nets.policies.GSDEHead` on it instead.
 
-    :param net_arch: one width per residual block.
-    :param action_dim: number of action dimensions.
-    :param activation_fn: activation inside the blocks.
-    :param brn: BatchRenorm options (CrossQ), None for layer normalisation.
-    :param dtype: computation dtype of the matmuls.
-    :param use_sde: return (mean, log_std, latent_sde) of gSDE instead of (mean, log_std).
-    :param log_std_init: gSDE's initial log_std.
-    :param full_std: gSDE's std per (feature, action) pair (True) or per feature.
-    :param clip_mean: gSDE's bound of the mean (0: none).
+    :param brn: BatchRenorm options (CrossQ), None for layer normalisation (the other fields are
+        :class:`~sbx_fast.nets.policies.SquashedGaussianFields`'; ``net_arch``: one width per residual block).
     """
 
-    net_arch: Sequence[int]
-    action_dim: int
-    activation_fn: Activation = nn.relu
     brn: BRNOptions | None = None
-    dtype: Any = None
-    use_sde: bool = False
-    log_std_init: float = -3.0
-    full_std: bool = True
-    clip_mean: float = 2.0
 
     @nn.compact
     def __call__(self, features: jax.Array, train: bool = False) -> tuple[jax.Array, ...]:
         """The Gaussian's parameters, each (batch, action_dim); ``train``: BatchRenorm's training mode."""
         latent = SimbaEncoder(self.net_arch, self.activation_fn, self.brn, dtype=self.dtype, name="encoder")(features, train)
-        if self.use_sde:
-            return GSDEHead(self.action_dim, self.log_std_init, self.full_std, self.clip_mean, self.dtype, name="gsde")(latent)
-        mean = SimbaDense(self.action_dim, dtype=self.dtype, name="mean")(latent)
-        log_std = SimbaDense(self.action_dim, dtype=self.dtype, name="log_std")(latent)
-        return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+        return self.gaussian_head(latent, lambda name: SimbaDense(self.action_dim, dtype=self.dtype, name=name))
 
 
-class SimbaQNetwork(nn.Module):
-    """Q(s, a) on a SimBa trunk (SBX's ``SimbaContinuousCritic``; CrossQ's ``SimbaCritic`` with ``brn``).
+class SimbaQNetwork(SimbaTrunkFields):
+    """Q(s, a) on a SimBa trunk (SBX's ``SimbaContinuousCritic``; CrossQ's ``SimbaCritic`` with ``brn``). Output
+    (batch,), or (batch, n_outputs) with ``n_outputs``.
 
-    :param net_arch: one width per residual block.
-    :param activation_fn: activation inside the blocks.
-    :param brn: BatchRenorm options (CrossQ), None for layer normalisation.
-    :param dropout_rate: dropout after each block (DroQ).
-    :param dropout_rng: how dropout masks are drawn.
-    :param dtype: computation dtype of the matmuls.
-    :param n_outputs: None for one Q-value (output (batch,)), else that many (TQC's quantiles, (batch, n_outputs)).
+    :param n_outputs: None for one Q-value, else that many (TQC's quantiles); the other fields are the trunk's
+        (:class:`SimbaTrunkFields`).
     """
 
-    net_arch: Sequence[int]
-    activation_fn: Activation = nn.relu
-    brn: BRNOptions | None = None
-    dropout_rate: float = 0.0
-    dropout_rng: str = "hash"
-    dtype: Any = None
     n_outputs: int | None = None
 
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array, deterministic: bool = True, train: bool = False) -> jax.Array:
         x = jnp.concatenate([features, action], axis=-1)
-        encoder = SimbaEncoder(
-            self.net_arch, self.activation_fn, self.brn, self.dropout_rate, self.dropout_rng, self.dtype, name="encoder"
-        )
-        x = encoder(x, train, deterministic)
+        x = SimbaEncoder(**fields_of(self, SimbaTrunkFields), name="encoder")(x, train, deterministic)
         q = SimbaDense(1 if self.n_outputs is None else self.n_outputs, dtype=self.dtype, name="q")(x)
         return q[..., 0] if self.n_outputs is None else q
 
 
-class SimbaQEnsemble(nn.Module):
-    """``n_critics`` SimBa Q-networks as one vmapped module (own parameters, and own running statistics with
-    BatchRenorm). Output (n_critics, batch), or (n_critics, batch, n_outputs).
+class SimbaQEnsemble(SimbaTrunkFields):
+    """``n_critics`` :class:`SimbaQNetwork` critics as one vmapped module (own parameters, and own running statistics
+    with BatchRenorm). Output (n_critics, batch), or (n_critics, batch, n_outputs).
 
     Called as :class:`sbx_fast.nets.mlp.QEnsemble` (``deterministic=False``: dropout on) and as
     :class:`sbx_fast.nets.batch_renorm.BRNQEnsemble` (``train=True``: BatchRenorm's training mode).
 
-    :param net_arch: one width per residual block of each critic.
-    :param n_critics: number of critics.
-    :param activation_fn: activation inside the blocks.
-    :param brn: BatchRenorm options (CrossQ), None for layer normalisation.
-    :param dropout_rate: dropout after each block (DroQ).
-    :param dropout_rng: how dropout masks are drawn.
-    :param dtype: computation dtype of the matmuls.
     :param n_outputs: outputs per critic (None: one Q-value).
+    :param n_critics: number of critics (the other fields, each critic's trunk's, are :class:`SimbaTrunkFields`').
     """
 
-    net_arch: Sequence[int]
-    n_critics: int = 2
-    activation_fn: Activation = nn.relu
-    brn: BRNOptions | None = None
-    dropout_rate: float = 0.0
-    dropout_rng: str = "hash"
-    dtype: Any = None
     n_outputs: int | None = None
+    n_critics: int = 2
 
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array, deterministic: bool = True, train: bool = False) -> jax.Array:
-        ensemble = nn.vmap(
-            SimbaQNetwork,
-            variable_axes={"params": 0, "batch_stats": 0},
-            split_rngs={"params": True, "dropout": True},
-            in_axes=None,
-            out_axes=0,
-            axis_size=self.n_critics,
-        )
-        critic = ensemble(
-            self.net_arch, self.activation_fn, self.brn, self.dropout_rate, self.dropout_rng, self.dtype, self.n_outputs
-        )
-        return critic(features, action, deterministic, train)
+        critics = critic_ensemble(self, SimbaQNetwork, ("params", "batch_stats"), ("params", "dropout"))
+        return critics(features, action, deterministic, train)

@@ -17,9 +17,9 @@ from sbx_fast.common.errors import SbxFastInputError
 from sbx_fast.common.preprocessing import action_dim
 from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import Schedule
-from sbx_fast.nets.batch_renorm import BRNQEnsemble, BRNSquashedGaussianActor
+from sbx_fast.nets.batch_renorm import BRNOptions, BRNQEnsemble, BRNSquashedGaussianActor
 from sbx_fast.nets.policies import OffPolicyNetSpec, parse_off_policy_kwargs
-from sbx_fast.nets.simba import BRNOptions, SimbaActor, SimbaQEnsemble, check_simba_arch
+from sbx_fast.nets.simba import SimbaActor, SimbaQEnsemble, check_simba_arch
 
 # ---------------------------------------------------------------------------------------------
 # The SB3-shaped shell
@@ -75,7 +75,7 @@ class CrossQ(SAC):
             spec = dataclasses.replace(spec, optimizer_kwargs={"betas": (0.5, 0.999)} if torch_style else {"b1": 0.5})
         return spec
 
-    def _batch_renorm_options(self, spec: OffPolicyNetSpec) -> tuple[bool, bool, dict[str, Any]]:
+    def _batch_renorm_options(self, spec: OffPolicyNetSpec) -> tuple[bool, bool, BRNOptions]:
         extra = spec.extra
         batch_norm = bool(extra.get("batch_norm", True))
         actor_batch_norm = extra.get("actor_batch_norm")
@@ -95,40 +95,30 @@ class CrossQ(SAC):
             raise SbxFastInputError(f"policy_kwargs batch_norm_eps must be > 0, got {eps!r}")
         if not isinstance(warmup, int) or isinstance(warmup, bool) or warmup < 0:
             raise SbxFastInputError(f"policy_kwargs renorm_warmup_steps must be an int >= 0, got {warmup!r}")
-        return batch_norm, actor_batch_norm, dict(momentum=1.0 - momentum, epsilon=eps, warmup_steps=warmup)
+        return batch_norm, actor_batch_norm, BRNOptions(momentum=1.0 - momentum, epsilon=eps, warmup_steps=warmup)
 
     def _build_functions(self, spec: OffPolicyNetSpec) -> CrossQFunctions:
-        batch_norm, actor_batch_norm, brn = self._batch_renorm_options(spec)
+        batch_norm, actor_batch_norm, options = self._batch_renorm_options(spec)
         kwargs = self._function_kwargs(spec)
         n_actions = action_dim(self.action_space)
         if self._simba():
             # SBX's SimbaCrossQPolicy: BatchRenorm in place of every layer norm, and on the input; without batch_norm
             # (actor_batch_norm) that network keeps SimBa's layer normalisation.
-            options = BRNOptions(**brn)
-            actor_arch, critic_arch = check_simba_arch(spec.pi_arch, "pi"), check_simba_arch(spec.qf_arch, "qf")
-            kwargs["actor"] = SimbaActor(
-                actor_arch,
-                n_actions,
-                spec.activation_fn,
-                brn=options if actor_batch_norm else None,
-                dtype=spec.dtype,
-                **spec.actor_sde_kwargs(),
-            )
-            kwargs["critic"] = SimbaQEnsemble(
-                critic_arch, spec.n_critics, spec.activation_fn, brn=options if batch_norm else None, dtype=spec.dtype
-            )
-            return CrossQFunctions(**kwargs)
-        kwargs["actor"] = BRNSquashedGaussianActor(
-            spec.pi_arch,
+            actor_class, critic_class = SimbaActor, SimbaQEnsemble
+            pi_arch, qf_arch = check_simba_arch(spec.pi_arch, "pi"), check_simba_arch(spec.qf_arch, "qf")
+        else:
+            actor_class, critic_class, pi_arch, qf_arch = BRNSquashedGaussianActor, BRNQEnsemble, spec.pi_arch, spec.qf_arch
+        kwargs["actor"] = actor_class(
+            pi_arch,
             n_actions,
             spec.activation_fn,
-            batch_norm=actor_batch_norm,
             dtype=spec.dtype,
-            **brn,
+            brn=options if actor_batch_norm else None,
             **spec.actor_sde_kwargs(),
         )
-        kwargs["critic"] = BRNQEnsemble(
-            spec.qf_arch, spec.n_critics, spec.activation_fn, batch_norm=batch_norm, dtype=spec.dtype, **brn
+        critic_brn = options if batch_norm else None
+        kwargs["critic"] = critic_class(
+            qf_arch, spec.activation_fn, brn=critic_brn, dtype=spec.dtype, n_critics=spec.n_critics
         )
         return CrossQFunctions(**kwargs)
 

@@ -225,10 +225,9 @@ class SAC(OffPolicyAlgorithm):
         if self._simba():
             if options.pop("use_layer_norm", True) is False:
                 raise SbxFastInputError("SimbaPolicy's residual blocks always use layer normalisation: drop layer_norm=False")
-            return SimbaQEnsemble(
-                check_simba_arch(spec.qf_arch, "qf"), spec.n_critics, spec.activation_fn, dtype=spec.dtype, **options
-            )
-        return QEnsemble(spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype, **options)
+            arch = check_simba_arch(spec.qf_arch, "qf")
+            return SimbaQEnsemble(arch, spec.activation_fn, dtype=spec.dtype, n_critics=spec.n_critics, **options)
+        return QEnsemble(spec.qf_arch, spec.activation_fn, dtype=spec.dtype, n_critics=spec.n_critics, **options)
 
     def _actor_network(self, spec: OffPolicyNetSpec) -> Any:
         n_actions = action_dim(self.action_space)

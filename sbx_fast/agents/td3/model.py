@@ -126,7 +126,7 @@ class TD3(OffPolicyAlgorithm):
             observation_space=self.observation_space,
             normalize_images=spec.normalize_images,
             actor=DeterministicActor(spec.pi_arch, action_dim(self.action_space), spec.activation_fn, spec.dtype),
-            critic=QEnsemble(spec.qf_arch, spec.n_critics, spec.activation_fn, dtype=spec.dtype),
+            critic=QEnsemble(spec.qf_arch, spec.activation_fn, dtype=spec.dtype, n_critics=spec.n_critics),
             actor_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
             critic_tx=make_optimizer(spec.optimizer_class, spec.optimizer_kwargs, lr0),
             config=TD3Config(
