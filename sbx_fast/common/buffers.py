@@ -82,6 +82,18 @@ def _compile_insert(data: ReplayData, chunk: ReplayData) -> None:
     _insert_jit.lower(data, chunk, np.int32(0), np.int32(0)).compile()
 
 
+def _host_view(field: str) -> property:
+    """A replay buffer's property: one field of its storage as numpy arrays, the staged rows written first (None for
+    ``next_observations`` when the buffer does not store them)."""
+
+    def view(buffer: ReplayBuffer) -> Any:
+        buffer.flush()
+        value = getattr(buffer.data, field)
+        return None if value is None else tree_map(np.asarray, value)
+
+    return property(view, doc=f"The stored {field} (numpy; pulled from the device).")
+
+
 class ReplayBuffer:
     """Replay buffer with Stable-Baselines3's interface and device-resident storage.
 
@@ -304,35 +316,12 @@ class ReplayBuffer:
         """
 
     # -- numpy views (pull from the device; for inspection and saving) ------------------------
-    @property
-    def observations(self) -> Any:
-        self.flush()
-        return tree_map(np.asarray, self.data.observations)
-
-    @property
-    def next_observations(self) -> Any:
-        self.flush()
-        return None if self.data.next_observations is None else tree_map(np.asarray, self.data.next_observations)
-
-    @property
-    def actions(self) -> np.ndarray:
-        self.flush()
-        return np.asarray(self.data.actions)
-
-    @property
-    def rewards(self) -> np.ndarray:
-        self.flush()
-        return np.asarray(self.data.rewards)
-
-    @property
-    def dones(self) -> np.ndarray:
-        self.flush()
-        return np.asarray(self.data.dones)
-
-    @property
-    def timeouts(self) -> np.ndarray:
-        self.flush()
-        return np.asarray(self.data.timeouts)
+    observations = _host_view("observations")
+    next_observations = _host_view("next_observations")
+    actions = _host_view("actions")
+    rewards = _host_view("rewards")
+    dones = _host_view("dones")
+    timeouts = _host_view("timeouts")
 
     def __getstate__(self) -> dict:
         self.flush()

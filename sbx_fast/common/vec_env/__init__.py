@@ -66,6 +66,16 @@ def is_vecenv_wrapped(env: Any, vec_wrapper_class: type[VecEnvWrapper]) -> bool:
     return unwrap_vec_wrapper(env, vec_wrapper_class) is not None
 
 
+def _unlike_wrapping(expected: str, eval_env: Any, env: Any) -> SbxFastInputError:
+    """SB3's error for an eval env not wrapped as the training env is (``expected`` is missing at this level)."""
+    return SbxFastInputError(
+        "Error while synchronizing normalization stats: expected the eval env to be "
+        f"a {expected} but got {eval_env} instead. "
+        "This is probably due to the training env not being wrapped the same way as the evaluation env. "
+        f"Training env type: {env}."
+    )
+
+
 def sync_envs_normalization(env: VecEnv, eval_env: VecEnv) -> None:
     """
     Synchronize the normalization statistics of an eval environment and train environment
@@ -77,20 +87,10 @@ def sync_envs_normalization(env: VecEnv, eval_env: VecEnv) -> None:
     env_tmp, eval_env_tmp = env, eval_env
     while isinstance(env_tmp, VecEnvWrapper):
         if not isinstance(eval_env_tmp, VecEnvWrapper):
-            raise SbxFastInputError(
-                "Error while synchronizing normalization stats: expected the eval env to be "
-                f"a VecEnvWrapper but got {eval_env_tmp} instead. "
-                "This is probably due to the training env not being wrapped the same way as the evaluation env. "
-                f"Training env type: {env_tmp}."
-            )
+            raise _unlike_wrapping("VecEnvWrapper", eval_env_tmp, env_tmp)
         if isinstance(env_tmp, VecNormalize):
             if not isinstance(eval_env_tmp, VecNormalize):
-                raise SbxFastInputError(
-                    "Error while synchronizing normalization stats: expected the eval env to be "
-                    f"a VecNormalize but got {eval_env_tmp} instead. "
-                    "This is probably due to the training env not being wrapped the same way as the evaluation env. "
-                    f"Training env type: {env_tmp}."
-                )
+                raise _unlike_wrapping("VecNormalize", eval_env_tmp, env_tmp)
             # Only synchronize if observation normalization exists
             if hasattr(env_tmp, "obs_rms"):
                 eval_env_tmp.obs_rms = deepcopy(env_tmp.obs_rms)

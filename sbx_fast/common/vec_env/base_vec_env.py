@@ -213,6 +213,17 @@ class VecEnv(ABC):
         """
         raise NotImplementedError
 
+    def _renders_images(self) -> bool:
+        """Whether :meth:`get_images` can return images (render mode "rgb_array"); if not, warn (as SB3 does) that it
+        returns Nones."""
+        if self.render_mode == "rgb_array":
+            return True
+        warnings.warn(
+            f"The render mode is {self.render_mode}, but this method assumes it is `rgb_array` to obtain images.",
+            stacklevel=3,  # get_images()'s caller
+        )
+        return False
+
     def has_attr(self, attr_name: str) -> bool:
         """
         Check whether the environments (or their wrappers) have an attribute.

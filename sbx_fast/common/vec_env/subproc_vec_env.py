@@ -6,7 +6,6 @@ import contextlib
 import multiprocessing as mp
 import pickle
 import traceback
-import warnings
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection
 from typing import Any
@@ -231,11 +230,7 @@ class SubprocVecEnv(VecEnv):
         self.closed = True
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        if self.render_mode != "rgb_array":
-            warnings.warn(
-                f"The render mode is {self.render_mode}, but this method assumes it is `rgb_array` to obtain images.",
-                stacklevel=2,
-            )
+        if not self._renders_images():
             return [None for _ in self.remotes]
         for pipe in self.remotes:
             _send(pipe, ("render", None))
