@@ -153,7 +153,7 @@ class OnPolicyAlgorithm(BaseAlgorithm):
             self.rollout_buffer = self._make_rollout_buffer()
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "rollout_buffer"]
+        return [*super()._excluded_save_params(), "rollout_buffer", "_rollout_key"]  # the host driver's rollout key
 
     # -- acting ----------------------------------------------------------------------------------
     def _to_env_actions(self, actions: np.ndarray) -> np.ndarray:

@@ -19,12 +19,11 @@ import numpy as np
 import optax
 
 from sbx_fast.agents.a2c.core import A2CConfig, A2CFunctions, A2CHyperparams, A2CState, torch_rmsprop_kwargs
-from sbx_fast.agents.ppo.losses import make_ppo_optimizer
+from sbx_fast.agents.ppo.model import actor_critic_functions
 from sbx_fast.common.on_policy_algorithm import OnPolicyAlgorithm
 from sbx_fast.common.signature import extends
 from sbx_fast.common.type_aliases import Schedule
 from sbx_fast.drivers.train_log import record_train_metrics
-from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwargs
 
 __all__ = ["A2C"]
 
@@ -106,16 +105,10 @@ class A2C(OnPolicyAlgorithm):
 
     # -- setup -----------------------------------------------------------------------------------
     def _build_functions(self) -> A2CFunctions:
-        spec = parse_on_policy_kwargs(self.policy_kwargs)
-        network, dist, gsde_config = build_actor_critic(spec, self.observation_space, self.action_space, self.use_sde)
-        tx = make_ppo_optimizer(spec.optimizer_class, spec.optimizer_kwargs, self.lr_schedule(1.0), float(self.max_grad_norm))
         config = A2CConfig(
             gamma=float(self.gamma), gae_lambda=float(self.gae_lambda), normalize_advantage=bool(self.normalize_advantage)
         )
-        return A2CFunctions(self.observation_space, spec.normalize_images, network, dist, tx, config, gsde_config)
-
-    def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_rollout_key"]
+        return actor_critic_functions(self, A2CFunctions, config)
 
     # -- training --------------------------------------------------------------------------------
     def _hyperparams(self) -> A2CHyperparams:

@@ -45,6 +45,21 @@ from sbx_fast.nets.actor_critic import build_actor_critic, parse_on_policy_kwarg
 __all__ = ["PPO", "PPOBatch", "PPOFunctions", "PPOHyperparams", "PPOState", "bootstrap_timeouts", "compute_gae"]
 
 
+def actor_critic_functions(model: OnPolicyAlgorithm, functions: type, config: Any) -> Any:
+    """The functions of PPO or A2C (``functions(..., config, ...)``) on the network, the action distribution and the
+    optimizer that ``model.policy_kwargs`` describes.
+
+    :param model: the PPO or A2C model.
+    :param functions: :class:`PPOFunctions` or A2C's.
+    :param config: their static configuration.
+    :return: the functions.
+    """
+    spec = parse_on_policy_kwargs(model.policy_kwargs)
+    network, dist, gsde_config = build_actor_critic(spec, model.observation_space, model.action_space, model.use_sde)
+    tx = make_ppo_optimizer(spec.optimizer_class, spec.optimizer_kwargs, model.lr_schedule(1.0), float(model.max_grad_norm))
+    return functions(model.observation_space, spec.normalize_images, network, dist, tx, config, gsde_config)
+
+
 class PPO(OnPolicyAlgorithm):
     """Proximal Policy Optimization (PPO), clip version.
 
@@ -155,9 +170,6 @@ class PPO(OnPolicyAlgorithm):
         super()._setup_model()
 
     def _build_functions(self) -> PPOFunctions:
-        spec = parse_on_policy_kwargs(self.policy_kwargs)
-        network, dist, gsde_config = build_actor_critic(spec, self.observation_space, self.action_space, self.use_sde)
-        tx = make_ppo_optimizer(spec.optimizer_class, spec.optimizer_kwargs, self.lr_schedule(1.0), float(self.max_grad_norm))
         config = PPOConfig(
             n_epochs=int(self.n_epochs),
             batch_size=int(self.batch_size),
@@ -168,10 +180,7 @@ class PPO(OnPolicyAlgorithm):
             early_stop=self.target_kl is not None,
             branch_early_stop=compute_platform() == "cpu",
         )
-        return PPOFunctions(self.observation_space, spec.normalize_images, network, dist, tx, config, gsde_config)
-
-    def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_rollout_key"]
+        return actor_critic_functions(self, PPOFunctions, config)
 
     # -- training --------------------------------------------------------------------------------
     def _hyperparams(self) -> PPOHyperparams:
