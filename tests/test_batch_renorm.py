@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sbx_fast.nets.batch_renorm import BatchRenorm, BRNQEnsemble, batch_renorm_statistics, renorm_train
+from sbx_fast.nets.batch_renorm import BatchRenorm, BRNOptions, BRNQEnsemble, batch_renorm_statistics, renorm_train
 
 EPS, MOMENTUM = 1e-3, 0.99  # decay 0.99 = sb3-contrib's momentum 0.01
 
@@ -171,7 +171,7 @@ def test_hand_written_backward_equals_autodiff(warmed_up):
 
 
 def test_ensemble_members_keep_their_own_statistics():
-    critic = BRNQEnsemble([8], n_critics=3, warmup_steps=0)
+    critic = BRNQEnsemble([8], n_critics=3, brn=BRNOptions(warmup_steps=0))
     obs, act = jnp.ones((4, 3)), jnp.zeros((4, 1))
     variables = critic.init(jax.random.PRNGKey(0), obs, act)
     rng = np.random.default_rng(0)

@@ -43,8 +43,9 @@ def test_sb3_contrib_defaults(make_env):
     assert not hasattr(model.state, "critic_target")
     fns = model._fns
     assert tuple(fns.actor.net_arch) == (256, 256) and tuple(fns.critic.net_arch) == (1024, 1024)
-    assert fns.critic.batch_norm and fns.actor.batch_norm
-    assert fns.critic.momentum == pytest.approx(0.99) and fns.critic.epsilon == 1e-3 and fns.critic.warmup_steps == 100_000
+    brn = fns.critic.brn
+    assert brn is not None and fns.actor.brn == brn
+    assert brn.momentum == pytest.approx(0.99) and brn.epsilon == 1e-3 and brn.warmup_steps == 100_000
     # Adam with beta1 = 0.5 for actor and critic (sb3-contrib), plain Adam for the entropy coefficient.
     for trainable in (model.state.actor, model.state.critic):
         assert float(trainable.opt_state.hyperparams["b1"]) == 0.5
