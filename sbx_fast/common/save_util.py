@@ -55,14 +55,6 @@ PICKLE_HELP = (
 )
 
 
-def _is_json_plain(value: Any) -> bool:
-    try:
-        json.dumps(value, allow_nan=True)
-        return True
-    except (TypeError, ValueError, OverflowError):
-        return False
-
-
 def data_to_json(data: dict[str, Any], progress_remaining: float = 1.0) -> str:
     """Encode attributes as JSON data (:mod:`sbx_fast.common.save_codec`); nothing is pickled.
 
@@ -336,7 +328,7 @@ def check_file_version(format_version: str | None, writer_version: str | None, s
 
 
 def write_versions(archive: zipfile.ZipFile) -> None:
-    """Write the members that date a data file: this sbx_fast's version and :data:`FORMAT_VERSION`.
+    """Write the members that date a data file: sbx_fast's version and the format's.
 
     :param archive: the zip being written.
     """
@@ -346,9 +338,8 @@ def write_versions(archive: zipfile.ZipFile) -> None:
 
 @contextlib.contextmanager
 def read_data_archive(file: IO[bytes], source: str, required: str, what: str) -> Iterator[zipfile.ZipFile]:
-    """Open a zip that sbx_fast wrote (a replay buffer or a VecNormalize file) and check its versions; whatever goes
-    wrong while it is read, here or in the caller's block (a damaged, truncated or foreign file), is a
-    :class:`SaveFileError` that names ``source``.
+    """Open a zip sbx_fast wrote (replay buffer, VecNormalize) and check its versions; what goes wrong while it is
+    read, here or in the caller's block (a damaged, truncated or foreign file), is a :class:`SaveFileError`.
 
     :param file: the open binary file.
     :param source: its name, for the messages.
@@ -509,7 +500,11 @@ def is_json_serializable(item: Any) -> bool:
     :param item: the value.
     :return: True if ``json.dumps`` accepts it.
     """
-    return _is_json_plain(item)
+    try:
+        json.dumps(item, allow_nan=True)
+        return True
+    except (TypeError, ValueError, OverflowError):
+        return False
 
 
 def save_to_pkl(path: str | pathlib.Path | io.BufferedIOBase, obj: Any, verbose: int = 0) -> None:
