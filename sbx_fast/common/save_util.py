@@ -103,8 +103,7 @@ def json_to_data(
     :param options: ``keys``, ``required`` and ``source`` of :func:`decode_entries`.
     :return: attribute name -> value.
     """
-    source = options.get("source", "the file")
-    return decode_entries(_json_object(text, source), custom_objects, allow_pickle, **options)
+    return decode_entries(_json_object(text, options.get("source", "the file")), custom_objects, allow_pickle, **options)
 
 
 def _json_object(text: str | bytes, source: str) -> dict[str, Any]:
