@@ -111,7 +111,7 @@ def _functions(policy_delay: int = 2, noise: float = 0.2, clip: float = 0.5, n_c
     space = spaces.Box(-1, 1, (3,), np.float32)
     tx = make_optimizer(optax.adam, {}, 1e-3)
     config = TD3Config(tau, policy_delay, noise, clip)
-    return TD3Functions(space, True, DeterministicActor((16, 16), 2), QEnsemble((16, 16), n_critics), tx, tx, config)
+    return TD3Functions(space, True, DeterministicActor((16, 16), 2), QEnsemble((16, 16), n_critics=n_critics), tx, tx, config)
 
 
 def _batch(seed: int = 0, batch: int = 32) -> Transitions:
