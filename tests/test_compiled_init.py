@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from sbx_fast import DQN, PPO, SAC, CrossQ
-from sbx_fast.common.preprocessing import zero_observations
 
 
 @pytest.mark.parametrize(
@@ -16,7 +15,7 @@ from sbx_fast.common.preprocessing import zero_observations
 )
 def test_compiled_init_equals_the_eager_init(algo: type, env_id: str) -> None:
     model = algo("MlpPolicy", env_id, policy_kwargs=dict(net_arch=[8]), seed=3)
-    args = [model._key_from_seed(), zero_observations(model.observation_space)]
+    args = [model._key_from_seed(), model._sample_observation()]
     if algo in (SAC, CrossQ, DQN):
         args.append(int(model.action_space.shape[0]) if algo is not DQN else int(model.action_space.n))
     eager = model._fns.init(*args)

@@ -15,7 +15,6 @@ import pytest
 
 from sbx_fast import SAC, CrossQ
 from sbx_fast.common.errors import SbxFastInputError
-from sbx_fast.common.preprocessing import zero_observations
 from sbx_fast.drivers.train_call import reset_due, reset_due_traced
 
 TINY = dict(learning_starts=10, batch_size=16, buffer_size=200, policy_kwargs=dict(net_arch=[16]))
@@ -58,7 +57,7 @@ def test_reset_reinitialises_networks_and_keeps_the_entropy_coefficient(cls, mak
     trained = state.replace(**{f: _moved(getattr(state, f)) for f in fields})
     after = jax.jit(fns.reset_networks)(trained)
     key, init_key = jax.random.split(trained.key)
-    fresh = fns.init(init_key, zero_observations(model.observation_space), 1)
+    fresh = fns.init(init_key, model._sample_observation(), 1)
     assert jax.tree_util.tree_structure(after) == jax.tree_util.tree_structure(trained)
     reset = [f for f in fields if f not in kept]
     assert set(reset) == (

@@ -30,7 +30,7 @@ from sbx_fast.common.errors import SbxFastInputError, UnsupportedSpaceError, che
 from sbx_fast.common.interrupts import interrupt_guard
 from sbx_fast.common.model_file import load_model, read_parameters
 from sbx_fast.common.parameter_tree import check_same_structure, merge_parameters
-from sbx_fast.common.preprocessing import batch_observation, check_observation_space
+from sbx_fast.common.preprocessing import batch_observation, check_observation_space, zero_observations
 from sbx_fast.common.save_util import save_to_zip_file
 from sbx_fast.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from sbx_fast.common.utils import as_schedule, check_for_correct_spaces, check_learning_rate, safe_mean, set_random_seed
@@ -204,6 +204,10 @@ class BaseAlgorithm(ABC):
         seed = self.seed if self.seed is not None else int(np.random.randint(2**31 - 1))
         return jax.random.PRNGKey(seed)
 
+    def _sample_observation(self) -> Any:
+        """A batch of one zero observation, as the buffers store it (what the networks are initialised with)."""
+        return zero_observations(self.observation_space)
+
     @abstractmethod
     def _setup_model(self) -> None:
         """Build networks, compiled functions and the state."""
@@ -228,14 +232,9 @@ class BaseAlgorithm(ABC):
         :param progress_bar: show a progress bar (tqdm and rich).
         :return: self.
         """
-        call = LearnCall(
-            total_timesteps,
-            callback,
-            self.default_log_interval if log_interval is None else log_interval,
-            self.algo_name if tb_log_name is None else tb_log_name,
-            reset_num_timesteps,
-            progress_bar,
-        )
+        log_interval = self.default_log_interval if log_interval is None else log_interval
+        tb_log_name = self.algo_name if tb_log_name is None else tb_log_name
+        call = LearnCall(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
         with interrupt_guard():  # one SIGINT handler for the run: donating calls defer a Ctrl-C to their end
             return self._driver.learn(self, call)
 

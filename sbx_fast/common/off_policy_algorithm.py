@@ -33,7 +33,7 @@ from sbx_fast.common.errors import SbxFastInputError, check, is_int
 from sbx_fast.common.finite import check_host_values
 from sbx_fast.common.flat_state import StateHolder
 from sbx_fast.common.noise import ActionNoise, VectorizedActionNoise
-from sbx_fast.common.preprocessing import action_dim, obs_storage_spec, zero_observations
+from sbx_fast.common.preprocessing import action_dim, obs_storage_spec
 from sbx_fast.common.signature import extends, keep_arguments
 from sbx_fast.common.type_aliases import RolloutReturn, TrainFreq, TrainFrequencyUnit
 from sbx_fast.common.utils import convert_train_freq, should_collect_more_steps
@@ -198,7 +198,7 @@ class OffPolicyAlgorithm(BaseAlgorithm):
         discrete = isinstance(self.action_space, spaces.Discrete)
         n_actions = int(self.action_space.n) if discrete else action_dim(self.action_space)
         self.state = compiled_init(
-            self._fns.init, self._key_from_seed(), zero_observations(self.observation_space), n_actions, static_argnums=(2,)
+            self._fns.init, self._key_from_seed(), self._sample_observation(), n_actions, static_argnums=(2,)
         )
         self.policy = Policy(self)
         self._create_aliases()

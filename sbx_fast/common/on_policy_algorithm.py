@@ -18,7 +18,7 @@ from sbx_fast.common.bound_networks import Policy
 from sbx_fast.common.compiled_init import compiled_init
 from sbx_fast.common.errors import SbxFastInputError, check, is_int
 from sbx_fast.common.finite import check_host_values
-from sbx_fast.common.preprocessing import batch_observation, zero_observations
+from sbx_fast.common.preprocessing import batch_observation
 from sbx_fast.common.rollout_buffer import DictRolloutBuffer, RolloutBuffer
 from sbx_fast.common.signature import extends, keep_arguments
 from sbx_fast.drivers import select_driver
@@ -141,7 +141,7 @@ class OnPolicyAlgorithm(BaseAlgorithm):
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self._fns = self._build_functions()
-        self.state = compiled_init(self._fns.init, self._key_from_seed(), zero_observations(self.observation_space))
+        self.state = compiled_init(self._fns.init, self._key_from_seed(), self._sample_observation())
         self.rollout_buffer = self._make_rollout_buffer()
         self.policy = OnPolicyPolicy(self)
         self._compile()
