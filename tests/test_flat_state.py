@@ -103,7 +103,8 @@ def test_driver_keeps_the_state_flat_between_training_calls(cls) -> None:
     assert int(model.state.n_updates) == int(state.n_updates) + 20
 
 
-@pytest.mark.parametrize("cls, policy_delay", [(CrossQ, 3), (SAC, 2)])
+# CrossQ's case compiles two more phase programs (~20 s on 2 CPU cores): expensive; SAC's runs by default
+@pytest.mark.parametrize("cls, policy_delay", [pytest.param(CrossQ, 3, marks=pytest.mark.expensive), (SAC, 2)])
 def test_action_drawn_ahead_of_critic_only_phases_is_the_one_the_phase_draws(cls, policy_delay) -> None:
     """With the next action drawn before a critic-only phase (the CPU default) training is the same, bit for bit, as
     with every action drawn at the end of its phase: same actor, same key."""
