@@ -201,6 +201,7 @@ def _cli_stress(tmp_path, n: int, seed: int = 1) -> tuple[int, int, list[str]]:
         folder = tmp_path / f"run{i}"
         timer = threading.Timer(rng.uniform(0.0, max_delay), _sigint)
         errors = io.StringIO()
+        returned: object = "an exception"  # what main() gave, if it ended before its SIGINT
         try:
             with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(errors):
                 timer.start()
@@ -213,7 +214,11 @@ def _cli_stress(tmp_path, n: int, seed: int = 1) -> tuple[int, int, list[str]]:
                 early.append(f"run {i}: returned {returned!r} before its SIGINT; stderr: {errors.getvalue()[-300:]!r}")
             timer.join()
         files = [f for f in glob.glob(str(folder / "**" / "*.zip"), recursive=True) if "vecnormalize" not in f]
+        # A warm run reaches ~100k steps before its SIGINT and leaves hundreds of checkpoints: an interrupt can
+        # only have cut the newest ones, so the final model, the best model and the two newest checkpoints are loaded.
+        checkpoints = sorted((f for f in files if "rl_model_" in f), key=lambda f: int(f.rsplit("_", 2)[-2]))
         saved += bool(files)
+        files = [f for f in files if "rl_model_" not in f] + checkpoints[-2:]
         good = True
         for file in files:
             action, _ = SAC.load(file).predict(obs, deterministic=True)
