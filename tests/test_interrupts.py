@@ -23,6 +23,15 @@ from sbx_fast.common.interrupts import critical_section, interrupt_guard
 NET = dict(net_arch=[16])
 
 
+@pytest.fixture(autouse=True)
+def _sigint_raises():
+    """A process started in the background by a shell inherits SIGINT ignored: the signals these tests send would be
+    lost, and a learn() of 10**7 steps would run to its end."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def _sigint() -> None:
     os.kill(os.getpid(), signal.SIGINT)
 
@@ -188,6 +197,7 @@ def _cli_stress(tmp_path, n: int, seed: int = 1) -> tuple[int, int, list[str]]:
 
     from sbx_fast.cli import main
 
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as _sigint_raises (this also runs outside pytest)
     start = time.perf_counter()  # a warm-up run, uninterrupted: compiles, and times one run to its checkpoints
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         main([*CLI_TRAIN[:6], "300", *CLI_TRAIN[7:], "--log-folder", str(tmp_path / "warm")])
