@@ -265,3 +265,24 @@ def count_compiles() -> Callable[[], contextlib.AbstractContextManager[collectio
     """``with count_compiles() as counter:``: a Counter of the XLA compilations requested while the block runs, by
     function name (``counter["jit(train)"]``); ``sum(counter.values()) == 0`` means nothing compiled."""
     return _count_compiles
+
+
+@pytest.fixture
+def assert_matches_alone() -> Callable[[Any, Any, dict], None]:
+    """The check that a member of a vmapped run (``train_seeds``, ``train_population``) is its model trained alone:
+    state and stored actions close (vmap batches the matrix products, so not bitwise in general), and the member's
+    curve is the lone model's episodes, ending at steps 20, 20, 40, 40, 60, 60 (two envs of 20-step episodes)."""
+
+    def check(alone: Any, member: Any, curve: dict) -> None:
+        import jax
+
+        def leaves(model: Any) -> list[np.ndarray]:
+            return [np.asarray(x) for x in jax.tree_util.tree_leaves(model.state)]
+
+        for a, b in zip(leaves(alone), leaves(member), strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(alone.replay_buffer.actions, member.replay_buffer.actions, rtol=1e-4, atol=1e-5)
+        assert list(curve["timesteps"]) == [20, 20, 40, 40, 60, 60]
+        np.testing.assert_allclose(curve["ep_returns"], [e["r"] for e in alone.ep_info_buffer], rtol=1e-4)
+
+    return check

@@ -220,18 +220,14 @@ def flat_params(models) -> np.ndarray:
     return np.stack([np.concatenate([x.ravel() for x in leaves(m)]) for m in models])
 
 
-def test_many_seeds_match_each_seed_alone(seeds_result):
+def test_many_seeds_match_each_seed_alone(seeds_result, assert_matches_alone):
     result = seeds_result
     assert [m.seed for m in result.models] == SEEDS
     alone = make_model(seed=7).learn(SEEDS_STEPS)
     together = result.models[1]
     # vmap batches the matrix products; XLA may round them differently, so this is not bitwise in general.
-    for a, b in zip(leaves(alone), leaves(together), strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
-    np.testing.assert_allclose(alone.replay_buffer.actions, together.replay_buffer.actions, rtol=1e-4, atol=1e-5)
     curve = result.curves[1]
-    assert list(curve["timesteps"]) == [20, 20, 40, 40, 60, 60]
-    np.testing.assert_allclose(curve["ep_returns"], [e["r"] for e in alone.ep_info_buffer], rtol=1e-4)
+    assert_matches_alone(alone, together, curve)
     assert not np.allclose(result.curves[0]["ep_returns"], curve["ep_returns"])  # the seeds differ
     together.learn(16, reset_num_timesteps=False)  # each model goes on alone
     assert together.num_timesteps == SEEDS_STEPS + 16

@@ -7,7 +7,6 @@ The budgets are tiny (the JAX Pendulum with 10-step episodes, 2 worlds, [16, 16]
 
 from __future__ import annotations
 
-import jax
 import numpy as np
 import pytest
 
@@ -29,10 +28,6 @@ def short_pendulum() -> Pendulum:
     return Pendulum(max_episode_steps=10)
 
 
-def leaves(model) -> list[np.ndarray]:
-    return [np.asarray(x) for x in jax.tree_util.tree_leaves(model.state)]
-
-
 @pytest.fixture(scope="module")
 def population():
     return train_population(
@@ -40,7 +35,7 @@ def population():
     )  # fmt: skip
 
 
-def test_members_match_their_configuration_trained_alone(population):
+def test_members_match_their_configuration_trained_alone(population, assert_matches_alone):
     assert population.groups == [[0, 1]]  # one program
     assert population.traced == [["learning_rate", "gamma", "tau", "target_entropy"]]  # ent_coef: in the state
     member = population.models[1]
@@ -48,12 +43,8 @@ def test_members_match_their_configuration_trained_alone(population):
     alone.device_chunk_steps = CHUNK
     alone.learn(STEPS)
     # vmap batches the matrix products and 1 - tau rounds in float32 when tau is traced: close, not bitwise
-    for a, b in zip(leaves(alone), leaves(member), strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
-    np.testing.assert_allclose(alone.replay_buffer.actions, member.replay_buffer.actions, rtol=1e-4, atol=1e-5)
     curve = population.curves[1]
-    assert list(curve["timesteps"]) == [20, 20, 40, 40, 60, 60]
-    np.testing.assert_allclose(curve["ep_returns"], [e["r"] for e in alone.ep_info_buffer], rtol=1e-4)
+    assert_matches_alone(alone, member, curve)
     assert member.tau == 0.02 and member.gamma == 0.95 and member.num_timesteps == STEPS
     assert float(np.exp(member.state.log_ent_coef.params)) != pytest.approx(
         float(np.exp(population.models[0].state.log_ent_coef.params))
